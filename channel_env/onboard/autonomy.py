@@ -1,0 +1,187 @@
+"""One vehicle's onboard autonomy: sonar intake, estimator, map fusion, belief, channel test.
+
+This is the part the hardware bridge runs unchanged. It depends only on soundings
+(``t, x_m, y_m, depth_ft, confidence``), the map geometry, and a radio
+(:class:`~channel_env.onboard.radio.Radio`); nothing from the simulator or PettingZoo.
+
+Usage (simulator or bridge)::
+
+    auto = OnboardAutonomy("usv_0", geometry, radio, estimator="cell_kalman", n_vehicles=3, rng=rng)
+    auto.add_soundings(t, x, y, depth_ft, confidence)     # as readings arrive
+    while auto.next_event_time() <= now:                  # at the times it asks for
+        t = auto.next_event_time(); auto.send_phase(t); auto.receive_phase(t)
+    auto.belief.mean, auto.belief.var, auto.belief.version, auto.channel
+
+Intake: a reading is accepted when ``confidence > min_confidence`` (default 99 %), it lies on the
+grid, and at least the estimator's ``min_interval_s`` has passed since the last accepted one.
+
+Belief: per-cell mean (ft) and variance (ft^2) as ``(rows, cols)`` arrays, a version number that
+advances on each map epoch, the epoch's time, the vehicle's own sample count per cell. The channel
+test (the paper's: any start cell to any goal cell through navigable cells whose mean >= threshold,
+variance ignored) runs on each new epoch; :attr:`OnboardAutonomy.channel` holds its result.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from channel_env import grid
+from channel_env.onboard.estimators import make_estimator
+from channel_env.onboard.fusion import fusion_class
+
+
+class BeliefView:
+    """Read-only view of a vehicle's belief (what ``env.unwrapped.onboard(agent)`` returns)."""
+
+    __slots__ = ("_a",)
+
+    def __init__(self, autonomy: OnboardAutonomy):
+        self._a = autonomy
+
+    @property
+    def name(self) -> str:
+        return self._a.name
+
+    @property
+    def geometry(self):
+        return self._a.geometry
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self._a._mean2d
+
+    @property
+    def var(self) -> np.ndarray:
+        return self._a._var2d
+
+    @property
+    def version(self) -> int:
+        return self._a.version
+
+    @property
+    def t_updated(self) -> float:
+        return self._a.t_updated
+
+    @property
+    def sample_count(self) -> np.ndarray:
+        return self._a._count2d
+
+    @property
+    def channel(self):
+        return self._a.channel
+
+    @property
+    def stats(self) -> dict:
+        return dict(self._a.fusion.stats)
+
+    def __repr__(self):
+        return f"BeliefView({self.name!r}, version={self.version}, t_updated={self.t_updated:g})"
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class OnboardAutonomy:
+    """Per-vehicle autonomy; see the module docstring."""
+
+    def __init__(self, name: str, geometry, radio, *, estimator: str = "cell_kalman",
+                 estimator_options: dict | None = None, fusion: str | None = None,
+                 fusion_options: dict | None = None, n_vehicles: int = 1,
+                 noise_var_ft2: float = 1.0, min_confidence: float = 99.0,
+                 rng: np.random.Generator | None = None):
+        self.name = name
+        self.geometry = geometry
+        self.radio = radio
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.min_confidence = float(min_confidence)
+        self.estimator = make_estimator(estimator, geometry, noise_var_ft2=noise_var_ft2, rng=self.rng,
+                                        **(estimator_options or {}))
+        fname = fusion or self.estimator.default_fusion
+        self.fusion = fusion_class(fname)(name, geometry, radio, self.estimator, n_vehicles=n_vehicles,
+                                          rng=self.rng, **(fusion_options or {}))
+        self.version = 0
+        self.t_updated = 0.0
+        self.channel: list[tuple[int, int]] | None = None
+        self._min_interval = float(self.estimator.min_interval_s)
+        self._last_accept = -np.inf
+        self._count = np.zeros(geometry.n_cells, dtype=np.int64)
+        self._count2d = _ro(self._count.reshape(geometry.shape))
+        self._publish()
+        self.view = BeliefView(self)
+
+    # ----------------------------------------------------------------- intake
+    def add_soundings(self, t, x, y, depth_ft, confidence, flat_idx=None) -> int:
+        """Take sonar readings; returns how many were accepted. ``flat_idx`` is an optional fast path
+        (the caller already knows each reading's cell)."""
+        t = np.asarray(t, dtype=float).ravel()
+        if t.size == 0:
+            return 0
+        d = np.asarray(depth_ft, dtype=float).ravel()
+        conf = np.broadcast_to(np.asarray(confidence, dtype=float), t.shape)
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        idx = self.geometry.xy_to_flat(x, y) if flat_idx is None else np.asarray(flat_idx).ravel()
+        ok = (conf > self.min_confidence) & (idx >= 0) & np.isfinite(d)
+        if self._min_interval > 0:
+            keep = np.zeros_like(ok)
+            last = self._last_accept
+            for i in np.flatnonzero(ok):
+                if t[i] - last >= self._min_interval - 1e-9:
+                    keep[i] = True
+                    last = t[i]
+            self._last_accept = last
+            ok = keep
+        if not ok.all():
+            t, x, y, d, idx = t[ok], x[ok], y[ok], d[ok], idx[ok]
+        n = int(t.size)
+        if n == 0:
+            return 0
+        self._count += np.bincount(idx, minlength=self._count.size)
+        xy = np.stack([x, y], axis=1)
+        if hasattr(self.estimator, "add_cells"):
+            self.estimator.add_cells(idx, d)
+        else:
+            self.estimator.add(t, xy, d)
+        self.fusion.on_own_soundings(t, xy, d)
+        return n
+
+    # ----------------------------------------------------------------- events
+    def next_event_time(self) -> float:
+        return float(self.fusion.next_event_time())
+
+    def send_phase(self, t: float) -> None:
+        self.fusion.send_phase(float(t))
+
+    def receive_phase(self, t: float) -> bool:
+        """Run the fusion's receive step; on a new epoch publish the belief and test for a channel."""
+        if not self.fusion.receive_phase(float(t)):
+            return False
+        self.version += 1
+        self.t_updated = float(t)
+        self._publish()
+        self.channel = self.channel_test()
+        return True
+
+    def _publish(self):
+        shape = self.geometry.shape
+        self._mean = np.array(self.fusion.mean, dtype=float).reshape(shape)
+        self._var = np.array(self.fusion.var, dtype=float).reshape(shape)
+        self._mean2d = _ro(self._mean)
+        self._var2d = _ro(self._var)
+
+    # ----------------------------------------------------------------- channel test
+    def channel_test(self, threshold_ft: float | None = None) -> list[tuple[int, int]] | None:
+        """Shortest path of believed-deep cells from a start to a goal cell, or None."""
+        thr = self.geometry.threshold_ft if threshold_ft is None else float(threshold_ft)
+        passable = self.geometry.navigable & (self._mean >= thr)
+        return grid.shortest_path(passable, self.geometry.start_mask, self.geometry.goal_mask)
+
+    @property
+    def belief(self) -> BeliefView:
+        return self.view

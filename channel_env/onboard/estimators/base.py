@@ -1,0 +1,56 @@
+"""The estimator interface: accepted soundings in, a per-cell Gaussian belief out.
+
+An estimator belongs to one vehicle. It is given the map geometry, the sonar noise variance and a
+``np.random.Generator``; it receives accepted soundings (own and teammates') through :meth:`add` and
+returns its local estimate through :meth:`estimate`: ``(mean_ft, var_ft2)``, flat arrays over all
+cells (row-major), or ``None`` when it has too little data to say anything (then the fusion keeps the
+prior). ``min_interval_s`` is its intake rule (at most one own sounding per interval).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+from channel_env.onboard.geometry import MapGeometry
+
+
+class Estimator(abc.ABC):
+    """Abstract per-vehicle bathymetry estimator."""
+
+    name: ClassVar[str] = "abstract"
+    #: Default fusion for this estimator (a key of ``channel_env.onboard.fusion.FUSIONS``).
+    default_fusion: ClassVar[str] = "mdkc"
+    #: Intake: at most one own sounding per this many seconds (0 = every reading).
+    min_interval_s: ClassVar[float] = 0.0
+
+    def __init__(self, geometry: MapGeometry, *, noise_var_ft2: float = 1.0,
+                 rng: np.random.Generator | None = None, **options):
+        if options:
+            raise TypeError(f"{type(self).__name__} got unknown option(s): {sorted(options)}")
+        if not noise_var_ft2 > 0:
+            raise ValueError(f"noise_var_ft2 must be > 0, got {noise_var_ft2}")
+        self.geometry = geometry
+        self.noise_var_ft2 = float(noise_var_ft2)
+        self.rng = rng if rng is not None else np.random.default_rng()
+
+    @abc.abstractmethod
+    def add(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray) -> None:
+        """Take accepted soundings: times (n,), local positions (n, 2) metres, depths (n,) feet."""
+
+    @abc.abstractmethod
+    def estimate(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The local estimate now: ``(mean_ft, var_ft2)`` flat over all cells, or None."""
+
+    @property
+    def prior(self) -> tuple[np.ndarray, np.ndarray]:
+        """The belief before any data: mean 0 ft (never 'deep'), variance of the prior."""
+        m = self.geometry.n_cells
+        return np.zeros(m), np.full(m, self.prior_var_ft2)
+
+    prior_var_ft2: float = 1.0

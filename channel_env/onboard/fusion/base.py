@@ -1,0 +1,50 @@
+"""The map-fusion interface: a vehicle's local estimates plus radio traffic -> map epochs.
+
+A fusion belongs to one vehicle and owns the map that vehicle acts on (``mean``, ``var``: flat
+arrays over all cells). The simulator (or the bridge) calls, at each time ``t`` the fusion asked for
+through :meth:`next_event_time`, first :meth:`send_phase` on every vehicle, then
+:meth:`receive_phase` on every vehicle; ``receive_phase`` returns True when it published a new map
+epoch (the belief version advances and the channel test runs). With zero latency this ordering makes
+a message sent at ``t`` available to every receiver at ``t``.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import numpy as np
+
+
+class Fusion(abc.ABC):
+    name: ClassVar[str] = "abstract"
+
+    def __init__(self, owner: str, geometry, radio, estimator, *, n_vehicles: int = 1,
+                 rng: np.random.Generator | None = None, **options):
+        if options:
+            raise TypeError(f"{type(self).__name__} got unknown option(s): {sorted(options)}")
+        self.owner = owner
+        self.geometry = geometry
+        self.radio = radio
+        self.estimator = estimator
+        self.n_vehicles = int(n_vehicles)
+        self.rng = rng if rng is not None else np.random.default_rng()
+        mean, var = estimator.prior
+        self.mean = mean
+        self.var = var
+        self.stats = {"epochs": 0, "messages_used": 0}
+
+    def on_own_soundings(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray) -> None:
+        """Hook: the vehicle accepted these soundings of its own (already given to the estimator)."""
+
+    @abc.abstractmethod
+    def next_event_time(self) -> float: ...
+
+    @abc.abstractmethod
+    def send_phase(self, t: float) -> None: ...
+
+    @abc.abstractmethod
+    def receive_phase(self, t: float) -> bool: ...

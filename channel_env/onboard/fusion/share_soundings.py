@@ -1,0 +1,108 @@
+"""``share_soundings``: vehicles exchange raw accepted soundings, never re-fused estimates.
+
+Every ``share_period_s`` (default 10 s) a vehicle broadcasts the soundings it accepted since its last
+broadcast, each with an id (sender, sequence number); a receiver gives each id to its estimator
+once (duplicates are ignored), so no reading is counted twice. Soundings are not relayed: a dropped
+or out-of-range message is lost to that receiver, as in the field. Every ``map_period_s`` (default
+40 s, the consensus period) the vehicle publishes its estimator's estimate as a new map epoch.
+Share and map times are whole multiples of their periods; at a map time the share goes first.
+
+Topic: ``soundings``. Payload (see :mod:`~channel_env.onboard.payloads`): ``seq0`` (i8), ``t`` (f8),
+``x``, ``y``, ``depth`` (f4).
+
+Arguments: ``share_period_s`` (float > 0), ``map_period_s`` (float > 0).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from channel_env.onboard import payloads
+from channel_env.onboard.fusion.base import Fusion
+
+TOPIC = "soundings"
+_EPS = 1e-9
+
+
+class ShareSoundings(Fusion):
+    name = "share_soundings"
+
+    def __init__(self, owner, geometry, radio, estimator, *, n_vehicles=1, rng=None,
+                 share_period_s: float = 10.0, map_period_s: float = 40.0, **options):
+        super().__init__(owner, geometry, radio, estimator, n_vehicles=n_vehicles, rng=rng, **options)
+        for k, v in (("share_period_s", share_period_s), ("map_period_s", map_period_s)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{k} must be a positive number of seconds, got {v!r}")
+        self.share_period_s = float(share_period_s)
+        self.map_period_s = float(map_period_s)
+        self._next_share = self.share_period_s
+        self._next_map = self.map_period_s
+        self._queue: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._seq = 0
+        self._applied: dict[str, np.ndarray] = {}
+        self.stats.update(soundings_received=0, duplicates=0)
+
+    def on_own_soundings(self, t, xy, depth_ft):
+        if self.n_vehicles > 1 and len(t):
+            self._queue.append((np.asarray(t, float), np.asarray(xy, float), np.asarray(depth_ft, float)))
+
+    def next_event_time(self) -> float:
+        return self._next_map if self.n_vehicles <= 1 else min(self._next_share, self._next_map)
+
+    def send_phase(self, t: float) -> None:
+        if self.n_vehicles <= 1 or t + _EPS < self._next_share:
+            return
+        while self._next_share <= t + _EPS:
+            self._next_share += self.share_period_s
+        if not self._queue:
+            return
+        tt = np.concatenate([q[0] for q in self._queue])
+        xy = np.concatenate([q[1] for q in self._queue])
+        dd = np.concatenate([q[2] for q in self._queue])
+        self._queue.clear()
+        msg = payloads.pack({"seq0": self._seq, "t": tt, "x": xy[:, 0], "y": xy[:, 1], "depth": dd},
+                            {"seq0": "i8", "t": "f8", "x": "f4", "y": "f4", "depth": "f4"})
+        self._seq += len(tt)
+        self.radio.send(msg, TOPIC)
+
+    def receive_phase(self, t: float) -> bool:
+        for m in self.radio.receive(TOPIC):
+            self._apply(m)
+        if t + _EPS < self._next_map:
+            return False
+        while self._next_map <= t + _EPS:
+            self._next_map += self.map_period_s
+        est = self.estimator.estimate(t)
+        if est is not None:
+            self.mean, self.var = est
+        self.stats["epochs"] += 1
+        return True
+
+    def _apply(self, m) -> None:
+        try:
+            f = payloads.unpack(m.payload)
+            seq0 = int(f["seq0"][0])
+            t, x, y, d = f["t"], f["x"], f["y"], f["depth"]
+        except (KeyError, IndexError, ValueError):
+            self.stats["garbled"] = self.stats.get("garbled", 0) + 1
+            return
+        n = len(d)
+        if not (len(t) == len(x) == len(y) == n) or seq0 < 0:
+            self.stats["garbled"] = self.stats.get("garbled", 0) + 1
+            return
+        seen = self._applied.get(m.src, np.zeros(0, dtype=bool))
+        if len(seen) < seq0 + n:
+            seen = np.concatenate([seen, np.zeros(seq0 + n - len(seen) + 1024, dtype=bool)])
+        new = ~seen[seq0:seq0 + n]
+        seen[seq0:seq0 + n] = True
+        self._applied[m.src] = seen
+        self.stats["duplicates"] += int(n - new.sum())
+        if new.any():
+            self.estimator.add(t[new], np.stack([x[new], y[new]], 1).astype(float), d[new].astype(float))
+            self.stats["soundings_received"] += int(new.sum())
+        self.stats["messages_used"] += 1

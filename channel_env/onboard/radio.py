@@ -1,0 +1,40 @@
+"""The radio interface onboard code and policies talk through.
+
+The simulator gives each vehicle a :class:`Radio` (``env.unwrapped.radio(agent)``); the hardware
+bridge gives the same interface over MOOS NODE_MESSAGEs. Payloads are bytes; the
+:mod:`~channel_env.onboard.codec` cuts them into wire chunks, and the bytes counted are the chunks'.
+
+* ``send(payload, topic, dest=None) -> bool``: queue one logical message (``dest=None`` broadcasts);
+  False when it was refused (over ``max_message_bytes``).
+* ``receive(topic) -> list[Message]``: messages on that topic that have arrived, oldest first; each is
+  returned once.
+* ``wake_at(t)``: ask to be woken at simulated time ``t`` (ends an env step early when a policy asks).
+* ``now() -> float``: the current mission time in seconds.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import abc
+
+from channel_env.onboard.codec import Message
+
+
+class Radio(abc.ABC):
+    """Abstract per-vehicle radio."""
+
+    name: str
+
+    @abc.abstractmethod
+    def send(self, payload: bytes, topic: str, dest: str | None = None) -> bool: ...
+
+    @abc.abstractmethod
+    def receive(self, topic: str) -> list[Message]: ...
+
+    @abc.abstractmethod
+    def wake_at(self, t: float) -> None: ...
+
+    @abc.abstractmethod
+    def now(self) -> float: ...

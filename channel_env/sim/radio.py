@@ -1,0 +1,173 @@
+"""Simulated range-limited radio: uFldNodeComms semantics over the project's one codec.
+
+A logical message sent at time ``t`` by vehicle ``s`` reaches vehicle ``r`` iff their distance at
+``t`` is <= ``comms_range_m`` (as uFldNodeComms decides at send time), the message survives the
+per-message drop probability ``drop_prob``, and its encoded size is <= ``max_message_bytes``
+(larger ones are dropped and counted). It arrives ``latency_s`` later as the codec's wire chunks
+(``chunk_chars`` each at most), which the receiver reassembles; a garbled chunk is counted and
+dropped. Counters per vehicle: messages and bytes sent, received, dropped (range, random, size).
+
+Arguments of :class:`RadioMedium`: ``names``, ``positions`` (callable ``t -> (n, 2)`` metres),
+``rng`` (``np.random.Generator``), ``comms_range_m`` (default 5000, the paper's field setting),
+``drop_prob`` (0), ``latency_s`` (0), ``max_message_bytes`` (None = unlimited),
+``chunk_chars`` (1000).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import collections
+import heapq
+import math
+
+import numpy as np
+
+from channel_env.onboard import codec
+from channel_env.onboard.radio import Radio
+
+_COUNTERS = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "dropped_range",
+             "dropped_random", "dropped_size", "garbled")
+
+
+class SimRadio(Radio):
+    """One vehicle's endpoint on a :class:`RadioMedium`."""
+
+    def __init__(self, medium: RadioMedium, index: int):
+        self.medium = medium
+        self.index = index
+        self.name = medium.names[index]
+        self.inbox: list[tuple[float, float, str]] = []  # (t_arrive, t_sent, chunk)
+        self.ready: dict[str, collections.deque] = collections.defaultdict(collections.deque)
+        self.reassembler = codec.Reassembler()
+        self.counts = dict.fromkeys(_COUNTERS, 0)
+
+    def send(self, payload: bytes, topic: str, dest: str | None = None) -> bool:
+        return self.medium.send(self.index, payload, topic, dest)
+
+    def receive(self, topic: str) -> list[codec.Message]:
+        self.medium.deliver(self.index)
+        q = self.ready.get(topic)
+        if not q:
+            return []
+        out = list(q)
+        q.clear()
+        return out
+
+    def wake_at(self, t: float) -> None:
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"wake_at needs a finite time, got {t}")
+        if t > self.medium.now() + 1e-12:
+            heapq.heappush(self.medium.wakes, (t, self.index))
+
+    def now(self) -> float:
+        return self.medium.now()
+
+    def feed_raw(self, chunk: str, t: float) -> None:
+        """Inject a raw wire chunk (tests of garbled traffic; the bridge path)."""
+        self.inbox.append((t, t, chunk))
+
+
+class RadioMedium:
+    """All vehicles' radios; see the module docstring."""
+
+    def __init__(self, names, positions, rng: np.random.Generator, *, clock, comms_range_m=5000.0,
+                 drop_prob=0.0, latency_s=0.0, max_message_bytes=None, chunk_chars=1000):
+        self.names = list(names)
+        self._positions = positions
+        self._clock = clock
+        self.rng = rng
+        self.comms_range_m = float(comms_range_m)
+        self.drop_prob = float(drop_prob)
+        self.latency_s = float(latency_s)
+        self.max_message_bytes = None if max_message_bytes is None else int(max_message_bytes)
+        self.chunk_chars = int(chunk_chars)
+        self.radios = [SimRadio(self, i) for i in range(len(self.names))]
+        self.alive = np.ones(len(self.names), dtype=bool)
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._msg_id = [0] * len(self.names)
+        self.wakes: list[tuple[float, int]] = []
+
+    def now(self) -> float:
+        return float(self._clock())
+
+    def in_range(self, t: float | None = None) -> np.ndarray:
+        """Boolean (n, n) link matrix at time ``t`` (diagonal False; removed vehicles unlinked)."""
+        p = np.asarray(self._positions(self.now() if t is None else t), dtype=float)
+        d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
+        g = d2 <= self.comms_range_m ** 2
+        np.fill_diagonal(g, False)
+        g &= self.alive[:, None] & self.alive[None, :]
+        return g
+
+    def send(self, i: int, payload: bytes, topic: str, dest: str | None) -> bool:
+        if dest is not None and dest not in self._index:
+            raise ValueError(f"unknown destination {dest!r}; vehicles are {self.names}")
+        src = self.radios[i]
+        if not self.alive[i]:
+            return False
+        mid = self._msg_id[i]
+        self._msg_id[i] += 1
+        chunks = codec.encode(self.names[i], topic, payload, mid, dest, self.chunk_chars)
+        nbytes = codec.wire_bytes(chunks)
+        if self.max_message_bytes is not None and nbytes > self.max_message_bytes:
+            src.counts["dropped_size"] += 1
+            return False
+        src.counts["messages_sent"] += 1
+        src.counts["bytes_sent"] += nbytes
+        t = self.now()
+        links = self.in_range(t)[i]
+        targets = range(len(self.names)) if dest is None else [self._index[dest]]
+        for j in targets:
+            if j == i:
+                continue
+            if not links[j]:
+                src.counts["dropped_range"] += 1
+                continue
+            if self.drop_prob > 0 and self.rng.random() < self.drop_prob:
+                src.counts["dropped_random"] += 1
+                continue
+            inbox = self.radios[j].inbox
+            for c in chunks:
+                inbox.append((t + self.latency_s, t, c))
+        return True
+
+    def deliver(self, j: int) -> None:
+        """Move every chunk due by now into receiver ``j``'s reassembled queues."""
+        r = self.radios[j]
+        if not r.inbox:
+            return
+        now = self.now() + 1e-12
+        due = [e for e in r.inbox if e[0] <= now]
+        if not due:
+            return
+        r.inbox = [e for e in r.inbox if e[0] > now]
+        for t_arr, t_sent, chunk in due:
+            try:
+                msg = r.reassembler.feed(chunk, t_arr, t_sent)
+            except codec.CodecError:
+                r.counts["garbled"] += 1
+                continue
+            if msg is not None:
+                if msg.dest not in (codec.BROADCAST, r.name):
+                    continue
+                r.counts["messages_received"] += 1
+                r.ready[msg.topic].append(msg)
+        for _, _, chunk in due:
+            r.counts["bytes_received"] += len(chunk)
+
+    def next_wake(self) -> float:
+        """Earliest pending ``wake_at`` time (inf when none)."""
+        return self.wakes[0][0] if self.wakes else math.inf
+
+    def pop_wakes(self, t: float) -> list[int]:
+        """Remove and return the vehicles whose wake time is <= ``t``."""
+        out = []
+        while self.wakes and self.wakes[0][0] <= t + 1e-9:
+            out.append(heapq.heappop(self.wakes)[1])
+        return out
+
+    def totals(self) -> dict[str, int]:
+        return {k: sum(r.counts[k] for r in self.radios) for k in _COUNTERS}

@@ -29,8 +29,13 @@ from __future__ import annotations
 import numpy as np
 
 from channel_env import grid
+from channel_env.onboard import payloads
 from channel_env.onboard.estimators import make_estimator
 from channel_env.onboard.fusion import fusion_class
+
+
+#: Radio topic of the node reports (pose broadcasts, like MOOS NODE_REPORT).
+NAV_TOPIC = "nav"
 
 
 class BeliefView:
@@ -77,6 +82,11 @@ class BeliefView:
     def stats(self) -> dict:
         return dict(self._a.fusion.stats)
 
+    @property
+    def teammates(self) -> dict:
+        """Last node report heard from each teammate: name -> (t, x_m, y_m, heading)."""
+        return dict(self._a.teammates)
+
     def __repr__(self):
         return f"BeliefView({self.name!r}, version={self.version}, t_updated={self.t_updated:g})"
 
@@ -112,8 +122,25 @@ class OnboardAutonomy:
         self._last_accept = -np.inf
         self._count = np.zeros(geometry.n_cells, dtype=np.int64)
         self._count2d = _ro(self._count.reshape(geometry.shape))
+        self.teammates: dict[str, tuple[float, float, float, int]] = {}
         self._publish()
         self.view = BeliefView(self)
+
+    # ----------------------------------------------------------------- node reports
+    def report_position(self, t: float, x_m: float, y_m: float, heading: int) -> None:
+        """Broadcast this vehicle's pose (the NODE_REPORT teammates see)."""
+        msg = payloads.pack({"t": float(t), "x": float(x_m), "y": float(y_m), "h": int(heading)},
+                            {"t": "f8", "x": "f4", "y": "f4", "h": "u1"})
+        self.radio.send(msg, NAV_TOPIC)
+
+    def poll(self) -> None:
+        """Read the node reports that have arrived."""
+        for m in self.radio.receive(NAV_TOPIC):
+            try:
+                f = payloads.unpack(m.payload)
+                self.teammates[m.src] = (float(f["t"][0]), float(f["x"][0]), float(f["y"][0]), int(f["h"][0]))
+            except (KeyError, IndexError, ValueError):
+                continue
 
     # ----------------------------------------------------------------- intake
     def add_soundings(self, t, x, y, depth_ft, confidence, flat_idx=None) -> int:

@@ -1,0 +1,134 @@
+"""Observations: a fixed-shape float32 vector built from one vehicle's onboard state only.
+
+The same shape for every map size, so one learned policy runs everywhere (and the hardware bridge
+builds the same vector from the same onboard state). Layout of ``obs["observation"]``, in order:
+
+1. **window**: ``C x W x W`` (default 7 x 11 x 11), egocentric, grid-up (row 0 of the window is
+   toward the start edge), the vehicle in the centre cell; cells off the grid are 0 in every channel.
+2. **summary**: ``C x S x S`` (default 7 x 16 x 16): the whole map area-pooled (each summary cell is
+   the area-weighted mean of the grid cells it overlaps).
+3. **vector** (13): heading one-hot (8), row / (rows - 1), col / (cols - 1), time / max_time_s,
+   min(time since the last map update / 400 s, 1), needs_action.
+
+| channel | meaning | range |
+|---|---|---|
+| 0 | (belief mean - threshold) / 10 ft | [-5, 5] (clipped) |
+| 1 | log10(belief variance) / 4 | [-3, 3] (clipped) |
+| 2 | log1p(own sample count) / 5 | [0, 3] (clipped) |
+| 3 | navigable | {0, 1} |
+| 4 | start cells | {0, 1} |
+| 5 | goal cells | {0, 1} |
+| 6 | teammates at their last-heard positions (node reports) | [0, 1] |
+
+``obs["action_mask"]`` is an int8 array of the three actions (ahead-left, ahead, ahead-right).
+:func:`split_observation` cuts a vector back into its named parts.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+N_CHANNELS = 7
+N_VECTOR = 13
+_LIMITS = [(-5.0, 5.0), (-3.0, 3.0), (0.0, 3.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0)]
+_UPDATE_SCALE_S = 400.0
+
+
+def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
+    """``(n_out, n_in)`` area-pooling weights: row k averages input cells over output interval k."""
+    w = np.zeros((n_out, n_in))
+    edges = np.linspace(0.0, n_in, n_out + 1)
+    for k in range(n_out):
+        a, b = edges[k], edges[k + 1]
+        for j in range(int(np.floor(a)), min(n_in, int(np.ceil(b)))):
+            w[k, j] = max(0.0, min(b, j + 1) - max(a, j))
+        w[k] /= w[k].sum()
+    return w
+
+
+def observation_space(window: int = 11, summary: int = 16) -> spaces.Box:
+    low = np.concatenate([np.repeat([lo for lo, _ in _LIMITS], window * window),
+                          np.repeat([lo for lo, _ in _LIMITS], summary * summary), np.zeros(N_VECTOR)])
+    high = np.concatenate([np.repeat([hi for _, hi in _LIMITS], window * window),
+                           np.repeat([hi for _, hi in _LIMITS], summary * summary), np.ones(N_VECTOR)])
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+def split_observation(obs: np.ndarray, window: int = 11, summary: int = 16) -> dict[str, np.ndarray]:
+    """Named views of an observation vector: ``window`` (C, W, W), ``summary`` (C, S, S), ``vector``."""
+    a, b = N_CHANNELS * window * window, N_CHANNELS * summary * summary
+    obs = np.asarray(obs)
+    return {"window": obs[..., :a].reshape(*obs.shape[:-1], N_CHANNELS, window, window),
+            "summary": obs[..., a:a + b].reshape(*obs.shape[:-1], N_CHANNELS, summary, summary),
+            "vector": obs[..., a + b:]}
+
+
+class ObservationBuilder:
+    """Builds observations for one mission map; one cache entry per vehicle."""
+
+    def __init__(self, geometry, *, window: int, summary: int, max_time_s: float):
+        self.geometry = geometry
+        self.W = int(window)
+        self.S = int(summary)
+        self.max_time_s = float(max_time_s)
+        self.rows, self.cols = geometry.shape
+        self.pad = self.W // 2
+        self.wr = pooling_matrix(self.rows, self.S)
+        self.wc = pooling_matrix(self.cols, self.S)
+        self.size = N_CHANNELS * (self.W ** 2 + self.S ** 2) + N_VECTOR
+        p = self.pad
+        static = np.stack([geometry.navigable, geometry.start_mask, geometry.goal_mask]).astype(np.float32)
+        self._static_pad = np.pad(static, ((0, 0), (p, p), (p, p)))
+        self._static_sum = np.einsum("sr,crk,tk->cst", self.wr, static, self.wc).astype(np.float32)
+        self._cache: dict[str, tuple] = {}
+
+    def _belief_maps(self, view):
+        key = (view.version, int(view.sample_count.sum()))
+        c = self._cache.get(view.name)
+        if c is not None and c[0] == key:
+            return c[1], c[2]
+        thr = self.geometry.threshold_ft
+        nav = self.geometry.navigable
+        with np.errstate(divide="ignore"):
+            m = np.clip((view.mean - thr) / 10.0, *_LIMITS[0])
+            v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *_LIMITS[1])
+        n = np.clip(np.log1p(view.sample_count) / 5.0, *_LIMITS[2])
+        dyn = np.where(nav, np.stack([m, v, n]), 0.0).astype(np.float32)
+        p = self.pad
+        padded = np.pad(dyn, ((0, 0), (p, p), (p, p)))
+        summ = np.einsum("sr,crk,tk->cst", self.wr, dyn, self.wc).astype(np.float32)
+        self._cache[view.name] = (key, padded, summ)
+        return padded, summ
+
+    def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,
+              teammate_cells: list[tuple[int, int]]) -> np.ndarray:
+        W, S = self.W, self.S
+        out = np.empty(self.size, dtype=np.float32)
+        padded, summ = self._belief_maps(view)
+        win = out[:N_CHANNELS * W * W].reshape(N_CHANNELS, W, W)
+        win[:3] = padded[:, row:row + W, col:col + W]
+        win[3:6] = self._static_pad[:, row:row + W, col:col + W]
+        win[6] = 0.0
+        sm = out[N_CHANNELS * W * W:N_CHANNELS * (W * W + S * S)].reshape(N_CHANNELS, S, S)
+        sm[:3] = summ
+        sm[3:6] = self._static_sum
+        sm[6] = 0.0
+        for (r, c) in teammate_cells:
+            dr, dc = r - row + self.pad, c - col + self.pad
+            if 0 <= dr < W and 0 <= dc < W:
+                win[6, dr, dc] = 1.0
+            sm[6] += np.outer(self.wr[:, r], self.wc[:, c]).astype(np.float32)
+        np.clip(sm[6], 0.0, 1.0, out=sm[6])
+        vec = out[N_CHANNELS * (W * W + S * S):]
+        vec[:] = 0.0
+        vec[heading] = 1.0
+        vec[8] = row / max(self.rows - 1, 1)
+        vec[9] = col / max(self.cols - 1, 1)
+        vec[10] = min(max(t / self.max_time_s, 0.0), 1.0)
+        vec[11] = min(max((t - view.t_updated) / _UPDATE_SCALE_S, 0.0), 1.0)
+        vec[12] = 1.0 if needs_action else 0.0
+        return out

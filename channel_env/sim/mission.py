@@ -1,0 +1,277 @@
+"""The simulation core: truth, vehicles, sonar, radio, clock, and one onboard autonomy per vehicle.
+
+Knows nothing of PettingZoo. :class:`Mission` advances simulated time from one decision point to
+the next: the next moment at least one live vehicle reaches a cell centre, a ``wake_at`` a policy
+asked for, or the time limit. Onboard estimator and fusion events that fall in between run on the
+way, in time order (all vehicles' ``send_phase`` at an event time, then their ``receive_phase``); the
+channel test runs on each new map epoch and a success ends the mission at that instant.
+
+Vehicles move from cell centre to cell centre at ``speed_mps`` without stopping; a straight move
+takes ``cell_size / speed``, a diagonal sqrt(2) times that. Sonar readings of a move are drawn when it
+starts and handed to the vehicle's onboard autonomy as time passes: all readings taken strictly
+before an onboard event reach it before that event; the rest on arrival at the next cell.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from channel_env import grid
+from channel_env.kinematics import MoveTable
+from channel_env.onboard import MapGeometry, OnboardAutonomy
+from channel_env.sim.radio import RadioMedium
+from channel_env.sim.sonar import Sonar
+
+TIME_EPS = 1e-9
+
+
+@functools.lru_cache(maxsize=32)
+def move_table(bathy) -> MoveTable:
+    return MoveTable(bathy.navigable)
+
+
+class Mission:
+    """One mission on one map; see the module docstring."""
+
+    def __init__(self, bathy, cfg: dict, names: list[str], seed_seq: np.random.SeedSequence,
+                 start_poses=None):
+        self.bathy = bathy
+        self.cfg = cfg
+        self.names = list(names)
+        n = self.n = len(names)
+        thr = bathy.threshold_ft if cfg["threshold_ft"] is None else float(cfg["threshold_ft"])
+        self.threshold_ft = thr
+        self.moves = move_table(bathy)
+        geo = MapGeometry.from_bathymetry(bathy)
+        if thr != geo.threshold_ft:
+            geo = MapGeometry(geo.shape, geo.cell_size_m, geo.navigable, geo.start_mask, geo.goal_mask,
+                              thr, geo.origin_xy_m, geo.rotation_deg)
+        self.geometry = geo
+        self.cols = bathy.shape[1]
+        self.depth_flat = np.nan_to_num(bathy.depth_ft.ravel(), nan=0.0)
+        self.centers = bathy.cell_centers_xy
+        s_sonar, s_radio, s_act, *s_onboard = seed_seq.spawn(3 + n)
+        self.rng_sonar = np.random.default_rng(s_sonar)
+        self.rng_act = np.random.default_rng(s_act)
+        self.sonar = Sonar(rate_hz=cfg["sonar_rate_hz"], noise_std_ft=cfg["sonar_noise_std_ft"],
+                           dropout_prob=cfg["sonar_dropout_prob"], outlier_prob=cfg["sonar_outlier_prob"],
+                           outlier_std_ft=cfg["sonar_outlier_std_ft"])
+        self.t = 0.0
+        self.step_s = bathy.cell_size_m / cfg["speed_mps"]
+        poses = self.default_poses() if start_poses is None else self._check_poses(start_poses)
+        self.r = np.array([p[0] for p in poses], dtype=np.int64)
+        self.c = np.array([p[1] for p in poses], dtype=np.int64)
+        self.h = np.array([p[2] for p in poses], dtype=np.int64)
+        self.tr, self.tc = self.r.copy(), self.c.copy()
+        self.t_dep = np.zeros(n)
+        self.t_arr = np.zeros(n)
+        self.deciding = np.ones(n, dtype=bool)
+        self.alive = np.ones(n, dtype=bool)
+        self.distance_m = np.zeros(n)
+        self.track: list[list[tuple[int, int]]] = [[(int(r), int(c))] for r, c in zip(self.r, self.c)]
+        self._pending: list[tuple | None] = [None] * n
+        self.medium = RadioMedium(self.names, self.positions, np.random.default_rng(s_radio), clock=self.now,
+                                  comms_range_m=cfg["comms_range_m"], drop_prob=cfg["drop_prob"],
+                                  latency_s=cfg["latency_s"], max_message_bytes=cfg["max_message_bytes"],
+                                  chunk_chars=cfg["chunk_chars"])
+        fusion_options = dict(cfg["fusion_options"])
+        if cfg["estimator"] == "cell_kalman" and (cfg["fusion"] in (None, "share_soundings")):
+            fusion_options.setdefault("map_period_s", cfg["map_period_s"])
+        self.onboard = [
+            OnboardAutonomy(name, geo, self.medium.radios[i], estimator=cfg["estimator"],
+                            estimator_options=cfg["estimator_options"], fusion=cfg["fusion"],
+                            fusion_options=fusion_options, n_vehicles=n,
+                            noise_var_ft2=max(cfg["sonar_noise_std_ft"], 1e-3) ** 2,
+                            min_confidence=cfg["min_confidence"], rng=np.random.default_rng(s_onboard[i]))
+            for i, name in enumerate(self.names)]
+        self.found_by: int | None = None
+        self.channel: list[tuple[int, int]] | None = None
+        self.done = False
+        self.truncated = False
+        if cfg["node_reports"] and n > 1:
+            for i in range(n):
+                self.onboard[i].report_position(0.0, *self.centers[self._flat(i)], int(self.h[i]))
+
+    # ----------------------------------------------------------------- poses
+    def default_poses(self) -> list[tuple[int, int, int]]:
+        """Evenly spaced along the start edge, heading down (4), with all three moves legal."""
+        starts = self.bathy.start_cells
+        mask = self.moves.mask
+        good = [tuple(map(int, s)) for s in starts if mask[s[0], s[1], 4].all()]
+        if not good:
+            good = [tuple(map(int, s)) for s in starts if mask[s[0], s[1], 4].any()] or \
+                [tuple(map(int, s)) for s in starts]
+        k = len(good)
+        return [(*good[min(k - 1, int((i + 0.5) * k / self.n))], 4) for i in range(self.n)]
+
+    def _check_poses(self, poses) -> list[tuple[int, int, int]]:
+        poses = list(poses)
+        if len(poses) != self.n:
+            raise ValueError(f"start_poses needs {self.n} (row, col, heading) entries, got {len(poses)}")
+        out = []
+        for i, p in enumerate(poses):
+            try:
+                r, c, h = (int(v) for v in p)
+            except (TypeError, ValueError):
+                raise ValueError(f"start_poses[{i}] must be (row, col, heading), got {p!r}") from None
+            rows, cols = self.bathy.shape
+            if not (0 <= r < rows and 0 <= c < cols) or not self.bathy.navigable[r, c]:
+                raise ValueError(f"start_poses[{i}] cell ({r}, {c}) is not a navigable cell of the map")
+            if not 0 <= h < 8:
+                raise ValueError(f"start_poses[{i}] heading {h} must be 0-7")
+            out.append((r, c, h))
+        return out
+
+    # ----------------------------------------------------------------- clock and positions
+    def now(self) -> float:
+        return self.t
+
+    def _flat(self, i) -> int:
+        return int(self.r[i] * self.cols + self.c[i])
+
+    def positions(self, t: float | None = None) -> np.ndarray:
+        t = self.t if t is None else t
+        a = self.centers[self.r * self.cols + self.c]
+        b = self.centers[self.tr * self.cols + self.tc]
+        dur = self.t_arr - self.t_dep
+        f = np.where(dur > 0, np.clip((t - self.t_dep) / np.where(dur > 0, dur, 1.0), 0.0, 1.0), 0.0)
+        return a + (b - a) * f[:, None]
+
+    def headings(self) -> np.ndarray:
+        return self.h.copy()
+
+    # ----------------------------------------------------------------- decisions
+    def action_mask(self, i: int) -> np.ndarray:
+        if not self.deciding[i]:
+            return np.array([0, 1, 0], dtype=np.int8)
+        return self.moves.mask[self.r[i], self.c[i], self.h[i]].copy()
+
+    def apply(self, i: int, action: int, *, illegal: str = "fallback") -> bool:
+        """Start vehicle ``i``'s next move; returns True when the action was illegal and replaced."""
+        r, c, h = int(self.r[i]), int(self.c[i]), int(self.h[i])
+        m = self.moves.mask[r, c, h]
+        was_illegal = not m[action]
+        if was_illegal:
+            if illegal == "raise":
+                raise ValueError(f"{self.names[i]}: action {action} is masked out at cell ({r}, {c}) heading "
+                                 f"{h} (mask {m.tolist()}); legal actions are {np.flatnonzero(m).tolist()}")
+            action = self.moves.nearest_legal(r, c, h, action)
+        if self.cfg["actuation_noise"] and not self.moves.forced[r, c, h]:
+            action = self._perturb(r, c, h, action)
+        nh = int(self.moves.next_heading[r, c, h, action])
+        dr, dc = grid.HEADING_OFFSETS[nh]
+        self.h[i] = nh
+        self.tr[i], self.tc[i] = r + dr, c + dc
+        dur = self.step_s * grid.HEADING_STEP[nh]
+        self.t_dep[i] = self.t
+        self.t_arr[i] = self.t + dur
+        self.deciding[i] = False
+        self._start_readings(i, dur)
+        return was_illegal
+
+    def _perturb(self, r, c, h, action) -> int:
+        """The MDP's wind-and-waves model (algorithms.md), renormalised over legal children."""
+        if action == 1:
+            p = np.array([0.091, 0.818, 0.091])
+        else:
+            p = np.array([0.7, 0.2, 0.1]) if action == 0 else np.array([0.1, 0.2, 0.7])
+        p = p * self.moves.mask[r, c, h]
+        return int(self.rng_act.choice(3, p=p / p.sum()))
+
+    def _start_readings(self, i: int, dur: float) -> None:
+        ts = self.sonar.sample_times(self.t, self.t + dur)
+        a = self._flat(i)
+        b = int(self.tr[i] * self.cols + self.tc[i])
+        frac = (ts - self.t) / dur
+        cells = np.where(frac < 0.5, a, b)
+        depth, conf = self.sonar.read(ts, self.depth_flat[cells], self.rng_sonar)
+        pa, pb = self.centers[a], self.centers[b]
+        xy = pa + (pb - pa) * frac[:, None]
+        self._pending[i] = (ts, xy, depth, conf, cells, 0)
+
+    def flush(self, i: int, t: float | None = None) -> None:
+        """Hand vehicle ``i`` its readings taken strictly before ``t`` (all when ``t`` is None)."""
+        p = self._pending[i]
+        if p is None:
+            return
+        ts, xy, depth, conf, cells, k0 = p
+        k1 = len(ts) if t is None else int(np.searchsorted(ts, t - TIME_EPS, side="left"))
+        if k1 > k0:
+            self.onboard[i].add_soundings(ts[k0:k1], xy[k0:k1, 0], xy[k0:k1, 1], depth[k0:k1], conf[k0:k1],
+                                          flat_idx=cells[k0:k1])
+        self._pending[i] = None if k1 >= len(ts) else (ts, xy, depth, conf, cells, k1)
+
+    # ----------------------------------------------------------------- time
+    def advance(self) -> list[int]:
+        """Run to the next decision point; returns the vehicles that must decide now."""
+        if self.done:
+            return []
+        live = np.flatnonzero(self.alive)
+        t_end = float(self.cfg["max_time_s"])
+        while True:
+            moving = live[~self.deciding[live]]
+            t_dec = float(self.t_arr[moving].min()) if len(moving) else math.inf
+            if not len(moving) and self.deciding[live].any():
+                return [int(i) for i in live if self.deciding[i]]
+            t_stop = min(t_dec, self.medium.next_wake(), t_end)
+            t_ev = min(self.onboard[i].next_event_time() for i in live)
+            if t_ev <= t_stop + TIME_EPS:
+                if self._run_events(t_ev, live):
+                    return []
+                continue
+            break
+        self.t = t_stop
+        arriving = [int(i) for i in moving if self.t_arr[i] <= t_stop + TIME_EPS]
+        for i in arriving:
+            self._arrive(i)
+        self.medium.pop_wakes(t_stop)
+        if t_stop >= t_end - TIME_EPS:
+            self.t = t_end
+            self.done = True
+            self.truncated = True
+            return []
+        return arriving
+
+    def _arrive(self, i: int) -> None:
+        self.flush(i)
+        self.distance_m[i] += self.step_s * self.cfg["speed_mps"] * grid.HEADING_STEP[self.h[i]]
+        self.r[i], self.c[i] = self.tr[i], self.tc[i]
+        self.t_dep[i] = self.t_arr[i] = self.t
+        self.deciding[i] = True
+        self.track[i].append((int(self.r[i]), int(self.c[i])))
+        if self.cfg["node_reports"] and self.n > 1:
+            self.onboard[i].report_position(self.t, *self.centers[self._flat(i)], int(self.h[i]))
+
+    def _run_events(self, t_ev: float, live) -> bool:
+        """Onboard events at ``t_ev``; True when a channel report ended the mission."""
+        self.t = t_ev
+        due = [int(i) for i in live if self.onboard[i].next_event_time() <= t_ev + TIME_EPS]
+        for i in live:
+            self.flush(int(i), t_ev)
+        for i in due:
+            self.onboard[i].send_phase(t_ev)
+        for i in due:
+            if self.onboard[i].receive_phase(t_ev) and self.onboard[i].channel is not None \
+                    and self.found_by is None:
+                self.found_by = i
+                self.channel = self.onboard[i].channel
+        if self.found_by is not None:
+            self.done = True
+            return True
+        return False
+
+    def valid(self) -> bool:
+        return self.channel is not None and self.bathy.is_valid_channel(self.channel, self.threshold_ft)
+
+    def distance_now(self) -> np.ndarray:
+        """Distance run per vehicle up to now, including the part of the current move."""
+        frac = np.where(self.t_arr > self.t_dep, (self.t - self.t_dep) / np.maximum(self.t_arr - self.t_dep, 1e-12),
+                        0.0)
+        part = np.clip(frac, 0, 1) * self.cfg["speed_mps"] * (self.t_arr - self.t_dep)
+        return self.distance_m + np.where(self.deciding, 0.0, part)

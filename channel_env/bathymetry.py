@@ -239,6 +239,10 @@ class Bathymetry:
     # ----------------------------------------------------------------- derived maps
     def replace(self, **changes) -> Bathymetry:
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        geometric = {"cell_size_m", "origin_xy_m", "rotation_deg"}
+        reshaped = "depth_ft" in changes and np.shape(changes["depth_ft"]) != self.shape
+        if "polygon_xy_m" not in changes and (reshaped or geometric & set(changes)):
+            fields["polygon_xy_m"] = None  # recomputed from the new grid
         fields.update(changes)
         return Bathymetry(**fields)
 

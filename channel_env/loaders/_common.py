@@ -153,12 +153,13 @@ def rotation_matrix(rotation_deg: float) -> np.ndarray:
 
 
 def grid_points(x, y, depth, *, cell_size_m: float, rotation_deg: float, origin_xy_m, shape, resample: str,
-                label: str):
+                label: str, margin_uv=None):
     """Bin points (local metres) into a grid of square cells: the mean or the minimum per cell.
 
     The grid's ``u`` axis runs at ``rotation_deg`` (counter-clockwise from east). Without
-    ``origin_xy_m`` the grid's outer corner lies half a cell west of / north of (in grid axes) the
-    outermost points, so points on the cell centres of a grid come back as that grid. Without
+    ``origin_xy_m`` the grid's outer corner lies ``margin_uv`` (default half a cell) before the
+    outermost points along the grid axes (left of / above them), so points on the cell centres of a
+    grid come back as that grid (rasters pass half a pixel: the raster's own corner). Without
     ``shape`` the grid covers every point; points outside a given origin / shape are ignored.
     Returns ``(grid, origin_xy_m)``; cells with no point are NaN.
     """
@@ -170,8 +171,9 @@ def grid_points(x, y, depth, *, cell_size_m: float, rotation_deg: float, origin_
         raise BathymetryError(f"{label}: no valid depth value to grid (all no-data?)")
     if origin_xy_m is None:
         uv = xy @ rot
-        u0 = float(uv[:, 0].min()) - cs / 2
-        v0 = float(uv[:, 1].max()) + cs / 2
+        mu, mv = (cs / 2, cs / 2) if margin_uv is None else margin_uv
+        u0 = float(uv[:, 0].min()) - mu
+        v0 = float(uv[:, 1].max()) + mv
         origin = tuple(float(c) for c in rot @ np.array([u0, v0]))
         uv = uv - np.array([u0, v0])
     else:

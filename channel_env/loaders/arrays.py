@@ -4,7 +4,7 @@ The array is the grid itself: row 0 is the top (start) edge, column 0 the left e
 square cell of ``cell_size_m`` metres. No resampling happens.
 
 Arguments (through :func:`channel_env.load_bathymetry`)
-* an array-like (2-D): ``cell_size_m`` is required.
+* an array-like (2-D): ``cell_size_m`` is required; masked cells of a ``numpy.ma`` array are no-data.
 * ``.npy``: one 2-D array (no pickles); ``cell_size_m`` is required.
 * ``.npz``: the key ``depth`` (2-D) and optionally
 
@@ -40,14 +40,15 @@ NPZ_KEYS = ("depth", "cell_size_m", "datum", "origin_xy_m", "rotation_deg", "sta
 def from_array(values, *, label: str, cell_size_m, units, positive, nodata, datum, start_cells, goal_cells,
                threshold_ft, name, origin_xy_m, rotation_deg, description, **_ignored) -> Bathymetry:
     """A 2-D array of depths (or elevations) -> :class:`Bathymetry`."""
-    a = C.as_float_array(values, label)
+    given = np.ma.getmaskarray(values) if np.ma.isMaskedArray(values) else None
+    a = C.as_float_array(np.ma.getdata(values) if given is not None else values, label)
     if a.ndim != 2:
         raise BathymetryError(f"{label}: depth grid must be 2-D, got {a.ndim}-D with shape {a.shape}")
     if a.size < 2:
         raise BathymetryError(
             f"{label}: depth grid is empty or a single cell (shape {a.shape}); need >= 2 cells")
     cs = C.check_cell_size(cell_size_m, label, "an array of depths")
-    mask = C.nodata_mask(a, C.nodata_list(nodata), label)
+    mask = C.nodata_mask(a, C.nodata_list(nodata), label, given=given)
     d = C.to_depth_ft(np.where(mask, np.nan, a), units, positive)
     return C.build(C.land_to_nan(d), label=label, cell_size_m=cs, start_cells=start_cells,
                    goal_cells=goal_cells, datum=datum, origin_xy_m=origin_xy_m, rotation_deg=rotation_deg,

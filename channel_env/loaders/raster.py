@@ -20,8 +20,9 @@ Arguments (through :func:`channel_env.load_bathymetry`)
 * ``rotation_deg``: default the raster's own axes in the local frame (a UTM raster is turned by its
   grid convergence, about 1.4 degrees at the Charles River in zone 19), the alignment nearest north-up;
   pass ``0.0`` for a north-up grid.
-* ``origin_xy_m`` / ``shape``: fix the grid; default: half a cell beyond the outermost valid pixel
-  centres, so a raster whose pixels match the cells comes back pixel for pixel.
+* ``origin_xy_m`` / ``shape``: fix the grid; default: the corner of the valid pixels (half a pixel
+  beyond the outermost valid pixel centres), so a raster whose pixels match the cells comes back
+  pixel for pixel, and k x k pixels per cell come back as blocks.
 
 BAG files store elevations (negative below the vertical datum), so they usually need
 ``positive="up"``; BAG and most GeoTIFF surveys are in metres (``units="m"``). Both are explicit.
@@ -69,10 +70,16 @@ def _open(rasterio, path, variable, label: str):
     if variable is None and ds.count > 0:
         return ds
     subs = {s.rsplit(":", 1)[-1]: s for s in ds.subdatasets}
-    if ds.count > 0 and not subs:
-        ds.close()
-        raise BathymetryError(f"{label}: variable={variable!r} given but the file has a single raster")
+    driver = ds.driver
     ds.close()
+    if not subs and variable is not None:
+        if driver != "netCDF":
+            raise BathymetryError(f"{label}: variable={variable!r} applies to NetCDF files only")
+        subs = {variable: f'NETCDF:"{path}":{variable}'}  # a single-variable NetCDF
+        try:
+            return rasterio.open(subs[variable])
+        except rasterio.errors.RasterioIOError:
+            raise BathymetryError(f"{label}: no variable {variable!r} in the file") from None
     if not subs:
         raise BathymetryError(f"file '{path}' holds no raster band")
     if variable is not None:
@@ -165,9 +172,13 @@ def load_raster(path, *, label: str, cell_size_m, units, positive, nodata, datum
         t = math.degrees(math.atan2(du[1], du[0]))
         t = (t + 45.0) % 90.0 - 45.0  # the raster axis nearest to grid-up = north
         rotation_deg = 0.0 if abs(t) < 1e-9 else t
+    # The raster's own corner: half a pixel beyond the outermost pixel centres, along the grid axes.
+    axes = C.rotation_matrix(rotation_deg)
+    half = (np.abs(du @ axes) + np.abs(dv @ axes)) / 2
     depth = C.to_depth_ft(values[rows, cols], units, positive)
     grid, origin = C.grid_points(x, y, depth, cell_size_m=cs, rotation_deg=rotation_deg,
-                                 origin_xy_m=origin_xy_m, shape=shape, resample=resample, label=label)
+                                 origin_xy_m=origin_xy_m, shape=shape, resample=resample, label=label,
+                                 margin_uv=(float(half[0]), float(half[1])))
     return C.build(C.land_to_nan(grid), label=label, cell_size_m=cs, start_cells=start_cells,
                    goal_cells=goal_cells, datum=datum, origin_xy_m=origin, rotation_deg=rotation_deg,
                    threshold_ft=threshold_ft, name=name, description=description)

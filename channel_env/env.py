@@ -198,11 +198,7 @@ class ChannelSearchEnv(ParallelEnv):
             i = self._index[a]
             ob = m.onboard[i]
             ob.poll()
-            mates = []
-            for name, (_, x, y, _h) in ob.teammates.items():
-                f = int(m.geometry.xy_to_flat(x, y))
-                if f >= 0:
-                    mates.append(divmod(f, m.cols))
+            mates = [divmod(f, m.cols) for f in ob.teammate_cells]
             deciding = bool(m.deciding[i]) and not m.done
             vec = self._builder.build(ob.view, int(m.r[i]), int(m.c[i]), int(m.h[i]), m.t, deciding, mates)
             mask = m.action_mask(i) if deciding else np.array([0, 1, 0], dtype=np.int8)

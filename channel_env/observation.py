@@ -79,51 +79,67 @@ class ObservationBuilder:
         self.pad = self.W // 2
         self.wr = pooling_matrix(self.rows, self.S)
         self.wc = pooling_matrix(self.cols, self.S)
+        self._wr32 = self.wr.astype(np.float32)
+        self._wc32 = self.wc.astype(np.float32)
         self.size = N_CHANNELS * (self.W ** 2 + self.S ** 2) + N_VECTOR
         p = self.pad
         static = np.stack([geometry.navigable, geometry.start_mask, geometry.goal_mask]).astype(np.float32)
         self._static_pad = np.pad(static, ((0, 0), (p, p), (p, p)))
-        self._static_sum = np.einsum("sr,crk,tk->cst", self.wr, static, self.wc).astype(np.float32)
+        self._static_sum = self._pool(static)
         self._cache: dict[str, tuple] = {}
 
+    def _pool(self, maps: np.ndarray) -> np.ndarray:
+        return np.matmul(np.matmul(self.wr, maps), self.wc.T).astype(np.float32)
+
     def _belief_maps(self, view):
-        key = (view.version, int(view.sample_count.sum()))
+        """Padded window source (channels 0-5) and pooled summary (0-5), cached per vehicle."""
         c = self._cache.get(view.name)
-        if c is not None and c[0] == key:
-            return c[1], c[2]
-        thr = self.geometry.threshold_ft
+        p = self.pad
+        if c is None:
+            padded = np.zeros((6, self.rows + 2 * p, self.cols + 2 * p), dtype=np.float32)
+            padded[3:] = self._static_pad
+            summary = np.zeros((6, self.S, self.S), dtype=np.float32)
+            summary[3:] = self._static_sum
+            c = self._cache[view.name] = {"version": None, "count": None, "padded": padded,
+                                          "summary": summary}
         nav = self.geometry.navigable
-        with np.errstate(divide="ignore"):
+        inner = c["padded"][:, p:p + self.rows, p:p + self.cols]
+        if c["version"] != view.version:
+            thr = self.geometry.threshold_ft
             m = np.clip((view.mean - thr) / 10.0, *_LIMITS[0])
             v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *_LIMITS[1])
-        n = np.clip(np.log1p(view.sample_count) / 5.0, *_LIMITS[2])
-        dyn = np.where(nav, np.stack([m, v, n]), 0.0).astype(np.float32)
-        p = self.pad
-        padded = np.pad(dyn, ((0, 0), (p, p), (p, p)))
-        summ = np.einsum("sr,crk,tk->cst", self.wr, dyn, self.wc).astype(np.float32)
-        self._cache[view.name] = (key, padded, summ)
-        return padded, summ
+            inner[0] = np.where(nav, m, 0.0)
+            inner[1] = np.where(nav, v, 0.0)
+            c["summary"][:2] = self._pool(inner[:2])
+            c["version"] = view.version
+        total = view.n_samples
+        if c["count"] != total:
+            inner[2] = np.where(nav, np.clip(np.log1p(view.sample_count) / 5.0, *_LIMITS[2]), 0.0)
+            c["summary"][2] = self._pool(inner[2])
+            c["count"] = total
+        return c["padded"], c["summary"]
 
     def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,
               teammate_cells: list[tuple[int, int]]) -> np.ndarray:
         W, S = self.W, self.S
+        nw, ns = N_CHANNELS * W * W, N_CHANNELS * S * S
         out = np.empty(self.size, dtype=np.float32)
         padded, summ = self._belief_maps(view)
-        win = out[:N_CHANNELS * W * W].reshape(N_CHANNELS, W, W)
-        win[:3] = padded[:, row:row + W, col:col + W]
-        win[3:6] = self._static_pad[:, row:row + W, col:col + W]
+        win = out[:nw].reshape(N_CHANNELS, W, W)
+        win[:6] = padded[:, row:row + W, col:col + W]
         win[6] = 0.0
-        sm = out[N_CHANNELS * W * W:N_CHANNELS * (W * W + S * S)].reshape(N_CHANNELS, S, S)
-        sm[:3] = summ
-        sm[3:6] = self._static_sum
+        sm = out[nw:nw + ns].reshape(N_CHANNELS, S, S)
+        sm[:6] = summ
         sm[6] = 0.0
-        for (r, c) in teammate_cells:
-            dr, dc = r - row + self.pad, c - col + self.pad
-            if 0 <= dr < W and 0 <= dc < W:
-                win[6, dr, dc] = 1.0
-            sm[6] += np.outer(self.wr[:, r], self.wc[:, c]).astype(np.float32)
-        np.clip(sm[6], 0.0, 1.0, out=sm[6])
-        vec = out[N_CHANNELS * (W * W + S * S):]
+        if teammate_cells:
+            rs = [r for r, _ in teammate_cells]
+            cs = [c for _, c in teammate_cells]
+            for r, c in teammate_cells:
+                dr, dc = r - row + self.pad, c - col + self.pad
+                if 0 <= dr < W and 0 <= dc < W:
+                    win[6, dr, dc] = 1.0
+            np.clip(self._wr32[:, rs] @ self._wc32[:, cs].T, 0.0, 1.0, out=sm[6])
+        vec = out[nw + ns:]
         vec[:] = 0.0
         vec[heading] = 1.0
         vec[8] = row / max(self.rows - 1, 1)

@@ -29,13 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from channel_env import grid
-from channel_env.onboard import payloads
 from channel_env.onboard.estimators import make_estimator
 from channel_env.onboard.fusion import fusion_class
-
-
-#: Radio topic of the node reports (pose broadcasts, like MOOS NODE_REPORT).
-NAV_TOPIC = "nav"
 
 
 class BeliefView:
@@ -73,6 +68,11 @@ class BeliefView:
     @property
     def sample_count(self) -> np.ndarray:
         return self._a._count2d
+
+    @property
+    def n_samples(self) -> int:
+        """Own readings accepted so far (the sum of ``sample_count``)."""
+        return self._a.n_own
 
     @property
     def channel(self):
@@ -121,26 +121,36 @@ class OnboardAutonomy:
         self._min_interval = float(self.estimator.min_interval_s)
         self._last_accept = -np.inf
         self._count = np.zeros(geometry.n_cells, dtype=np.int64)
+        self.n_own = 0
         self._count2d = _ro(self._count.reshape(geometry.shape))
         self.teammates: dict[str, tuple[float, float, float, int]] = {}
+        self._teammate_flat: dict[str, int] = {}
+        self._heard_version = None
         self._publish()
         self.view = BeliefView(self)
 
     # ----------------------------------------------------------------- node reports
     def report_position(self, t: float, x_m: float, y_m: float, heading: int) -> None:
-        """Broadcast this vehicle's pose (the NODE_REPORT teammates see)."""
-        msg = payloads.pack({"t": float(t), "x": float(x_m), "y": float(y_m), "h": int(heading)},
-                            {"t": "f8", "x": "f4", "y": "f4", "h": "u1"})
-        self.radio.send(msg, NAV_TOPIC)
+        """Broadcast this vehicle's pose (a MOOS NODE_REPORT, outside the message codec)."""
+        self.radio.send_node_report(x_m, y_m, heading)
 
     def poll(self) -> None:
-        """Read the node reports that have arrived."""
-        for m in self.radio.receive(NAV_TOPIC):
-            try:
-                f = payloads.unpack(m.payload)
-                self.teammates[m.src] = (float(f["t"][0]), float(f["x"][0]), float(f["y"][0]), int(f["h"][0]))
-            except (KeyError, IndexError, ValueError):
-                continue
+        """Take in the node reports heard since the last poll (teammates' last-heard poses)."""
+        version = getattr(self.radio, "heard_version", None)
+        if version is not None and version == self._heard_version:
+            return
+        self._heard_version = version
+        heard = self.radio.node_reports()
+        for name, rep in heard.items():
+            old = self.teammates.get(name)
+            if old is None or old[0] != rep[0]:
+                self.teammates[name] = rep
+                self._teammate_flat[name] = self.geometry.point_to_flat(rep[1], rep[2])
+
+    @property
+    def teammate_cells(self) -> list[int]:
+        """Flat cell index of each teammate's last-heard position (on the grid only)."""
+        return [f for f in self._teammate_flat.values() if f >= 0]
 
     # ----------------------------------------------------------------- intake
     def add_soundings(self, t, x, y, depth_ft, confidence, flat_idx=None) -> int:
@@ -170,6 +180,7 @@ class OnboardAutonomy:
         if n == 0:
             return 0
         self._count += np.bincount(idx, minlength=self._count.size)
+        self.n_own += n
         xy = np.stack([x, y], axis=1)
         if hasattr(self.estimator, "add_cells"):
             self.estimator.add_cells(idx, d)

@@ -48,9 +48,16 @@ class Message:
     t_received: float = float("nan")
 
 
+_GOOD_NAMES: set[str] = set()
+
+
 def check_name(value: str, what: str) -> str:
+    if value in _GOOD_NAMES:
+        return value
     if not isinstance(value, str) or not _NAME.match(value):
         raise CodecError(f"{what} {value!r} is not a name of 1-64 characters [A-Za-z0-9_.-]")
+    if len(_GOOD_NAMES) < 4096:
+        _GOOD_NAMES.add(value)
     return value
 
 

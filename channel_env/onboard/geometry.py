@@ -66,6 +66,17 @@ class MapGeometry:
         a.flags.writeable = False
         return a
 
+    def point_to_flat(self, x: float, y: float) -> int:
+        """Scalar :meth:`xy_to_flat` (no numpy overhead)."""
+        (a, b), (c, d) = self._rot.tolist()
+        dx, dy = x - self.origin_xy_m[0], y - self.origin_xy_m[1]
+        u, v = dx * a + dy * c, dx * b + dy * d
+        col = math.floor(u / self.cell_size_m)
+        row = math.floor(-v / self.cell_size_m)
+        if 0 <= row < self.shape[0] and 0 <= col < self.shape[1]:
+            return row * self.shape[1] + col
+        return -1
+
     def xy_to_flat(self, x, y) -> np.ndarray:
         """Local metres -> flat cell index (int64); -1 outside the grid."""
         xy = np.stack([np.asarray(x, float), np.asarray(y, float)], axis=-1)

@@ -10,6 +10,9 @@ bridge gives the same interface over MOOS NODE_MESSAGEs. Payloads are bytes; the
   returned once.
 * ``wake_at(t)``: ask to be woken at simulated time ``t`` (ends an env step early when a policy asks).
 * ``now() -> float``: the current mission time in seconds.
+* ``send_node_report(x_m, y_m, heading)``: broadcast this vehicle's pose as a MOOS NODE_REPORT
+  (uFldNodeComms shares these natively, outside the message codec; same range rule).
+* ``node_reports() -> dict``: the last report heard from each teammate, name -> (t, x_m, y_m, heading).
 
 Version history
 * v0: first release.
@@ -38,3 +41,9 @@ class Radio(abc.ABC):
 
     @abc.abstractmethod
     def now(self) -> float: ...
+
+    @abc.abstractmethod
+    def send_node_report(self, x_m: float, y_m: float, heading: int) -> None: ...
+
+    @abc.abstractmethod
+    def node_reports(self) -> dict[str, tuple[float, float, float, int]]: ...

@@ -76,6 +76,8 @@ class Mission:
         self.distance_m = np.zeros(n)
         self.track: list[list[tuple[int, int]]] = [[(int(r), int(c))] for r, c in zip(self.r, self.c)]
         self._pending: list[tuple | None] = [None] * n
+        self._moves_version = 0
+        self._pos_cache: tuple = (None, None)
         self.medium = RadioMedium(self.names, self.positions, np.random.default_rng(s_radio), clock=self.now,
                                   comms_range_m=cfg["comms_range_m"], drop_prob=cfg["drop_prob"],
                                   latency_s=cfg["latency_s"], max_message_bytes=cfg["max_message_bytes"],
@@ -136,7 +138,16 @@ class Mission:
         return int(self.r[i] * self.cols + self.c[i])
 
     def positions(self, t: float | None = None) -> np.ndarray:
+        """Local (x, y) metres of every vehicle at time ``t`` (default now), on its straight move."""
         t = self.t if t is None else t
+        key = (t, self._moves_version)
+        if self._pos_cache[0] == key:
+            return self._pos_cache[1]
+        p = self._positions(t)
+        self._pos_cache = (key, p)
+        return p
+
+    def _positions(self, t: float) -> np.ndarray:
         a = self.centers[self.r * self.cols + self.c]
         b = self.centers[self.tr * self.cols + self.tc]
         dur = self.t_arr - self.t_dep
@@ -172,6 +183,7 @@ class Mission:
         self.t_dep[i] = self.t
         self.t_arr[i] = self.t + dur
         self.deciding[i] = False
+        self._moves_version += 1
         self._start_readings(i, dur)
         return was_illegal
 
@@ -244,6 +256,7 @@ class Mission:
         self.r[i], self.c[i] = self.tr[i], self.tc[i]
         self.t_dep[i] = self.t_arr[i] = self.t
         self.deciding[i] = True
+        self._moves_version += 1
         self.track[i].append((int(self.r[i]), int(self.c[i])))
         if self.cfg["node_reports"] and self.n > 1:
             self.onboard[i].report_position(self.t, *self.centers[self._flat(i)], int(self.h[i]))

@@ -28,7 +28,7 @@ from channel_env.onboard import codec
 from channel_env.onboard.radio import Radio
 
 _COUNTERS = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "dropped_range",
-             "dropped_random", "dropped_size", "garbled")
+             "dropped_random", "dropped_size", "garbled", "node_reports_sent", "node_report_bytes")
 
 
 class SimRadio(Radio):
@@ -42,6 +42,8 @@ class SimRadio(Radio):
         self.ready: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self.reassembler = codec.Reassembler()
         self.counts = dict.fromkeys(_COUNTERS, 0)
+        self.heard: dict[str, tuple[float, float, float, int]] = {}
+        self.heard_version = 0
 
     def send(self, payload: bytes, topic: str, dest: str | None = None) -> bool:
         return self.medium.send(self.index, payload, topic, dest)
@@ -64,6 +66,12 @@ class SimRadio(Radio):
 
     def now(self) -> float:
         return self.medium.now()
+
+    def send_node_report(self, x_m: float, y_m: float, heading: int) -> None:
+        self.medium.node_report(self.index, float(x_m), float(y_m), int(heading))
+
+    def node_reports(self) -> dict[str, tuple[float, float, float, int]]:
+        return self.heard
 
     def feed_raw(self, chunk: str, t: float) -> None:
         """Inject a raw wire chunk (tests of garbled traffic; the bridge path)."""
@@ -133,6 +141,31 @@ class RadioMedium:
             for c in chunks:
                 inbox.append((t + self.latency_s, t, c))
         return True
+
+    def node_report(self, i: int, x: float, y: float, heading: int) -> None:
+        """A NODE_REPORT from vehicle ``i``: every live teammate in range (and not dropped) hears it.
+
+        Counted apart from codec messages, at the length of the MOOS NODE_REPORT string it stands for.
+        """
+        if not self.alive[i]:
+            return
+        t = self.now()
+        src = self.radios[i]
+        hdg = heading * 45.0
+        report = f"NAME={self.names[i]},X={x:.2f},Y={y:.2f},HDG={hdg:.1f},SPD=0,TIME={t:.2f}"
+        src.counts["node_reports_sent"] += 1
+        src.counts["node_report_bytes"] += len(report)
+        p = self._positions(t)
+        d2 = ((p - p[i]) ** 2).sum(axis=1)
+        rep = (t + self.latency_s, x, y, heading)
+        for j in np.flatnonzero(d2 <= self.comms_range_m ** 2):
+            if j == i or not self.alive[j]:
+                continue
+            if self.drop_prob > 0 and self.rng.random() < self.drop_prob:
+                continue
+            r = self.radios[j]
+            r.heard[self.names[i]] = rep
+            r.heard_version += 1
 
     def deliver(self, j: int) -> None:
         """Move every chunk due by now into receiver ``j``'s reassembled queues."""

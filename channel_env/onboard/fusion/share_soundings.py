@@ -1,6 +1,7 @@
 """``share_soundings``: vehicles exchange raw accepted soundings, never re-fused estimates.
 
-Every ``share_period_s`` (default 10 s) a vehicle broadcasts the soundings it accepted since its last
+Every ``share_period_s`` (default: ``map_period_s``, so the readings of a period arrive just before
+the map epoch that uses them) a vehicle broadcasts the soundings it accepted since its last
 broadcast, each with an id (sender, sequence number); a receiver gives each id to its estimator
 once (duplicates are ignored), so no reading is counted twice. Soundings are not relayed: a dropped
 or out-of-range message is lost to that receiver, as in the field. Every ``map_period_s`` (default
@@ -10,7 +11,8 @@ Share and map times are whole multiples of their periods; at a map time the shar
 Topic: ``soundings``. Payload (see :mod:`~channel_env.onboard.payloads`): ``seq0`` (i8), ``t`` (f8),
 ``x``, ``y``, ``depth`` (f4).
 
-Arguments: ``share_period_s`` (float > 0), ``map_period_s`` (float > 0).
+Arguments: ``share_period_s`` (float > 0, default ``map_period_s``), ``map_period_s`` (float > 0,
+default 40).
 
 Version history
 * v0: first release.
@@ -33,7 +35,9 @@ class ShareSoundings(Fusion):
     name = "share_soundings"
 
     def __init__(self, owner, geometry, radio, estimator, *, n_vehicles=1, rng=None,
-                 share_period_s: float = 10.0, map_period_s: float = 40.0, **options):
+                 share_period_s: float | None = None, map_period_s: float = 40.0, **options):
+        if share_period_s is None:
+            share_period_s = map_period_s
         super().__init__(owner, geometry, radio, estimator, n_vehicles=n_vehicles, rng=rng, **options)
         for k, v in (("share_period_s", share_period_s), ("map_period_s", map_period_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

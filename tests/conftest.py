@@ -1,0 +1,43 @@
+"""Shared fixtures: small maps and cheap environment settings so the suite stays fast."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import channel_env
+
+
+def straight_map(rows: int = 15, cols: int = 10, channel=(4, 5), depth=23.0, flat=12.0,
+                 rotation_deg: float = 0.0) -> channel_env.Bathymetry:
+    """A non-square map (rows != cols) with one straight channel of the given columns."""
+    d = np.full((rows, cols), flat)
+    d[:, list(channel)] = depth
+    return channel_env.Bathymetry(d, 20.0, rotation_deg=rotation_deg, name="fixture-straight")
+
+
+def no_channel_map(rows: int = 12, cols: int = 8) -> channel_env.Bathymetry:
+    d = np.full((rows, cols), 12.0)
+    d[:, 3] = 23.0
+    d[rows // 2, 3] = 15.0  # a sill: no valid channel
+    return channel_env.Bathymetry(d, 20.0, name="fixture-blocked")
+
+
+@pytest.fixture
+def small_map():
+    return straight_map()
+
+
+@pytest.fixture
+def blocked_map():
+    return no_channel_map()
+
+
+def make_env(bathy=None, **cfg):
+    cfg.setdefault("estimator", "cell_kalman")
+    cfg.setdefault("n_vehicles", 3)
+    return channel_env.parallel_env(scenario=bathy if bathy is not None else straight_map(), **cfg)
+
+
+def random_actions(env, obs, rng):
+    return {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}

@@ -24,10 +24,10 @@ _LAZY = {
     "make_scenario": ("channel_env.scenarios", "make_scenario"),
     "lawnmower_time_s": ("channel_env.coverage", "lawnmower_time_s"),
     "load_bathymetry": ("channel_env.loaders", "load_bathymetry"),
-    "parallel_env": ("channel_env.env", "parallel_env"),
-    "env": ("channel_env.env", "env"),
-    "raw_env": ("channel_env.env", "raw_env"),
-    "ChannelSearchEnv": ("channel_env.env", "ChannelSearchEnv"),
+    "parallel_env": ("channel_env.channel_search", "parallel_env"),
+    "env": ("channel_env.channel_search", "env"),
+    "raw_env": ("channel_env.channel_search", "raw_env"),
+    "ChannelSearchEnv": ("channel_env.channel_search", "ChannelSearchEnv"),
     "default_config": ("channel_env.config", "default_config"),
 }
 
@@ -45,3 +45,6 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(__all__)
+
+#: Versioned public name, as PettingZoo's own environments (``pursuit_v5``).
+channel_search_v0 = importlib.import_module("channel_env.channel_search")

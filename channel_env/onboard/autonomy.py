@@ -186,7 +186,7 @@ class OnboardAutonomy:
             self.estimator.add_cells(idx, d)
         else:
             self.estimator.add(t, xy, d)
-        self.fusion.on_own_soundings(t, xy, d)
+        self.fusion.on_own_soundings(t, xy, d, idx)
         return n
 
     # ----------------------------------------------------------------- events
@@ -223,3 +223,16 @@ class OnboardAutonomy:
     @property
     def belief(self) -> BeliefView:
         return self.view
+
+    # Read-only views share memory with their arrays; pickle would copy them apart, so rebuild.
+    def __getstate__(self):
+        s = dict(self.__dict__)
+        for k in ("_count2d", "_mean2d", "_var2d"):
+            s.pop(k, None)
+        return s
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._count2d = _ro(self._count.reshape(self.geometry.shape))
+        self._mean2d = _ro(self._mean)
+        self._var2d = _ro(self._var)

@@ -37,8 +37,10 @@ class Fusion(abc.ABC):
         self.var = var
         self.stats = {"epochs": 0, "messages_used": 0}
 
-    def on_own_soundings(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray) -> None:
-        """Hook: the vehicle accepted these soundings of its own (already given to the estimator)."""
+    def on_own_soundings(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray,
+                         cells: np.ndarray | None = None) -> None:
+        """Hook: the vehicle accepted these soundings of its own (already given to the estimator);
+        ``cells`` are their flat cell indices."""
 
     @abc.abstractmethod
     def next_event_time(self) -> float: ...

@@ -8,8 +8,9 @@ or out-of-range message is lost to that receiver, as in the field. Every ``map_p
 40 s, the consensus period) the vehicle publishes its estimator's estimate as a new map epoch.
 Share and map times are whole multiples of their periods; at a map time the share goes first.
 
-Topic: ``soundings``. Payload (see :mod:`~channel_env.onboard.payloads`): ``seq0`` (i8), ``t`` (f8),
-``x``, ``y``, ``depth`` (f4).
+Topic: ``soundings``. Payload (see :mod:`~channel_env.onboard.payloads`): ``seq0`` (i8), ``t``, ``x``,
+``y``, ``depth`` (f4) and ``cell`` (u4, the flat cell index the sender assigned), 18 bytes a sounding;
+the receiver uses the sender's cell, so a reading on a cell boundary counts in the same cell for all.
 
 Arguments: ``share_period_s`` (float > 0, default ``map_period_s``), ``map_period_s`` (float > 0,
 default 40).
@@ -51,9 +52,11 @@ class ShareSoundings(Fusion):
         self._applied: dict[str, np.ndarray] = {}
         self.stats.update(soundings_received=0, duplicates=0)
 
-    def on_own_soundings(self, t, xy, depth_ft):
+    def on_own_soundings(self, t, xy, depth_ft, cells=None):
         if self.n_vehicles > 1 and len(t):
-            self._queue.append((np.asarray(t, float), np.asarray(xy, float), np.asarray(depth_ft, float)))
+            xy = np.asarray(xy, float)
+            cells = self.geometry.xy_to_flat(xy[:, 0], xy[:, 1]) if cells is None else np.asarray(cells)
+            self._queue.append((np.asarray(t, float), xy, np.asarray(depth_ft, float), cells))
 
     def next_event_time(self) -> float:
         return self._next_map if self.n_vehicles <= 1 else min(self._next_share, self._next_map)
@@ -68,9 +71,10 @@ class ShareSoundings(Fusion):
         tt = np.concatenate([q[0] for q in self._queue])
         xy = np.concatenate([q[1] for q in self._queue])
         dd = np.concatenate([q[2] for q in self._queue])
+        cc = np.concatenate([q[3] for q in self._queue])
         self._queue.clear()
-        msg = payloads.pack({"seq0": self._seq, "t": tt, "x": xy[:, 0], "y": xy[:, 1], "depth": dd},
-                            {"seq0": "i8", "t": "f8", "x": "f4", "y": "f4", "depth": "f4"})
+        msg = payloads.pack({"seq0": self._seq, "t": tt, "x": xy[:, 0], "y": xy[:, 1], "depth": dd, "cell": cc},
+                            {"seq0": "i8", "t": "f4", "x": "f4", "y": "f4", "depth": "f4", "cell": "u4"})
         self._seq += len(tt)
         self.radio.send(msg, TOPIC)
 
@@ -91,12 +95,12 @@ class ShareSoundings(Fusion):
         try:
             f = payloads.unpack(m.payload)
             seq0 = int(f["seq0"][0])
-            t, x, y, d = f["t"], f["x"], f["y"], f["depth"]
+            t, x, y, d, cell = f["t"], f["x"], f["y"], f["depth"], f["cell"].astype(np.int64)
         except (KeyError, IndexError, ValueError):
             self.stats["garbled"] = self.stats.get("garbled", 0) + 1
             return
         n = len(d)
-        if not (len(t) == len(x) == len(y) == n) or seq0 < 0:
+        if not (len(t) == len(x) == len(y) == len(cell) == n) or seq0 < 0 or (cell >= self.geometry.n_cells).any():
             self.stats["garbled"] = self.stats.get("garbled", 0) + 1
             return
         seen = self._applied.get(m.src, np.zeros(0, dtype=bool))
@@ -107,6 +111,10 @@ class ShareSoundings(Fusion):
         self._applied[m.src] = seen
         self.stats["duplicates"] += int(n - new.sum())
         if new.any():
-            self.estimator.add(t[new], np.stack([x[new], y[new]], 1).astype(float), d[new].astype(float))
+            if hasattr(self.estimator, "add_cells"):
+                self.estimator.add_cells(cell[new], d[new].astype(float))
+            else:
+                self.estimator.add(t[new].astype(float), np.stack([x[new], y[new]], 1).astype(float),
+                                   d[new].astype(float))
             self.stats["soundings_received"] += int(new.sum())
         self.stats["messages_used"] += 1

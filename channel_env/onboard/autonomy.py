@@ -83,6 +83,17 @@ class BeliefView:
         return dict(self._a.fusion.stats)
 
     @property
+    def pose(self) -> tuple[float, float, float, int]:
+        """This vehicle's own last navigation fix: (t, x_m, y_m, heading 0-7), as NAV_X/NAV_Y give it."""
+        return self._a.pose
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        """Grid cell ``(row, col)`` of :attr:`pose`."""
+        f = self._a.geometry.point_to_flat(self._a.pose[1], self._a.pose[2])
+        return divmod(f, self._a.geometry.shape[1])
+
+    @property
     def teammates(self) -> dict:
         """Last node report heard from each teammate: name -> (t, x_m, y_m, heading)."""
         return dict(self._a.teammates)
@@ -124,15 +135,18 @@ class OnboardAutonomy:
         self.n_own = 0
         self._count2d = _ro(self._count.reshape(geometry.shape))
         self.teammates: dict[str, tuple[float, float, float, int]] = {}
+        self.pose: tuple[float, float, float, int] = (0.0, float("nan"), float("nan"), 0)
         self._teammate_flat: dict[str, int] = {}
         self._heard_version = None
         self._publish()
         self.view = BeliefView(self)
 
     # ----------------------------------------------------------------- node reports
-    def report_position(self, t: float, x_m: float, y_m: float, heading: int) -> None:
-        """Broadcast this vehicle's pose (a MOOS NODE_REPORT, outside the message codec)."""
-        self.radio.send_node_report(x_m, y_m, heading)
+    def update_pose(self, t: float, x_m: float, y_m: float, heading: int, report: bool = True) -> None:
+        """A navigation fix of this vehicle (cell centre reached); broadcast it as a node report."""
+        self.pose = (float(t), float(x_m), float(y_m), int(heading))
+        if report:
+            self.radio.send_node_report(x_m, y_m, heading)
 
     def poll(self) -> None:
         """Take in the node reports heard since the last poll (teammates' last-heard poses)."""

@@ -74,6 +74,7 @@ class Mission:
         self.deciding = np.ones(n, dtype=bool)
         self.alive = np.ones(n, dtype=bool)
         self.distance_m = np.zeros(n)
+        self.time_in_cell = np.zeros((n, bathy.shape[0] * bathy.shape[1]))
         self.track: list[list[tuple[int, int]]] = [[(int(r), int(c))] for r, c in zip(self.r, self.c)]
         self._pending: list[tuple | None] = [None] * n
         self._moves_version = 0
@@ -96,9 +97,9 @@ class Mission:
         self.channel: list[tuple[int, int]] | None = None
         self.done = False
         self.truncated = False
-        if cfg["node_reports"] and n > 1:
-            for i in range(n):
-                self.onboard[i].report_position(0.0, *self.centers[self._flat(i)], int(self.h[i]))
+        report = bool(cfg["node_reports"] and n > 1)
+        for i in range(n):
+            self.onboard[i].update_pose(0.0, *self.centers[self._flat(i)], int(self.h[i]), report=report)
 
     # ----------------------------------------------------------------- poses
     def default_poses(self) -> list[tuple[int, int, int]]:
@@ -253,13 +254,16 @@ class Mission:
     def _arrive(self, i: int) -> None:
         self.flush(i)
         self.distance_m[i] += self.step_s * self.cfg["speed_mps"] * grid.HEADING_STEP[self.h[i]]
+        half = 0.5 * (self.t_arr[i] - self.t_dep[i])
+        self.time_in_cell[i, self._flat(i)] += half
+        self.time_in_cell[i, int(self.tr[i] * self.cols + self.tc[i])] += half
         self.r[i], self.c[i] = self.tr[i], self.tc[i]
         self.t_dep[i] = self.t_arr[i] = self.t
         self.deciding[i] = True
         self._moves_version += 1
         self.track[i].append((int(self.r[i]), int(self.c[i])))
-        if self.cfg["node_reports"] and self.n > 1:
-            self.onboard[i].report_position(self.t, *self.centers[self._flat(i)], int(self.h[i]))
+        self.onboard[i].update_pose(self.t, *self.centers[self._flat(i)], int(self.h[i]),
+                                    report=bool(self.cfg["node_reports"] and self.n > 1))
 
     def _run_events(self, t_ev: float, live) -> bool:
         """Onboard events at ``t_ev``; True when a channel report ended the mission."""
@@ -281,6 +285,18 @@ class Mission:
 
     def valid(self) -> bool:
         return self.channel is not None and self.bathy.is_valid_channel(self.channel, self.threshold_ft)
+
+    def time_in_cells_now(self) -> np.ndarray:
+        """(n, n_cells) seconds each vehicle has spent in each cell, including its current move."""
+        out = self.time_in_cell.copy()
+        for i in range(self.n):
+            if self.deciding[i] or self.t_arr[i] <= self.t_dep[i]:
+                continue
+            el = self.t - self.t_dep[i]
+            half = 0.5 * (self.t_arr[i] - self.t_dep[i])
+            out[i, self._flat(i)] += min(el, half)
+            out[i, int(self.tr[i] * self.cols + self.tc[i])] += max(0.0, el - half)
+        return out
 
     def distance_now(self) -> np.ndarray:
         """Distance run per vehicle up to now, including the part of the current move."""

@@ -1,0 +1,78 @@
+"""The scripted-policy interface: one decision-maker per vehicle, acting from its own state only.
+
+A :class:`VehiclePolicy` is built for one vehicle from a :class:`VehicleContext`: the vehicle's
+name and index, the team's names, the map geometry (no depths), the move rules, its own read-only
+onboard belief (``view``: mean, variance, version, own pose and cell, teammates' last node reports),
+its own radio (send / receive / wake_at / now) and a ``np.random.Generator``. Nothing else: no
+ground truth, no other vehicle's belief. The same object drives the hardware bridge.
+
+Each env step the team calls :meth:`VehiclePolicy.tick` on every vehicle (messages, timers), then
+:meth:`VehiclePolicy.act` on the vehicles that must decide, which returns 0 (ahead-left), 1 (ahead)
+or 2 (ahead-right), legal under ``obs["action_mask"]``.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import ClassVar
+
+import numpy as np
+
+from channel_env.kinematics import MoveTable
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class VehicleContext:
+    """What one vehicle's policy may use."""
+
+    name: str
+    index: int
+    names: tuple[str, ...]
+    geometry: object  # channel_env.onboard.MapGeometry
+    moves: MoveTable
+    view: object  # channel_env.onboard.BeliefView (own belief, read-only)
+    radio: object  # channel_env.onboard.Radio (own radio)
+    rng: np.random.Generator
+    speed_mps: float
+    max_time_s: float
+
+    @property
+    def n_vehicles(self) -> int:
+        return len(self.names)
+
+    @property
+    def threshold_ft(self) -> float:
+        return float(self.geometry.threshold_ft)
+
+    @property
+    def cell_time_s(self) -> float:
+        """Seconds for one straight move."""
+        return float(self.geometry.cell_size_m) / float(self.speed_mps)
+
+    def pose(self) -> tuple[int, int, int]:
+        """Own ``(row, col, heading)`` from the vehicle's navigation (onboard pose)."""
+        r, c = self.view.cell
+        return int(r), int(c), int(self.view.pose[3])
+
+
+class VehiclePolicy(abc.ABC):
+    """One vehicle's decision-maker."""
+
+    name: ClassVar[str] = "abstract"
+
+    def __init__(self, ctx: VehicleContext, **options):
+        if options:
+            raise TypeError(f"policy {self.name!r} got unknown option(s): {sorted(options)}")
+        self.ctx = ctx
+
+    def tick(self, obs: dict, t: float) -> None:
+        """Called every env step for every vehicle (read messages, run timers, ``wake_at``)."""
+        return None
+
+    @abc.abstractmethod
+    def act(self, obs: dict, t: float) -> int:
+        """The next move when this vehicle must decide; legal under ``obs["action_mask"]``."""

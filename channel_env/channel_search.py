@@ -141,6 +141,8 @@ class ChannelSearchEnv(ParallelEnv):
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
         obs = self._observe()
+        if self.render_mode == "human":
+            self.render()
         return obs, self._infos(final=False)
 
     def step(self, actions):

@@ -1,0 +1,199 @@
+"""``mdkc``: the paper's modified decentralized Kalman consensus (Alighanbari and How; eqs. 3-5).
+
+State = every cell's depth. Each vehicle's covariance is rebuilt as ``P = D^1/2 C D^1/2`` with
+``C_ab = exp(-ks |x_a - x_b|^2)`` over cell centres and ``D`` = diag(cell variances); only the depth and
+variance vectors travel, and only the diagonal of a fused covariance is kept.
+
+Timing (the authors'): a round at ``t0 = k * round_period_s`` (40, 80, ... s); ``n_iterations`` (default:
+the number of vehicles) iterations at ``t0 + i * iteration_gap_s`` (3 s). At iteration ``i``
+:meth:`send_phase` broadcasts the vehicle's current ``(z, var)`` (at ``i = 0`` its estimator's fresh
+estimate, taken then: Fast GPR runs one full estimate per round) and :meth:`receive_phase` fuses the
+fresh neighbour messages: the newest per sender of this round, at most ``max_age_s`` (6 s) old, each
+used once. After the last iteration the consensus is published as a new map epoch (returns True).
+
+Fusion of own ``z0, P0`` with fresh neighbours ``j``: ``S = sum_j inv(mu_j P_j)``,
+``s = sum_j inv(mu_j P_j)(z_j - z0)``, ``P_new = inv(inv(P0) + S)``, ``z_new = z0 + P_new s``.
+``mu_j`` = the number of fresh neighbour estimates ``j`` fused in its previous iteration (this round or
+the last; 1 before any), sent inside ``j``'s message. With ``iterate_on="consensus"`` (default, the
+implementation's) iteration ``i > 0`` fuses into the current consensus; with ``"own"`` the own term
+stays the round's own estimate. The solves are structured (see
+:mod:`~channel_env.onboard.fusion.kernel_precision`): ``z_new`` exact to a relative residual of
+1e-8; ``diag(P_new)`` from a block-tridiagonal truncation, <= 1e-4 relative (measured ~1e-5).
+
+Cut off: a round that ends with no fresh neighbour data publishes the own estimate; from the second
+such round in a row its variance is inflated by ``q * (rounds in a row - 1)`` (process noise
+``Q = q I``, q = 0.0005), so a vehicle out of range keeps its estimate with growing variance and
+rejoins cleanly (the count resets on the first round with neighbour data). A lone vehicle
+(``n_vehicles == 1``) just publishes its estimate each round, without Q.
+
+Frozen cells (Fast GPR): fused like any other cell (their small variance makes them dominate the
+fusion); the consensus never writes back into the estimator, so the estimator's frozen values stay.
+A vehicle whose estimator has no estimate yet (None) sends its current map (at first the prior).
+
+Message (topic ``mdkc``, via :mod:`~channel_env.onboard.payloads`): ``round`` (i4), ``it`` (i4), ``mu``
+(i4), ``z`` (f4 per cell, ft), ``var`` (f4 per cell, ft^2); the sender is the radio source. f4 halves
+the bytes of f8 and its 6e-8 relative rounding is far below the fusion's tolerance: for a 950-cell
+map the payload is 64 + 8 m = 7,664 bytes, about 10.7 kB on the wire (base64 plus chunk headers).
+
+Arguments: ``round_period_s`` (40), ``iteration_gap_s`` (3), ``n_iterations`` (None = n_vehicles),
+``max_age_s`` (6), ``q`` (0.0005), ``ks`` (None = the estimator's ``ks``, else 0.005 m^-2),
+``iterate_on`` ("consensus" | "own").
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from channel_env.onboard import payloads
+from channel_env.onboard.codec import CodecError
+from channel_env.onboard.fusion.base import Fusion
+from channel_env.onboard.fusion.kernel_precision import kernel_precision
+
+TOPIC = "mdkc"
+_EPS = 1e-9
+_DTYPES = {"round": "i4", "it": "i4", "mu": "i4", "z": "f4", "var": "f4"}
+
+
+class MDKC(Fusion):
+    name = "mdkc"
+
+    def __init__(self, owner, geometry, radio, estimator, *, n_vehicles=1, rng=None,
+                 round_period_s: float = 40.0, iteration_gap_s: float = 3.0, n_iterations: int | None = None,
+                 max_age_s: float = 6.0, q: float = 0.0005, ks: float | None = None,
+                 iterate_on: str = "consensus", **options):
+        super().__init__(owner, geometry, radio, estimator, n_vehicles=n_vehicles, rng=rng, **options)
+        for k, v in (("round_period_s", round_period_s), ("iteration_gap_s", iteration_gap_s),
+                     ("max_age_s", max_age_s)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{k} must be a positive number of seconds, got {v!r}")
+        if iterate_on not in ("consensus", "own"):
+            raise ValueError(f"iterate_on must be 'consensus' or 'own', got {iterate_on!r}")
+        n_it = self.n_vehicles if n_iterations is None else int(n_iterations)
+        if n_it < 1 or (n_it - 1) * iteration_gap_s >= round_period_s:
+            raise ValueError(f"{n_it} iterations {iteration_gap_s} s apart do not fit a {round_period_s} s round")
+        if not q >= 0:
+            raise ValueError(f"q must be >= 0, got {q}")
+        self.round_period_s = float(round_period_s)
+        self.iteration_gap_s = float(iteration_gap_s)
+        self.n_iterations = n_it
+        self.max_age_s = float(max_age_s)
+        self.q = float(q)
+        self.ks = float(ks if ks is not None else getattr(estimator, "ks", 0.005))
+        self.iterate_on = iterate_on
+        self._kp = None
+        self._round = 1
+        self._it = 0
+        self._mu = 1                      # fresh neighbours fused in my previous iteration (>= 1)
+        self._fresh_this_round = 0
+        self._cutoff_rounds = 0
+        self._own = None                  # (z, var) of the round's own estimate
+        self._z = self._v = None          # current consensus
+        self._latest: dict[str, dict] = {}
+        self.stats.update(fusions=0, messages_sent=0, stale=0, garbled=0, bytes_payload=0)
+
+    @property
+    def kp(self):
+        if self._kp is None:
+            g = self.geometry
+            self._kp = kernel_precision(tuple(g.shape), g.cell_size_m, self.ks)
+        return self._kp
+
+    # ------------------------------------------------------------------ schedule
+    def _time(self, rnd: int, it: int) -> float:
+        return rnd * self.round_period_s + it * self.iteration_gap_s
+
+    def next_event_time(self) -> float:
+        return self._time(self._round, self._it)
+
+    def _due(self, t: float) -> bool:
+        return t + _EPS >= self._time(self._round, self._it)
+
+    # ------------------------------------------------------------------ phases
+    def send_phase(self, t: float) -> None:
+        if not self._due(t):
+            return
+        if self._it == 0:
+            est = self.estimator.estimate(t)
+            if est is None:
+                est = (self.mean, self.var)
+            z = np.asarray(est[0], float).copy()
+            v = np.maximum(np.asarray(est[1], float), 1e-12)
+            self._own = (z, v)
+            self._z, self._v = z.copy(), v.copy()
+            self._fresh_this_round = 0
+        if self.n_vehicles <= 1:
+            return
+        msg = payloads.pack({"round": self._round, "it": self._it, "mu": max(1, self._mu),
+                             "z": self._z, "var": self._v}, _DTYPES)
+        self.stats["messages_sent"] += 1
+        self.stats["bytes_payload"] += len(msg)
+        self.radio.send(msg, TOPIC)
+
+    def receive_phase(self, t: float) -> bool:
+        if not self._due(t):
+            return False
+        if self._own is None:             # receive without send at a due time: take the estimate now
+            self.send_phase(t)
+        fresh = self._collect(t) if self.n_vehicles > 1 else []
+        if fresh:
+            if self.iterate_on == "own":
+                z0, v0 = self._own
+            else:
+                z0, v0 = self._z, self._v
+            zs = np.vstack([z0] + [f["z"].astype(float) for f in fresh])
+            vs = np.vstack([v0] + [np.maximum(f["var"].astype(float), 1e-12) for f in fresh])
+            w = np.array([1.0] + [1.0 / max(1, int(f["mu"][0])) for f in fresh])
+            self._z, self._v = self.kp.fuse(zs, vs, w, rtol=1e-8)
+            self._fresh_this_round += len(fresh)
+            self.stats["fusions"] += 1
+            self.stats["messages_used"] += len(fresh)
+        self._mu = max(1, len(fresh))
+        self._it += 1
+        if self._it < self.n_iterations:
+            return False
+        # Round ends: publish.
+        if self._fresh_this_round == 0:
+            z, v = self._own
+            if self.n_vehicles > 1:
+                self._cutoff_rounds += 1
+                v = v + self.q * (self._cutoff_rounds - 1)
+            self.mean, self.var = z.copy(), v.copy()
+        else:
+            self._cutoff_rounds = 0
+            self.mean, self.var = self._z.copy(), self._v.copy()
+        self._round += 1
+        while self._time(self._round, 0) <= t + _EPS:   # skipped rounds (a long step) are dropped
+            self._round += 1
+        self._it = 0
+        self._own = None
+        self.stats["epochs"] += 1
+        return True
+
+    def _collect(self, t: float) -> list[dict]:
+        for m in self.radio.receive(TOPIC):
+            try:
+                f = payloads.unpack(m.payload)
+                ok = (f["z"].size == self.geometry.n_cells and f["var"].size == self.geometry.n_cells
+                      and f["round"].size == 1 and f["mu"].size == 1)
+            except (CodecError, KeyError):
+                ok = False
+            if not ok or not (np.all(np.isfinite(f["z"])) and np.all(f["var"] > 0)):
+                self.stats["garbled"] += 1
+                continue
+            f["t_sent"] = m.t_sent
+            self._latest[m.src] = f
+        fresh = []
+        for src in sorted(self._latest):
+            f = self._latest[src]
+            t_sent = f["t_sent"] if math.isfinite(f["t_sent"]) else t
+            if int(f["round"][0]) == self._round and t - t_sent <= self.max_age_s + _EPS:
+                fresh.append(f)
+            else:
+                self.stats["stale"] += 1
+        self._latest.clear()              # each message is used once
+        return fresh

@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+from utils_tracks import boustrophedon, soundings, thin_half_second
+
+import channel_env
+from channel_env import grid
+from channel_env.onboard.estimators.exact_gp import ExactGP
+from channel_env.onboard.geometry import MapGeometry
+
+
+@pytest.fixture(scope="module")
+def small():
+    b = channel_env.make_scenario("test-straight")
+    return b, MapGeometry.from_bathymetry(b)
+
+
+def test_matches_sklearn(small):
+    sk = pytest.importorskip("sklearn.gaussian_process")
+    from sklearn.gaussian_process.kernels import RBF
+    b, g = small
+    rng = np.random.default_rng(3)
+    est = ExactGP(g, ks=0.005)
+    idx = rng.integers(0, g.n_cells, 300)
+    xy = g.centers_xy[idx] + rng.uniform(-3, 3, (300, 2))
+    est.add(np.arange(300.0), xy, rng.normal(15, 4, 300))
+    mean, var = est.estimate(0.0)
+    cells, y, nv = est.binned()
+    gpr = sk.GaussianProcessRegressor(kernel=RBF(length_scale=1 / np.sqrt(2 * 0.005)), alpha=nv,
+                                      optimizer=None, normalize_y=False)
+    gpr.fit(g.centers_xy[cells], y)
+    m2, s2 = gpr.predict(g.centers_xy, return_std=True)
+    assert np.abs(mean - m2).max() < 1e-6
+    assert np.abs(var - s2 ** 2).max() < 1e-6
+
+
+def test_full_pass_finds_true_channel(small):
+    b, g = small
+    t, xy = boustrophedon(g)
+    d, _ = soundings(b, g, xy, np.random.default_rng(0))
+    t, xy, d = thin_half_second(t, xy, d)
+    est = ExactGP(g)
+    est.add(t, xy, d)
+    mean, var = est.estimate(t[-1])
+    m2 = mean.reshape(g.shape)
+    path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
+    assert path is not None and b.is_valid_channel(path)
+    deep = b.depth_ft > g.threshold_ft + 1
+    assert (m2[deep] >= g.threshold_ft).all()
+
+
+def test_none_before_data_and_cache(small):
+    _, g = small
+    est = ExactGP(g)
+    assert est.estimate(0.0) is None
+    est.add([0.0], g.centers_xy[:1], [10.0])
+    a = est.estimate(1.0)
+    b2 = est.estimate(2.0)
+    assert np.array_equal(a[0], b2[0])

@@ -1,0 +1,142 @@
+import numpy as np
+import pytest
+
+from channel_env.onboard import payloads
+from channel_env.onboard.fusion.kernel_precision import dense_fuse, kernel_precision
+from channel_env.onboard.fusion.mdkc import MDKC
+from channel_env.onboard.geometry import MapGeometry
+from channel_env.sim.radio import RadioMedium
+
+
+def _geo(shape=(9, 6), rot=20.0):
+    nav = np.ones(shape, bool)
+    s = np.zeros(shape, bool)
+    s[0] = True
+    gl = np.zeros(shape, bool)
+    gl[-1] = True
+    return MapGeometry(shape, 20.0, nav, s, gl, 20.0, rotation_deg=rot)
+
+
+class FixedEstimator:
+    ks = 0.005
+
+    def __init__(self, geometry, z, v):
+        self.geometry, self.z, self.v = geometry, np.asarray(z, float), np.asarray(v, float)
+        m = geometry.n_cells
+        self.prior = (np.zeros(m), np.ones(m))
+
+    def estimate(self, t):
+        return self.z.copy(), self.v.copy()
+
+
+class World:
+    def __init__(self, geo, zs, vs, pos, comms_range_m=5000.0):
+        self.t = 0.0
+        self.pos = np.asarray(pos, float)
+        names = [f"usv_{i}" for i in range(len(zs))]
+        self.medium = RadioMedium(names, lambda t: self.pos, np.random.default_rng(0), clock=lambda: self.t,
+                                  comms_range_m=comms_range_m)
+        self.f = [MDKC(n, geo, self.medium.radios[i], FixedEstimator(geo, zs[i], vs[i]), n_vehicles=len(zs))
+                  for i, n in enumerate(names)]
+
+    def step(self):
+        self.t = min(f.next_event_time() for f in self.f)
+        for f in self.f:
+            f.send_phase(self.t)
+        return [f.receive_phase(self.t) for f in self.f]
+
+
+@pytest.mark.parametrize("ks", [0.005, 0.0065])
+def test_structured_fusion_matches_dense(ks):
+    g = _geo((12, 7))
+    rng = np.random.default_rng(1)
+    xy = g.centers_xy
+    C = np.exp(-ks * ((xy[:, None] - xy[None]) ** 2).sum(-1))
+    z = rng.normal(12, 4, (4, g.n_cells))
+    v = np.exp(rng.uniform(np.log(0.004), 0, (4, g.n_cells)))
+    w = np.array([1, 1 / 3, 1 / 2, 1.0])
+    z1, v1 = kernel_precision(g.shape, 20.0, ks).fuse(z, v, w, rtol=1e-8)
+    z2, v2 = dense_fuse(C, z, v, w)
+    assert np.abs(z1 - z2).max() <= 1e-4
+    assert np.abs(v1 / v2 - 1).max() <= 1e-4
+
+
+def test_spread_shrinks_by_factor_three_per_iteration():
+    g = _geo()
+    rng = np.random.default_rng(2)
+    m = g.n_cells
+    zs = rng.normal(10, 3, (4, m))
+    vs = np.tile(np.exp(rng.uniform(-4, 0, m)), (4, 1))
+    w = World(g, zs, vs, np.zeros((4, 2)))
+    for _ in range(4):                     # round 1: mu = 1 at iteration 0
+        w.step()
+    spreads = []
+    for _ in range(4):                     # round 2: mu = 3 carried from round 1
+        zcur = np.array([f._z for f in w.f]) if spreads else zs
+        spreads.append(np.abs(zcur - zcur.mean(0)).max())
+        w.step()
+    zfin = np.array([f.mean for f in w.f])
+    final = np.abs(zfin - zfin.mean(0)).max()
+    s0 = np.abs(zs - zs.mean(0)).max()
+    assert final <= s0 / 81 * (1 + 1e-6)
+    assert np.allclose(zfin.mean(0), zs.mean(0), atol=1e-6)
+    ratios = np.array(spreads[1:] + [final]) / np.array(spreads)
+    assert np.allclose(ratios, 1 / 3, rtol=1e-5)
+
+
+def test_line_graph_unbiased():
+    g = _geo((6, 5))
+    m = g.n_cells
+    zs = np.array([np.full(m, a) for a in (0.0, 0.0, 12.0)])
+    vs = np.full((3, m), 0.05)
+    # a line: 0 - 1 - 2 (0 and 2 out of each other's range)
+    w = World(g, zs, vs, [[0, 0], [900, 0], [1800, 0]], comms_range_m=1000.0)
+    for f in w.f:
+        f.n_iterations = 12
+    for _ in range(24):
+        w.step()
+    zfin = np.array([f.mean for f in w.f])
+    assert np.abs(zfin - 4.0).max() < 0.05          # the unweighted average, not the hub's view
+
+
+def test_cut_off_vehicle_keeps_estimate_then_rejoins():
+    g = _geo((6, 5))
+    m = g.n_cells
+    zs = np.array([np.full(m, 5.0), np.full(m, 7.0), np.full(m, 30.0)])
+    vs = np.full((3, m), 0.05)
+    w = World(g, zs, vs, [[0, 0], [10, 0], [99999, 0]], comms_range_m=1000.0)
+    variances = []
+    for _ in range(3):
+        for _ in range(3):
+            w.step()
+        assert np.allclose(w.f[2].mean, 30.0)
+        variances.append(w.f[2].var.mean())
+    assert variances[0] == pytest.approx(0.05)
+    assert np.all(np.diff(variances) == pytest.approx(0.0005))
+    w.pos[2] = [20, 0]
+    for _ in range(3):
+        w.step()
+    assert w.f[2]._cutoff_rounds == 0
+    assert np.abs(w.f[2].mean - 14.0).max() < 1.0
+    assert w.f[2].var.mean() < 0.05
+
+
+def test_message_format_and_bytes():
+    g = _geo()
+    w = World(g, np.zeros((2, g.n_cells)), np.ones((2, g.n_cells)), np.zeros((2, 2)))
+    w.t = 40.0
+    w.f[0].send_phase(40.0)
+    msg = w.medium.radios[1].receive("mdkc")[0]
+    f = payloads.unpack(msg.payload)
+    assert msg.src == "usv_0" and f["z"].dtype == np.float32 and f["var"].size == g.n_cells
+    assert int(f["round"][0]) == 1 and int(f["it"][0]) == 0 and int(f["mu"][0]) == 1
+    assert len(msg.payload) == 64 + 8 * g.n_cells
+
+
+def test_single_vehicle_publishes_own_estimate():
+    g = _geo()
+    w = World(g, [np.full(g.n_cells, 3.0)], [np.full(g.n_cells, 0.2)], np.zeros((1, 2)))
+    assert w.f[0].next_event_time() == 40.0
+    assert w.step() == [True]
+    assert np.allclose(w.f[0].mean, 3.0) and np.allclose(w.f[0].var, 0.2)
+    assert w.f[0].next_event_time() == 80.0

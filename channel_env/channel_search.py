@@ -202,7 +202,8 @@ class ChannelSearchEnv(ParallelEnv):
             ob.poll()
             mates = [divmod(f, m.cols) for f in ob.teammate_cells]
             deciding = bool(m.deciding[i]) and not m.done
-            vec = self._builder.build(ob.view, int(m.r[i]), int(m.c[i]), int(m.h[i]), m.t, deciding, mates)
+            (r, c), h = ob.pose_cell, ob.pose[3]  # the vehicle's own navigation, as the bridge has it
+            vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates)
             mask = m.action_mask(i) if deciding else np.array([0, 1, 0], dtype=np.int8)
             out[a] = {"observation": vec, "action_mask": mask}
             self._last_obs[a] = vec

@@ -89,9 +89,8 @@ class BeliefView:
 
     @property
     def cell(self) -> tuple[int, int]:
-        """Grid cell ``(row, col)`` of :attr:`pose`."""
-        f = self._a.geometry.point_to_flat(self._a.pose[1], self._a.pose[2])
-        return divmod(f, self._a.geometry.shape[1])
+        """Grid cell ``(row, col)`` of :attr:`pose` (``(-1, -1)`` off the grid)."""
+        return self._a.pose_cell
 
     @property
     def teammates(self) -> dict:
@@ -136,6 +135,7 @@ class OnboardAutonomy:
         self._count2d = _ro(self._count.reshape(geometry.shape))
         self.teammates: dict[str, tuple[float, float, float, int]] = {}
         self.pose: tuple[float, float, float, int] = (0.0, float("nan"), float("nan"), 0)
+        self.pose_cell: tuple[int, int] = (-1, -1)
         self._teammate_flat: dict[str, int] = {}
         self._heard_version = None
         self._publish()
@@ -145,6 +145,8 @@ class OnboardAutonomy:
     def update_pose(self, t: float, x_m: float, y_m: float, heading: int, report: bool = True) -> None:
         """A navigation fix of this vehicle (cell centre reached); broadcast it as a node report."""
         self.pose = (float(t), float(x_m), float(y_m), int(heading))
+        f = self.geometry.point_to_flat(self.pose[1], self.pose[2])
+        self.pose_cell = divmod(f, self.geometry.shape[1]) if f >= 0 else (-1, -1)
         if report:
             self.radio.send_node_report(x_m, y_m, heading)
 

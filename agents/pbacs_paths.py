@@ -1,0 +1,410 @@
+"""PBACS geometry: obstacle map, candidate paths, direction choice, sweep lines, path following.
+
+Pure functions of a vehicle's own belief and the map geometry (no depths of the truth), used by
+:class:`agents.pbacs.PBACSPolicy`:
+
+* :func:`variance_threshold`: ``s_th = s_min + eta (s_max - s_min)`` over the navigable cells.
+* :func:`obstacle_map`: shallow (mean < threshold) AND variance < ``s_th``; plus the ``border_cells``
+  end cells at each side of the start edge and of the goal edge; plus the cells of other vehicles'
+  paths given.
+* :func:`candidate_path`: the multi-start multi-goal A* (``channel_env.grid.shortest_path``) over the
+  free navigable cells; a path runs from a start cell (index 0) to a goal cell (index -1).
+* :func:`path_cost` (distance to the nearest segment), :func:`closest_vertex`,
+  :func:`choose_direction` (unexplored end first, else the larger discounted variance
+  ``sum_k var_k 0.5^k``), :func:`traversal` (enter, go to one end, come back over the other part).
+* :func:`sweep_lines`: the exploratory sweep's line for each vehicle.
+* :class:`RoutePlanner` / :class:`Follower`: heading-constrained routes over ``(cell, heading)``
+  states with the env's :class:`~channel_env.kinematics.MoveTable`, and cell-by-cell following of a
+  cell sequence through legal actions only.
+
+Options (arguments): ``eta`` (0.33), ``border_cells`` (2), ``discount`` (0.5).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import weakref
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from channel_env import grid
+from channel_env.grid import HEADING_OFFSETS, HEADING_STEP
+
+ETA = 0.33
+BORDER_CELLS = 2
+DISCOUNT = 0.5
+
+
+# --------------------------------------------------------------------------- obstacle map
+def variance_threshold(var: np.ndarray, navigable: np.ndarray, eta: float = ETA) -> float:
+    """``s_min + eta (s_max - s_min)`` over the navigable cells (eq. 6 of the paper)."""
+    v = np.asarray(var, dtype=float)[np.asarray(navigable, dtype=bool)]
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return 0.0
+    lo, hi = float(v.min()), float(v.max())
+    return lo + float(eta) * (hi - lo)
+
+
+def edge_cells(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Cells of an edge mask ordered along the edge (by column, then row)."""
+    cells = np.argwhere(np.asarray(mask, dtype=bool))
+    order = np.lexsort((cells[:, 0], cells[:, 1]))
+    return [(int(r), int(c)) for r, c in cells[order]]
+
+
+def border_mask(geometry, n: int = BORDER_CELLS) -> np.ndarray:
+    """The ``n`` end cells at each side of the start edge and of the goal edge."""
+    out = np.zeros(geometry.shape, dtype=bool)
+    if n <= 0:
+        return out
+    for m in (geometry.start_mask & geometry.navigable, geometry.goal_mask & geometry.navigable):
+        cells = edge_cells(m)
+        for r, c in cells[:n] + cells[-n:]:
+            out[r, c] = True
+    return out
+
+
+def obstacle_map(mean, var, geometry, *, eta: float = ETA, border_cells: int = BORDER_CELLS,
+                 other_paths=(), threshold_ft: float | None = None) -> tuple[np.ndarray, float]:
+    """``(obstacles, s_th)``: the proposal obstacle mask (bool, grid shape) and the variance threshold.
+
+    ``other_paths``: iterables of flat cell indices (other vehicles' proposals / held paths).
+    Non-navigable cells are not marked (the A* never enters them anyway).
+    """
+    thr = float(geometry.threshold_ft if threshold_ft is None else threshold_ft)
+    mean = np.asarray(mean, dtype=float)
+    var = np.asarray(var, dtype=float)
+    s_th = variance_threshold(var, geometry.navigable, eta)
+    obst = (mean < thr) & (var < s_th)
+    obst |= border_mask(geometry, border_cells)
+    flat = obst.reshape(-1)
+    for p in other_paths:
+        idx = np.asarray(list(p), dtype=np.int64)
+        if idx.size:
+            flat[idx] = True
+    obst &= geometry.navigable
+    return obst, s_th
+
+
+def candidate_path(obstacles: np.ndarray, geometry) -> list[tuple[int, int]] | None:
+    """Shortest free path from any start cell to any goal cell (A* of the paper), or None."""
+    free = geometry.navigable & ~obstacles
+    return grid.shortest_path(free, geometry.start_mask, geometry.goal_mask)
+
+
+def crosses(path, obstacles: np.ndarray) -> bool:
+    """True when some cell of ``path`` (cells) is an obstacle."""
+    if not path:
+        return False
+    p = np.asarray(path, dtype=np.int64)
+    return bool(obstacles[p[:, 0], p[:, 1]].any())
+
+
+def polyline_length(path) -> float:
+    """Length of the path through its cell centres, in cells."""
+    return grid.path_length_cells(list(path))
+
+
+def n_vertices(path) -> int:
+    """Waypoints of the path once collinear runs are merged: the two ends plus every turn."""
+    if len(path) <= 2:
+        return len(path)
+    d = np.diff(np.asarray(path, dtype=np.int64), axis=0)
+    turns = np.any(d[1:] != d[:-1], axis=1)
+    return 2 + int(turns.sum())
+
+
+def to_flat(path, cols: int) -> tuple[int, ...]:
+    return tuple(int(r) * cols + int(c) for r, c in path)
+
+
+def to_cells(flat, cols: int) -> list[tuple[int, int]]:
+    return [divmod(int(f), cols) for f in flat]
+
+
+# --------------------------------------------------------------------------- cost and direction
+def path_cost(pos, path, cell_size_m: float = 1.0) -> float:
+    """Euclidean distance from ``pos`` (row, col) to the nearest segment of the path, in metres."""
+    p = np.asarray(path, dtype=float).reshape(-1, 2)
+    x = np.asarray(pos, dtype=float)
+    if len(p) == 1:
+        return float(np.hypot(*(p[0] - x)) * cell_size_m)
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    t = np.clip(((x - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return float(np.sqrt(((q - x) ** 2).sum(1)).min() * cell_size_m)
+
+
+def closest_vertex(pos, path) -> int:
+    """Index of the path cell nearest to ``pos`` (the first on ties)."""
+    p = np.asarray(path, dtype=float).reshape(-1, 2)
+    return int(np.argmin(((p - np.asarray(pos, dtype=float)) ** 2).sum(1)))
+
+
+def discounted_variance(path, a: int, step: int, var: np.ndarray, discount: float = DISCOUNT) -> float:
+    """``sum_k var_k discount^k`` over the cells after vertex ``a`` in direction ``step`` (+1 / -1)."""
+    idx = range(a + step, len(path) if step > 0 else -1, step)
+    return float(sum(var[path[i][0], path[i][1]] * discount ** k for k, i in enumerate(idx)))
+
+
+def choose_direction(path, a: int, var: np.ndarray, s_th: float, discount: float = DISCOUNT) -> int:
+    """+1 (toward the goal end) or -1 (toward the start end) from vertex ``a``.
+
+    First toward an end whose cell is still unexplored (variance > ``s_th``) when exactly one is;
+    otherwise toward the side with the larger discounted variance sum; ties go toward the goal.
+    At an end vertex the only direction is away from it.
+    """
+    n = len(path)
+    if n <= 1 or a == 0:
+        return 1
+    if a == n - 1:
+        return -1
+    s0 = var[path[0][0], path[0][1]] > s_th
+    g0 = var[path[-1][0], path[-1][1]] > s_th
+    if s0 != g0:
+        return -1 if s0 else 1
+    fwd = discounted_variance(path, a, 1, var, discount)
+    back = discounted_variance(path, a, -1, var, discount)
+    return -1 if back > fwd else 1
+
+
+def traversal(path, a: int, direction: int) -> list[list[tuple[int, int]]]:
+    """The two legs: from vertex ``a`` to the end in ``direction``, then back over the other part."""
+    path = [tuple(map(int, c)) for c in path]
+    if direction > 0:
+        return [path[a:], path[:a][::-1]]
+    return [path[:a + 1][::-1], path[a + 1:]]
+
+
+# --------------------------------------------------------------------------- sweep
+def sweep_line(geometry, frac: float) -> list[tuple[int, int]]:
+    """Cells of the line at fraction ``frac`` of the way from the start edge (0) to the goal edge (1).
+
+    One cell per column, in column order: the start edge's outermost start cell (``frac`` 0), the goal
+    edge's outermost goal cell (1), else the row ``frac`` of the way between them (on a tilted
+    bounding-box grid the edges are staircases, and one cell per column keeps the line drivable).
+    """
+    nav = geometry.navigable
+    out = []
+    for c in range(geometry.shape[1]):
+        top = np.flatnonzero(geometry.start_mask[:, c] & nav[:, c])
+        bot = np.flatnonzero(geometry.goal_mask[:, c] & nav[:, c])
+        if frac <= 0.0 and top.size:
+            r = int(top.min())
+        elif frac >= 1.0 and bot.size:
+            r = int(bot.max())
+        elif top.size and bot.size and 0.0 < frac < 1.0:
+            r = int(round(top.min() + frac * (bot.max() - top.min())))
+        else:
+            continue
+        if nav[r, c]:
+            out.append((r, c))
+    return out
+
+
+def sweep_fraction(index: int, n_vehicles: int) -> float:
+    """Where vehicle ``index`` sweeps: 1 vehicle the start edge; vehicle 0 the start edge and vehicle 1
+    the goal edge; vehicles 2.. equally spaced lines in between (``k / (n - 1)``, k = 1 .. n - 2)."""
+    if index == 0 or n_vehicles <= 1:
+        return 0.0
+    if index == 1:
+        return 1.0
+    return (index - 1) / (n_vehicles - 1)
+
+
+def sweep_lines(geometry, n_vehicles: int) -> list[list[tuple[int, int]]]:
+    return [sweep_line(geometry, sweep_fraction(i, n_vehicles)) for i in range(n_vehicles)]
+
+
+# --------------------------------------------------------------------------- routes
+class RoutePlanner:
+    """Shortest heading-constrained routes over ``(cell, heading)`` states of a MoveTable.
+
+    State ``s = flat_cell * 8 + heading``; an edge per legal action (to the state the move leads to),
+    weighted by its length in cells. :meth:`chain_cost_to_go` gives, for every state, the least cost
+    of visiting a short window of cells in order (backward Dijkstras from a super-source whose edges
+    carry the cost still to come); :meth:`best_action` picks the legal action minimizing step +
+    cost-to-go. One planner is shared by every vehicle of a MoveTable.
+    """
+
+    _shared: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+    EPS = 1e-6
+    BIG = 1e12
+    LIMIT = 1e11
+
+    @classmethod
+    def for_moves(cls, moves) -> RoutePlanner:
+        p = cls._shared.get(moves)
+        if p is None:
+            p = cls._shared[moves] = cls(moves)
+        return p
+
+    def __init__(self, moves, cache_size: int = 64):
+        self.moves = moves
+        rows, cols = moves.shape
+        self.cols = cols
+        nh = np.asarray(moves.next_heading, dtype=np.int64)  # (rows, cols, 8, 3)
+        r, c, d, a = np.nonzero(nh >= 0)
+        h = nh[r, c, d, a]
+        r2, c2 = r + HEADING_OFFSETS[h, 0], c + HEADING_OFFSETS[h, 1]
+        src = (r * cols + c) * 8 + d
+        dst = (r2 * cols + c2) * 8 + h
+        self.n = n = rows * cols * 8
+        # reversed graph (distances *to* goals) plus a super-source row with an edge to every state;
+        # a query sets the weights of its goal states' edges (the rest stay BIG, beyond any limit)
+        rev = csr_matrix((HEADING_STEP[h], (dst, src)), shape=(n, n))
+        self._row0 = rev.nnz
+        data = np.concatenate([rev.data, np.full(n, self.BIG)])
+        indices = np.concatenate([rev.indices, np.arange(n)]).astype(np.int32)
+        indptr = np.concatenate([rev.indptr, [rev.nnz + n]]).astype(np.int32)
+        self._graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+        self._cache: collections.OrderedDict = collections.OrderedDict()
+        self._cache_size = int(cache_size)
+
+    def _states(self, cell) -> np.ndarray:
+        return (int(cell[0]) * self.cols + int(cell[1])) * 8 + np.arange(8)
+
+    def _dijkstra(self, goals: np.ndarray, offsets: np.ndarray, limit: float) -> np.ndarray:
+        """Least ``offset[g] + route(s -> g)`` over goal states ``g``, for every state ``s``."""
+        ok = np.isfinite(offsets)
+        goals, offsets = goals[ok], offsets[ok]
+        if goals.size == 0:
+            return np.full(self.n, np.inf)
+        data = self._graph.data
+        data[self._row0 + goals] = offsets + self.EPS
+        try:
+            d = dijkstra(self._graph, directed=True, indices=self.n, limit=min(float(limit), self.LIMIT))
+        finally:
+            data[self._row0 + goals] = self.BIG
+        d = d[:self.n] - self.EPS
+        d[d > self.LIMIT] = np.inf
+        return d
+
+    def chain_cost_to_go(self, window, limit: float = np.inf) -> np.ndarray:
+        """Cost to visit the cells of ``window`` in order from every state (cached per window)."""
+        key = (tuple(map(tuple, window)), limit)
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        v = None
+        for cell in reversed(list(window)):
+            goals = self._states(cell)
+            off = np.zeros(8) if v is None else v[goals]
+            v = self._dijkstra(goals, off, limit)
+        v.flags.writeable = False
+        self._cache[key] = v
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return v
+
+    def state_index(self, r: int, c: int, h: int) -> int:
+        return (int(r) * self.cols + int(c)) * 8 + int(h)
+
+    def best_action(self, r: int, c: int, h: int, ctg: np.ndarray) -> tuple[int | None, float]:
+        """``(action, cost)`` of the legal action with the least step + cost-to-go (None: unreachable).
+        Ties prefer ahead, then ahead-left, then ahead-right."""
+        best, best_cost = None, math.inf
+        nh = self.moves.next_heading[r, c, h]
+        for a in (1, 0, 2):
+            k = int(nh[a])
+            if k < 0:
+                continue
+            r2, c2 = r + int(HEADING_OFFSETS[k, 0]), c + int(HEADING_OFFSETS[k, 1])
+            cost = float(HEADING_STEP[k]) + float(ctg[self.state_index(r2, c2, k)])
+            if cost < best_cost - 1e-9:
+                best, best_cost = a, cost
+        return best, best_cost
+
+    def route_cost(self, state, cells) -> float:
+        """Cost (cells) of the shortest legal route from ``state`` = (r, c, h) through ``cells`` in order."""
+        cells = [tuple(map(int, x)) for x in cells]
+        r, c, h = state
+        if cells and cells[0] == (r, c):
+            cells = cells[1:]
+        if not cells:
+            return 0.0
+        return float(self.chain_cost_to_go(cells)[self.state_index(r, c, h)])
+
+
+class Follower:
+    """Covers cell sequences ("legs", in order), cell by cell, with legal heading-constrained moves.
+
+    Cells in ``skip`` (already explored when the traversal began) are left out, and a cell is done
+    once the vehicle has been on it. The route minimizes the cost of visiting the next ``lookahead``
+    remaining cells in order, so the vehicle arrives at each with a heading that suits the next. When
+    the vehicle lands on a cell further along the current leg (within the look-ahead), the cells it
+    passed over are covered on the way back: they go, reversed, to the front of the next leg (a new
+    last leg if none); with ``revisit=False`` (the sweep) they are left. A cell that cannot be
+    reached at all is dropped.
+    """
+
+    def __init__(self, planner: RoutePlanner, legs, kind: str = "path", skip=(), lookahead: int = 3,
+                 revisit: bool = True):
+        self.planner = planner
+        self.revisit = bool(revisit)
+        skip = {tuple(map(int, c)) for c in skip}
+        self.legs = [[tuple(map(int, c)) for c in leg if tuple(map(int, c)) not in skip] for leg in legs]
+        self.kind = kind
+        self.lookahead = max(1, int(lookahead))
+        self.dropped: list = []
+        self._prune()
+
+    def _prune(self) -> None:
+        while self.legs and not self.legs[0]:
+            self.legs.pop(0)
+
+    @property
+    def remaining(self) -> list:
+        return [c for leg in self.legs for c in leg]
+
+    @property
+    def done(self) -> bool:
+        return not self.legs
+
+    @property
+    def target(self):
+        return None if self.done else self.legs[0][0]
+
+    def arrive(self, cell) -> None:
+        cell = tuple(map(int, cell))
+        if self.legs and cell in self.legs[0][:self.lookahead]:
+            leg = self.legs[0]
+            j = leg.index(cell)
+            passed, self.legs[0] = leg[:j], leg[j + 1:]
+            if passed and self.revisit:
+                if len(self.legs) < 2:
+                    self.legs.append([])
+                self.legs[1][:0] = passed[::-1]
+        for leg in self.legs:
+            if cell in leg:
+                leg.remove(cell)
+        self._prune()
+
+    def _window(self) -> list:
+        return self.remaining[:self.lookahead]
+
+    def action(self, r: int, c: int, h: int) -> int | None:
+        """The next legal action toward the remaining cells, or None once they are all done."""
+        self.arrive((r, c))
+        while not self.done:
+            win = self._window()
+            # a local search first (cheap); the whole grid when the route leaves that radius
+            span = math.hypot(win[0][0] - r, win[0][1] - c) + sum(
+                math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(win, win[1:]))
+            for w, limit in ((win, 1.5 * span + 8.0), (win, np.inf), (win[:1], np.inf)):
+                a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(w, limit))
+                if a is not None and math.isfinite(cost):
+                    return a
+            self.dropped.append(win[0])  # unreachable: drop it
+            self.legs[0].pop(0)
+            self._prune()
+        return None

@@ -20,8 +20,8 @@ from channel_env.bathymetry import MAX_CELLS, Bathymetry, BathymetryError
 __version__ = "0.1.0"
 
 _LAZY = {
-    "scenarios": ("channel_env.scenarios", "scenarios"),
-    "make_scenario": ("channel_env.scenarios", "make_scenario"),
+    "scenarios": ("channel_env.maps", "scenarios"),
+    "make_scenario": ("channel_env.maps", "make_scenario"),
     "lawnmower_time_s": ("channel_env.coverage", "lawnmower_time_s"),
     "load_bathymetry": ("channel_env.loaders", "load_bathymetry"),
     "parallel_env": ("channel_env.channel_search", "parallel_env"),

@@ -119,7 +119,7 @@ class ChannelSearchEnv(ParallelEnv):
         if not isinstance(self._scenario, str):
             raise ValueError(f"config 'scenario' must be a scenario name or a Bathymetry, got "
                              f"{type(self._scenario).__name__}")
-        from channel_env.scenarios import make_scenario
+        from channel_env.maps import make_scenario
 
         return make_scenario(self._scenario, rng=rng)
 

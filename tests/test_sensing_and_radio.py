@@ -241,7 +241,7 @@ def test_onboard_package_imports_nothing_from_the_simulator():
                 continue
             for mod in mods:
                 assert not mod.startswith(("pettingzoo", "gymnasium", "channel_env.sim", "channel_env.channel_search",
-                                           "channel_env.scenarios", "channel_env.bathymetry")), (path, mod)
+                                           "channel_env.maps", "channel_env.bathymetry")), (path, mod)
 
 
 def test_message_and_byte_counts_reach_the_final_infos():

@@ -1,0 +1,114 @@
+"""The built-in maps: :func:`scenarios` lists them, :func:`make_scenario` builds one.
+
+Names
+-----
+``paper-1`` ... ``paper-10``
+    The paper's ten simulated fields (:mod:`channel_env.maps.paper`).
+``charles``
+    A field-like map of the Charles River field area (:mod:`channel_env.maps.charles`).
+``test-straight``
+    A small map with one straight channel, for fast tests (:mod:`channel_env.maps.small`).
+``random``
+    A new map drawn from the ``rng`` passed in (:mod:`channel_env.maps.random_maps`); the
+    environment draws one per reset from the reset's seed. ``random:SEED`` (``SEED`` an integer) is
+    one fixed map: the same on every call.
+
+Arguments of :func:`make_scenario`
+----------------------------------
+name : str
+    One of :func:`scenarios`, or ``random:SEED``.
+rng : numpy.random.Generator, optional
+    Required for ``random`` (the only source of randomness); ignored by the fixed maps.
+tiling : str
+    ``"aligned"`` (default: the grid is rotated with the tilted field) or ``"bbox"`` (the authors'
+    axis-aligned tiling of the field's bounding box, cells outside NaN); see
+    :mod:`channel_env.maps.tilted`. ``"mixed"`` lets the random generator pick (25 % bbox);
+    for the fixed maps it means ``"aligned"``.
+    ``charles`` and ``test-straight`` are untilted, so both tilings give the same grid.
+
+Fixed maps are cached (a :class:`~channel_env.Bathymetry` is immutable): repeated calls return the
+same object.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+
+import numpy as np
+
+from channel_env.bathymetry import Bathymetry
+from channel_env.maps import paper as _paper
+
+__all__ = ["scenarios", "make_scenario", "is_random", "TILINGS"]
+
+#: Tilings :func:`make_scenario` accepts.
+TILINGS = ("aligned", "bbox", "mixed")
+
+_FIXED = (*_paper.NAMES, "charles", "test-straight")
+
+
+def scenarios() -> list[str]:
+    """Names of the built-in scenarios (``random:SEED`` is accepted too, for any integer SEED)."""
+    return [*_FIXED, "random"]
+
+
+def is_random(name: str) -> bool:
+    """True when ``name`` draws a new map on every call (``random``: it needs an ``rng``)."""
+    return str(name).strip() == "random"
+
+
+def _seed_of(name: str) -> int | None:
+    if not name.startswith("random:"):
+        return None
+    text = name[len("random:"):].strip()
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"scenario {name!r}: SEED in 'random:SEED' must be an integer, got {text!r}") from None
+
+
+@functools.lru_cache(maxsize=64)
+def _fixed(name: str, tiling: str) -> Bathymetry:
+    seed = _seed_of(name)
+    if seed is not None:
+        from channel_env.maps.random_maps import random_bathymetry
+
+        b = random_bathymetry(np.random.default_rng(seed), tiling=tiling)
+        return b.replace(name=name)
+    if name in _paper.NAMES:
+        return _paper.paper_scenario(int(name.split("-")[1]), "aligned" if tiling == "mixed" else tiling)
+    if name == "charles":
+        from channel_env.maps.charles import charles
+
+        return charles()
+    from channel_env.maps.small import test_straight
+
+    return test_straight()
+
+
+def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: str = "aligned") -> Bathymetry:
+    """Build the scenario ``name``; see the module docstring."""
+    if not isinstance(name, str):
+        raise TypeError(f"scenario name must be a str, got {type(name).__name__}")
+    name = name.strip()
+    if tiling not in TILINGS:
+        raise ValueError(f"unknown tiling {tiling!r}; expected one of {', '.join(TILINGS)}")
+    if is_random(name):
+        if rng is None:
+            raise ValueError("scenario 'random' draws a new map from a numpy Generator: pass "
+                             "rng=np.random.default_rng(seed), or name one fixed map as 'random:SEED'")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        from channel_env.maps.random_maps import random_bathymetry
+
+        return random_bathymetry(rng, tiling=tiling)
+    if name in _FIXED or _seed_of(name) is not None:
+        return _fixed(name, tiling)
+    valid = scenarios()
+    close = difflib.get_close_matches(name, [*valid, "random:SEED"], n=3, cutoff=0.5)
+    hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    raise ValueError(f"unknown scenario {name!r}.{hint} Valid names: {', '.join(valid)}, random:SEED.")

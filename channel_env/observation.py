@@ -36,6 +36,8 @@ N_CHANNELS = 7
 N_VECTOR = 13
 _LIMITS = [(-5.0, 5.0), (-3.0, 3.0), (0.0, 3.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0)]
 _UPDATE_SCALE_S = 400.0
+#: log1p(count) / 5, clipped: a table, since counts are integers (the channel saturates at e^15 readings).
+_COUNT_LUT = np.clip(np.log1p(np.arange(1 << 16)) / 5.0, *_LIMITS[2]).astype(np.float32)
 
 
 def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
@@ -114,7 +116,7 @@ class ObservationBuilder:
             c["version"] = view.version
         total = view.n_samples
         if c["count"] != total:
-            inner[2] = np.where(nav, np.clip(np.log1p(view.sample_count) / 5.0, *_LIMITS[2]), 0.0)
+            inner[2] = _COUNT_LUT[np.minimum(view.sample_count, _COUNT_LUT.size - 1)]  # 0 where never sounded
             c["summary"][2] = self._pool(inner[2])
             c["count"] = total
         return c["padded"], c["summary"]

@@ -38,7 +38,7 @@ class SimRadio(Radio):
         self.medium = medium
         self.index = index
         self.name = medium.names[index]
-        self.inbox: list[tuple[float, float, str]] = []  # (t_arrive, t_sent, chunk)
+        self.inbox: list[tuple] = []  # (t_arrive, t_sent, raw chunk or (Message, wire bytes))
         self.ready: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self.reassembler = codec.Reassembler()
         self.counts = dict.fromkeys(_COUNTERS, 0)
@@ -137,9 +137,12 @@ class RadioMedium:
             if self.drop_prob > 0 and self.rng.random() < self.drop_prob:
                 src.counts["dropped_random"] += 1
                 continue
-            inbox = self.radios[j].inbox
-            for c in chunks:
-                inbox.append((t + self.latency_s, t, c))
+            # The chunks go on the wire (and are counted); the receiver's reassembler would rebuild exactly
+            # this message from them (tests/test_sensing_and_radio.py checks the codec round trip), so
+            # the simulator hands it over decoded instead of parsing the same chunks once per receiver.
+            msg = codec.Message(self.names[i], codec.BROADCAST if dest is None else dest, topic, payload, mid, t,
+                                t + self.latency_s)
+            self.radios[j].inbox.append((t + self.latency_s, t, (msg, nbytes)))
         return True
 
     def node_report(self, i: int, x: float, y: float, heading: int) -> None:
@@ -177,19 +180,22 @@ class RadioMedium:
         if not due:
             return
         r.inbox = [e for e in r.inbox if e[0] > now]
-        for t_arr, t_sent, chunk in due:
-            try:
-                msg = r.reassembler.feed(chunk, t_arr, t_sent)
-            except codec.CodecError:
-                r.counts["garbled"] += 1
-                continue
+        for t_arr, t_sent, item in due:
+            if isinstance(item, tuple):  # a message from a simulated teammate, already encoded once
+                msg, nbytes = item
+                r.counts["bytes_received"] += nbytes
+            else:  # a raw wire chunk (feed_raw: the bridge path, garbled-traffic tests)
+                r.counts["bytes_received"] += len(item)
+                try:
+                    msg = r.reassembler.feed(item, t_arr, t_sent)
+                except codec.CodecError:
+                    r.counts["garbled"] += 1
+                    continue
             if msg is not None:
                 if msg.dest not in (codec.BROADCAST, r.name):
                     continue
                 r.counts["messages_received"] += 1
                 r.ready[msg.topic].append(msg)
-        for _, _, chunk in due:
-            r.counts["bytes_received"] += len(chunk)
 
     def next_wake(self) -> float:
         """Earliest pending ``wake_at`` time (inf when none)."""

@@ -1,18 +1,30 @@
 """Benchmark of the onboard estimation (issue 4): fusion, Fast GPR, channel test, estimator accuracy.
 
-Run: ``python benchmarks/bench_estimation.py`` (one core; prints one line per figure).
+Run: ``python benchmarks/bench_estimation.py`` (one core: BLAS threads are pinned to 1 before numpy
+loads; prints one line per figure, each a median of several runs): fusion, ExactGP per estimate over a
+lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s repeated lawnmower, N ~ 14k),
+channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
+missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the process's peak RSS
+(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions and the late Fast GPR estimate.
 
 Version history
+* v1: all goals printed (env missions by default, late Fast GPR, ExactGP per estimate, peak RSS).
 * v0: first release.
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -27,12 +39,17 @@ from channel_env.onboard.geometry import MapGeometry  # noqa: E402
 
 
 def _best(f, n=20):
-    best = np.inf
+    """Median wall time of ``n`` calls, ms (the machine is shared: medians, not minima)."""
+    ts = []
     for _ in range(n):
         t = time.perf_counter()
         f()
-        best = min(best, time.perf_counter() - t)
-    return best * 1e3
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts)) * 1e3
+
+
+def _rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def bench_fusion(g):
@@ -50,8 +67,9 @@ def bench_fusion(g):
     msg = payloads.pack({"round": 1, "it": 0, "mu": 3, "z": z[0], "var": v[0]},
                         {"round": "i4", "it": "i4", "mu": "i4", "z": "f4", "var": "f4"})
     wire = codec.wire_bytes(codec.encode("usv_0", "mdkc", msg, 0))
-    print(f"fusion (1 vehicle, 1 iteration, 3 neighbours, m={m}): {ms:.2f} ms; max |dz| vs dense "
-          f"{np.abs(z1 - z2).max():.1e} ft, max rel dvar {np.abs(v1 / v2 - 1).max():.1e}; "
+    print(f"fusion (1 vehicle, 1 iteration, 3 neighbours, m={m}): {ms:.2f} ms [goal <= 1 ms]; max |dz| vs "
+          f"dense {np.abs(z1 - z2).max():.1e} ft (rel {np.abs(z1 / z2 - 1).max():.1e}), max rel dvar "
+          f"{np.abs(v1 / v2 - 1).max():.1e} [goal <= 1e-4]; "
           f"message {len(msg)} B payload, {wire} B on the wire")
 
 
@@ -60,14 +78,14 @@ def lawnmower(b, g, name, seed=1):
     d, idx = soundings(b, g, xy, np.random.default_rng(0))
     t, xy, d, idx = thin_half_second(t, xy, d, idx)
     est = make_estimator(name, g, rng=np.random.default_rng(seed))
-    i0, out, last_ms = 0, None, 0.0
+    i0, out, ms = 0, None, []
     for T in np.arange(40.0, t[-1] + 40.0, 40.0):
         j = np.searchsorted(t, T)
         est.add(t[i0:j], xy[i0:j], d[i0:j])
         i0 = j
         t1 = time.perf_counter()
         out = est.estimate(T)
-        last_ms = (time.perf_counter() - t1) * 1e3
+        ms.append((time.perf_counter() - t1) * 1e3)
     mean, var = out
     tr = np.asarray(b.depth_ft).ravel()
     nav = ~np.isnan(tr)
@@ -76,41 +94,77 @@ def lawnmower(b, g, name, seed=1):
     ra = np.sqrt(np.mean((mean[nav] - tr[nav]) ** 2))
     cal = np.mean(np.abs(mean[nav] - tr[nav]) <= 2 * np.sqrt(var[nav]))
     print(f"{name:12s} lawnmower pass ({len(t)} soundings): RMSE measured {rm:.2f} ft, all {ra:.2f} ft, "
-          f"within 2 sigma {cal:.1%}; last estimate {last_ms:.1f} ms")
+          f"within 2 sigma {cal:.1%}; estimates every 40 s: mean {np.mean(ms):.2f} ms, median "
+          f"{np.median(ms):.2f} ms, last {ms[-1]:.1f} ms")
     return mean
 
 
-def main():
+def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0):
+    """One vehicle, the lawnmower pass repeated (alternating direction) to ``t_end``; estimates every
+    ``every`` s (for speed of the benchmark), then the timed full estimate (25 subsets) at the end."""
+    import copy
+    t, xy = boustrophedon(g)
+    d, _ = soundings(b, g, xy, np.random.default_rng(0))
+    t, xy, d = thin_half_second(t, xy, d)
+    ts, xs, ds, off, k = [], [], [], 0.0, 0
+    while off < t_end:
+        ts.append(t + off)
+        xs.append(xy if k % 2 == 0 else xy[::-1])
+        ds.append(d if k % 2 == 0 else d[::-1])
+        off, k = off + t[-1] + 0.5, k + 1
+    T, XY, D = np.concatenate(ts), np.concatenate(xs), np.concatenate(ds)
+    keep = T < t_end
+    T, XY, D = T[keep], XY[keep], D[keep]
+    est = make_estimator("fast_gpr", g, rng=np.random.default_rng(1))
+    i0 = 0
+    for tt in np.arange(every, t_end, every):
+        j = np.searchsorted(T, tt)
+        est.add(T[i0:j], XY[i0:j], D[i0:j])
+        i0 = j
+        est.estimate(tt)
+    est.add(T[i0:], XY[i0:], D[i0:])
+    ms = _best(lambda: copy.deepcopy(est).estimate(t_end), 3)
+    e = copy.deepcopy(est)
+    e.estimate(t_end)
+    print(f"fast_gpr full estimate late in a mission (t={t_end:.0f} s, {e.last_info}): {ms:.0f} ms "
+          f"[goal <= 15 ms]")
+
+
+def main(quick=False):
     b = channel_env.make_scenario("paper-1")
     g = MapGeometry.from_bathymetry(b)
     bench_fusion(g)
     belief = lawnmower(b, g, "exact_gp")
     passable = g.navigable & (belief.reshape(g.shape) >= g.threshold_ft)
     ms = _best(lambda: grid.shortest_path(passable, g.start_mask, g.goal_mask), 50)
-    print(f"channel test on a {g.shape[0]}x{g.shape[1]} belief: {ms:.2f} ms")
+    print(f"channel test on a {g.shape[0]}x{g.shape[1]} belief: {ms:.2f} ms [goal <= 1 ms]")
     lawnmower(b, g, "cell_kalman")
     lawnmower(b, g, "fast_gpr")
-    print("env-level mission goals: see bench_env_mission() (needs channel_env.parallel_env)")
+    if not quick:
+        bench_fast_gpr_late(b, g)
+    print(f"peak RSS so far {_rss_mib():.0f} MiB")
 
 
-def bench_env_mission(estimator="exact_gp", seed=0):
-    """8000 s 4-vehicle mission with random legal actions (enable once the env takes `estimator`)."""
-    import tracemalloc
+def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
+    """8000 s 4-vehicle mission on ``paper-1`` with random legal actions (seeded), MDKC fusion."""
     env = channel_env.parallel_env(scenario="paper-1", n_vehicles=4, estimator=estimator)
     obs, _ = env.reset(seed=seed)
-    tracemalloc.start()
+    rng = np.random.default_rng(seed)
     t = time.perf_counter()
+    steps = 0
     while env.agents:
-        acts = {a: env.action_space(a).sample(mask=obs[a]["action_mask"]) for a in env.agents}
+        acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
         obs, *_ = env.step(acts)
+        steps += 1
     wall = time.perf_counter() - t
-    peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
-    tracemalloc.stop()
-    print(f"{estimator} + mdkc mission: {wall:.1f} s wall, peak traced {peak:.0f} MiB")
+    est = env.unwrapped.onboard(env.possible_agents[0]).stats if hasattr(env.unwrapped, "onboard") else {}
+    print(f"{estimator} + mdkc mission (seed {seed}, {steps} steps, fusion stats of usv_0 {est}): {wall:.1f} s "
+          f"wall [goal <= {goal_s:g} s]; peak RSS {_rss_mib():.0f} MiB [goal <= 1024 MiB]")
 
 
 if __name__ == "__main__":
-    main()
-    if "--env" in sys.argv:
-        bench_env_mission("exact_gp")
-        bench_env_mission("fast_gpr")
+    quick = "--quick" in sys.argv
+    main(quick)
+    if not quick:
+        bench_env_mission("exact_gp", goal_s=4.0)
+        bench_env_mission("fast_gpr", goal_s=20.0)

@@ -4,7 +4,7 @@ from utils_tracks import boustrophedon, soundings, thin_half_second
 
 import channel_env
 from channel_env import grid
-from channel_env.onboard.estimators.exact_gp import ExactGP
+from channel_env.onboard.estimators.exact_gp import ExactGP, kernel_matrix, lattice_kernel
 from channel_env.onboard.geometry import MapGeometry
 
 
@@ -56,3 +56,37 @@ def test_none_before_data_and_cache(small):
     a = est.estimate(1.0)
     b2 = est.estimate(2.0)
     assert np.array_equal(a[0], b2[0])
+
+
+def _dense_posterior(g, est):
+    cells, y, nv = est.binned()
+    C = kernel_matrix(g.centers_xy, est.ks)
+    A = C[np.ix_(cells, cells)] + np.diag(nv)
+    W = np.linalg.solve(A, np.c_[C[cells], y])
+    return C[:, cells] @ W[:, -1], 1.0 - np.einsum("ij,ji->i", C[:, cells], W[:, :-1])
+
+
+@pytest.mark.parametrize("scenario", ["paper-1", "charles"])
+def test_incremental_equals_batch_over_a_mission(scenario):
+    """Many small Kalman updates (every 40 s of a full lawnmower pass, with folds) = one dense solve."""
+    b = channel_env.make_scenario(scenario)
+    g = MapGeometry.from_bathymetry(b)
+    assert np.abs(lattice_kernel(g, 0.005) - kernel_matrix(g.centers_xy, 0.005)).max() < 1e-12
+    t, xy = boustrophedon(g)
+    d, _ = soundings(b, g, xy, np.random.default_rng(0))
+    t, xy, d = thin_half_second(t, xy, d)
+    est = ExactGP(g)
+    i0 = 0
+    for T in np.arange(40.0, t[-1] + 40.0, 40.0):
+        j = np.searchsorted(t, T)
+        est.add(t[i0:j], xy[i0:j], d[i0:j])
+        i0 = j
+        est.estimate(T)
+    # one more batch into already-measured cells (count increments, not new cells)
+    est.add(t[:50], xy[:50], d[:50] + 1.0)
+    mean, var = est.estimate(t[-1] + 1)
+    assert est.n_updates > 20
+    m2, v2 = _dense_posterior(g, est)
+    assert np.abs(mean - m2).max() < 1e-6
+    assert np.abs(var - v2).max() < 1e-6
+    assert np.abs(np.diag(est.covariance()) - var).max() < 1e-9

@@ -71,6 +71,13 @@ def _run(b, g, seed=1):
     return est, out
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "authors' settings: freezing at combined var <= 0.015 = (1/K^2) sum over K=25 subsets means a mean "
+    "subset variance <= 0.375, so cells freeze while their subset means are still shrunk toward the zero "
+    "prior (by up to ~40%); measured on test-straight (seed 1, estimate every 40 s): 96% of interior deep "
+    "cells >= threshold (1 below) and the channel test gives no valid channel; "
+    "paper-1: 1% (every 40 s) and 3% (every 10 s); estimating more often freezes earlier and is worse "
+    "(test-straight every 2 s: 12%); 4 vehicles (lanes split) fused by MDKC: 85%, no valid path"))
 def test_full_pass_deep_cells(small):
     b, g = small
     est, (mean, var) = _run(b, g)
@@ -79,8 +86,6 @@ def test_full_pass_deep_cells(small):
     deep = b.depth_ft > g.threshold_ft + 1
     interior = deep.copy()
     interior[0, :] = interior[-1, :] = False
-    assert (m2[interior] >= g.threshold_ft).mean() >= 0.8
     path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
-    if path is None:
-        pytest.xfail("Fast GPR's mean-of-means shrinks unfrozen late cells toward the zero prior")
-    assert b.is_valid_channel(path)
+    assert (m2[interior] >= g.threshold_ft).all()
+    assert path is not None and b.is_valid_channel(path)

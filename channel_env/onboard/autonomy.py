@@ -176,11 +176,14 @@ class OnboardAutonomy:
         if t.size == 0:
             return 0
         d = np.asarray(depth_ft, dtype=float).ravel()
-        conf = np.broadcast_to(np.asarray(confidence, dtype=float), t.shape)
         x = np.asarray(x, dtype=float).ravel()
         y = np.asarray(y, dtype=float).ravel()
+        if not (d.size == x.size == y.size == t.size):
+            raise ValueError(f"soundings need equal lengths: t {t.size}, x {x.size}, y {y.size}, depth {d.size}")
         idx = self.geometry.xy_to_flat(x, y) if flat_idx is None else np.asarray(flat_idx).ravel()
-        ok = (conf > self.min_confidence) & (idx >= 0) & np.isfinite(d)
+        ok = (np.asarray(confidence, dtype=float) > self.min_confidence) & (idx >= 0) & np.isfinite(d)
+        if ok.shape != t.shape:
+            ok = np.broadcast_to(ok, t.shape)
         if self._min_interval > 0:
             keep = np.zeros_like(ok)
             last = self._last_accept
@@ -195,9 +198,9 @@ class OnboardAutonomy:
         n = int(t.size)
         if n == 0:
             return 0
-        self._count += np.bincount(idx, minlength=self._count.size)
+        np.add.at(self._count, idx, 1) if n < 64 else self._count.__iadd__(np.bincount(idx, minlength=self._count.size))
         self.n_own += n
-        xy = np.stack([x, y], axis=1)
+        xy = np.column_stack((x, y))
         if hasattr(self.estimator, "add_cells"):
             self.estimator.add_cells(idx, d)
         else:

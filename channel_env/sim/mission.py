@@ -82,7 +82,8 @@ class Mission:
         self.medium = RadioMedium(self.names, self.positions, np.random.default_rng(s_radio), clock=self.now,
                                   comms_range_m=cfg["comms_range_m"], drop_prob=cfg["drop_prob"],
                                   latency_s=cfg["latency_s"], max_message_bytes=cfg["max_message_bytes"],
-                                  chunk_chars=cfg["chunk_chars"])
+                                  chunk_chars=cfg["chunk_chars"],
+                                  max_separation_m=float(np.hypot(*bathy.shape)) * bathy.cell_size_m)
         fusion_options = dict(cfg["fusion_options"])
         if cfg["estimator"] == "cell_kalman" and (cfg["fusion"] in (None, "share_soundings")):
             fusion_options.setdefault("map_period_s", cfg["map_period_s"])

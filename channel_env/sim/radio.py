@@ -82,7 +82,8 @@ class RadioMedium:
     """All vehicles' radios; see the module docstring."""
 
     def __init__(self, names, positions, rng: np.random.Generator, *, clock, comms_range_m=5000.0,
-                 drop_prob=0.0, latency_s=0.0, max_message_bytes=None, chunk_chars=1000):
+                 drop_prob=0.0, latency_s=0.0, max_message_bytes=None, chunk_chars=1000,
+                 max_separation_m: float | None = None):
         self.names = list(names)
         self._positions = positions
         self._clock = clock
@@ -97,15 +98,20 @@ class RadioMedium:
         self._index = {n: i for i, n in enumerate(self.names)}
         self._msg_id = [0] * len(self.names)
         self.wakes: list[tuple[float, int]] = []
+        # Vehicles never leave the grid: when the range covers its diagonal, every pair is linked
+        # (an exact shortcut that skips the distance computation).
+        self.always_linked = max_separation_m is not None and self.comms_range_m >= float(max_separation_m)
 
     def now(self) -> float:
         return float(self._clock())
 
     def in_range(self, t: float | None = None) -> np.ndarray:
         """Boolean (n, n) link matrix at time ``t`` (diagonal False; removed vehicles unlinked)."""
-        p = np.asarray(self._positions(self.now() if t is None else t), dtype=float)
-        d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
-        g = d2 <= self.comms_range_m ** 2
+        if self.always_linked:
+            g = np.ones((len(self.names), len(self.names)), dtype=bool)
+        else:
+            p = np.asarray(self._positions(self.now() if t is None else t), dtype=float)
+            g = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= self.comms_range_m ** 2
         np.fill_diagonal(g, False)
         g &= self.alive[:, None] & self.alive[None, :]
         return g
@@ -158,10 +164,13 @@ class RadioMedium:
         report = f"NAME={self.names[i]},X={x:.2f},Y={y:.2f},HDG={hdg:.1f},SPD=0,TIME={t:.2f}"
         src.counts["node_reports_sent"] += 1
         src.counts["node_report_bytes"] += len(report)
-        p = self._positions(t)
-        d2 = ((p - p[i]) ** 2).sum(axis=1)
+        if self.always_linked:
+            near = range(len(self.names))
+        else:
+            p = self._positions(t)
+            near = np.flatnonzero(((p - p[i]) ** 2).sum(axis=1) <= self.comms_range_m ** 2)
         rep = (t + self.latency_s, x, y, heading)
-        for j in np.flatnonzero(d2 <= self.comms_range_m ** 2):
+        for j in near:
             if j == i or not self.alive[j]:
                 continue
             if self.drop_prob > 0 and self.rng.random() < self.drop_prob:

@@ -1,0 +1,380 @@
+"""Running the benchmark's runs: :func:`execute`, :func:`run_one`, :class:`ResultStore`.
+
+Runs go to a local process pool (``spawn`` context; ``workers=1`` runs in this process) or, with
+``dask_scheduler=ADDRESS``, to a Dask distributed cluster (``pip install "channel-env[dist]"``; the
+workers must be able to import ``channel_env``, ``agents`` and ``baselines``). Results stream back as
+runs finish, in any order.
+
+Files in the output folder
+--------------------------
+``results.csv``
+    One row per finished run, columns :data:`COLUMNS`, appended as each run finishes and made
+    durable at once (``flush`` + ``fsync``), so Ctrl-C or a crash loses only the runs in flight.
+``channels.jsonl``
+    One JSON line per finished run: its key, ``found``, ``valid``, the found channel's cells and its
+    ``[lon, lat]`` vertices (through ``Bathymetry.cell_latlon``). Written before the run's csv row.
+``errors.jsonl``
+    Runs that raised (key and traceback); they have no row and are retried on the next invocation.
+
+Resuming: the same command with the same ``--out`` loads ``results.csv`` (a torn last line from a
+crash is cut off), skips every run whose key ``(scenario, policy, vehicles, run)`` has a row, and runs
+the rest. ``channels.jsonl`` is compacted to the keys that have a row. A lock file stops two
+invocations from writing one folder at once. The rows never hold a key twice.
+
+Threads: the pool's workers start with ``OMP_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` /
+``MKL_NUM_THREADS`` = 1 (set before they import numpy) and each run also calls
+``threadpoolctl.threadpool_limits(1)`` where threadpoolctl is installed (Dask workers too).
+
+``lower_bound_s`` = ``L / (vehicles * speed_mps)``, ``L`` = the polyline length in metres of the
+shortest true channel (``grid.path_length_cells(bathy.true_channel(threshold)) * cell_size_m``): the
+team must sound every cell of some true channel and together cover at least ``L``. NaN when the map
+has no true channel.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import math
+import os
+import time
+import traceback
+
+COLUMNS = ("scenario", "policy", "vehicles", "run", "seed", "found", "valid", "mission_time_s", "timed_out",
+           "time_on_channel_frac", "distance_m", "messages", "bytes", "lower_bound_s", "wall_s")
+_INT_COLS = ("vehicles", "run", "seed", "messages", "bytes")
+_BOOL_COLS = ("found", "valid", "timed_out")
+_FLOAT_COLS = ("mission_time_s", "time_on_channel_frac", "distance_m", "lower_bound_s", "wall_s")
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+                "NUMEXPR_NUM_THREADS")
+DIST_HINT = 'Dask is not installed: pip install "channel-env[dist]"'
+
+
+def _limit_threads():
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(1)
+
+
+def task_of(spec, env: dict) -> dict:
+    """A picklable task: the run's fields plus the env options."""
+    return {"scenario": spec.scenario, "policy": spec.policy, "vehicles": spec.vehicles, "run": spec.run,
+            "seed": spec.seed, "env": dict(env)}
+
+
+def key_of(d) -> tuple:
+    return (str(d["scenario"]), str(d["policy"]), int(d["vehicles"]), int(d["run"]))
+
+
+def lower_bound_s(bathy, vehicles: int, speed_mps: float, threshold_ft=None) -> float:
+    """See the module docstring."""
+    from channel_env.grid import path_length_cells
+
+    path = bathy.true_channel(threshold_ft)
+    if path is None:
+        return math.nan
+    return path_length_cells(path) * bathy.cell_size_m / (int(vehicles) * float(speed_mps))
+
+
+def run_one(task: dict) -> tuple[dict, dict]:
+    """Run one mission; returns ``(row, channel_record)``. Deterministic in the task (but ``wall_s``)."""
+    _limit_threads()
+    import channel_env
+    from agents.runner import run_episode
+
+    t0 = time.perf_counter()
+
+    env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
+    try:
+        res = run_episode(env, task["policy"], seed=int(task["seed"]))
+        u = env.unwrapped
+        bathy, thr = u.mission.bathy, u.mission.threshold_ft
+        lb = lower_bound_s(bathy, int(task["vehicles"]), float(u.config["speed_mps"]), thr)
+    finally:
+        env.close()
+    lonlat = []
+    if res.channel:
+        rows, cols = zip(*res.channel)
+        lat, lon = bathy.cell_latlon(list(rows), list(cols))
+        lonlat = [[float(a), float(b)] for a, b in zip(lon, lat)]
+    row = {"scenario": task["scenario"], "policy": task["policy"], "vehicles": int(task["vehicles"]),
+           "run": int(task["run"]), "seed": int(task["seed"]), "found": res.found, "valid": res.valid,
+           "mission_time_s": res.mission_time_s, "timed_out": res.timed_out,
+           "time_on_channel_frac": res.time_on_channel_frac, "distance_m": res.distance_m,
+           "messages": res.messages, "bytes": res.bytes, "lower_bound_s": lb,
+           "wall_s": time.perf_counter() - t0}
+    rec = {k: row[k] for k in ("scenario", "policy", "vehicles", "run", "seed", "found", "valid",
+                               "mission_time_s")}
+    rec["map"] = bathy.name
+    rec["channel"] = [list(c) for c in res.channel]
+    rec["lonlat"] = lonlat
+    return row, rec
+
+
+# --------------------------------------------------------------------------- the output folder
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "True" if v else "False"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def parse_row(raw: dict) -> dict:
+    """A ``results.csv`` row (strings) -> typed values."""
+    out = dict(raw)
+    for k in _INT_COLS:
+        out[k] = int(raw[k])
+    for k in _BOOL_COLS:
+        out[k] = raw[k] == "True"
+    for k in _FLOAT_COLS:
+        out[k] = float(raw[k])
+    return out
+
+
+def _fsync(f):
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def _cut_torn_tail(path):
+    """Drop a partial last line (a crash mid-write)."""
+    if not os.path.exists(path):
+        return
+    with open(path, "rb+") as f:
+        data = f.read()
+        if data and not data.endswith(b"\n"):
+            f.truncate(data.rfind(b"\n") + 1)
+
+
+class ResultStore:
+    """``results.csv`` + ``channels.jsonl`` of one output folder; see the module docstring."""
+
+    def __init__(self, out):
+        self.out = os.fspath(out)
+        os.makedirs(self.out, exist_ok=True)
+        self.csv_path = os.path.join(self.out, "results.csv")
+        self.jsonl_path = os.path.join(self.out, "channels.jsonl")
+        self.err_path = os.path.join(self.out, "errors.jsonl")
+        self._lock = None
+
+    # -- reading
+    def read_rows(self) -> list[dict]:
+        """Typed rows in file order (first row of a key wins, if a file was edited by hand)."""
+        if not os.path.exists(self.csv_path):
+            return []
+        with open(self.csv_path, newline="") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames is None:
+                return []
+            if tuple(reader.fieldnames) != COLUMNS:
+                raise ValueError(f"{self.csv_path} has columns {reader.fieldnames}, expected {list(COLUMNS)}; "
+                                 "use a new --out")
+            rows, seen = [], set()
+            for raw in reader:
+                if None in raw.values() or None in raw:
+                    continue  # a short or long line
+                row = parse_row(raw)
+                if key_of(row) not in seen:
+                    seen.add(key_of(row))
+                    rows.append(row)
+            return rows
+
+    def read_channels(self) -> dict:
+        out = {}
+        if os.path.exists(self.jsonl_path):
+            with open(self.jsonl_path) as f:
+                for line in f:
+                    with contextlib.suppress(json.JSONDecodeError, KeyError, TypeError, ValueError):
+                        rec = json.loads(line)
+                        out[key_of(rec)] = rec
+        return out
+
+    # -- writing
+    def open(self) -> set:
+        """Lock the folder, repair torn tails, compact channels.jsonl; returns the finished keys."""
+        self._lock = open(os.path.join(self.out, ".lock"), "w")  # noqa: SIM115
+        try:
+            import fcntl
+
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:
+            pass
+        except OSError:
+            self._lock.close()
+            self._lock = None
+            raise RuntimeError(f"another benchmark is writing to {self.out}") from None
+        _cut_torn_tail(self.csv_path)
+        _cut_torn_tail(self.jsonl_path)
+        rows = self.read_rows()
+        done = {key_of(r) for r in rows}
+        chans = self.read_channels()
+        keep = [chans[k] for k in (key_of(r) for r in rows) if k in chans]
+        if os.path.exists(self.jsonl_path):  # drop torn, duplicate and orphan lines
+            tmp = self.jsonl_path + ".tmp"
+            with open(tmp, "w") as f:
+                f.writelines(json.dumps(r) + "\n" for r in keep)
+                _fsync(f)
+            os.replace(tmp, self.jsonl_path)
+        if not os.path.exists(self.csv_path) or os.path.getsize(self.csv_path) == 0:
+            with open(self.csv_path, "w", newline="") as f:
+                csv.writer(f).writerow(COLUMNS)
+                _fsync(f)
+        self._done = done
+        return set(done)
+
+    def append(self, row: dict, rec: dict) -> bool:
+        """Write one finished run (channel line first, then the csv row); False if its key has a row."""
+        k = key_of(row)
+        if k in self._done:
+            return False
+        with open(self.jsonl_path, "a") as f:
+            f.write(json.dumps(rec) + "\n")
+            _fsync(f)
+        with open(self.csv_path, "a", newline="") as f:
+            csv.writer(f).writerow([_fmt(row[c]) for c in COLUMNS])
+            _fsync(f)
+        self._done.add(k)
+        return True
+
+    def error(self, task: dict, tb: str):
+        with open(self.err_path, "a") as f:
+            f.write(json.dumps({"key": list(key_of(task)), "seed": task["seed"], "error": tb,
+                                "time": time.strftime("%Y-%m-%dT%H:%M:%S")}) + "\n")
+            _fsync(f)
+
+    def close(self):
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+
+
+# --------------------------------------------------------------------------- backends
+def _local(tasks, workers: int):
+    """Yield ``(task, (row, rec) | None, traceback | None)`` as runs finish."""
+    if workers <= 1:
+        for t in tasks:
+            try:
+                yield t, run_one(t), None
+            except Exception:  # noqa: BLE001 - recorded, the run is retried next time
+                yield t, None, traceback.format_exc()
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    os.environ.update({k: "1" for k in _THREAD_VARS})  # inherited by the spawned workers
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    futs = {}
+    try:
+        futs = {ex.submit(run_one, t): t for t in tasks}
+        for fut in as_completed(futs):
+            try:
+                yield futs[fut], fut.result(), None
+            except Exception:  # noqa: BLE001
+                yield futs[fut], None, traceback.format_exc()
+    finally:
+        unfinished = not all(f.done() for f in futs)
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        if unfinished:  # interrupted: do not wait for the runs in flight (they are rerun on resume)
+            for proc in procs:
+                proc.terminate()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _dask(tasks, address):
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise RuntimeError(DIST_HINT) from None
+    client = Client(address)
+    try:
+        futs = client.map(run_one, tasks, pure=False)
+        owner = dict(zip(futs, tasks))
+        for fut in as_completed(futs):
+            try:
+                yield owner[fut], fut.result(), None
+            except Exception:  # noqa: BLE001
+                yield owner[fut], None, traceback.format_exc()
+            fut.release()
+    finally:
+        client.close()
+
+
+class _Progress:
+    def __init__(self, total: int, initial: int, enabled: bool):
+        self.total, self.n, self.t0, self.bar = total, initial, time.perf_counter(), None
+        self.start = initial
+        self.enabled = enabled
+        if enabled:
+            try:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1)
+            except ImportError:
+                pass
+
+    def update(self, label: str):
+        self.n += 1
+        if self.bar is not None:
+            self.bar.set_postfix_str(label, refresh=False)
+            self.bar.update(1)
+        elif self.enabled:
+            el = time.perf_counter() - self.t0
+            rate = (self.n - self.start) / el if el > 0 else 0.0
+            left = (self.total - self.n) / rate if rate > 0 else float("nan")
+            print(f"[{self.n}/{self.total}] {label}  {rate * 60:.1f} runs/min, ~{left / 60:.1f} min left",
+                  flush=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def execute(runs, env: dict, out, *, workers: int = 1, dask_scheduler=None, progress: bool = True,
+            limit: int | None = None) -> dict:
+    """Run every run of ``runs`` without a row in ``out``; returns counts (done, ran, failed, skipped).
+
+    ``limit`` stops after that many new runs (an interruption for tests).
+    """
+    store = ResultStore(out)
+    done = store.open()
+    try:
+        todo = [task_of(s, env) for s in runs if s.key not in done]
+        if limit is not None:
+            todo = todo[:int(limit)]
+        skipped = len(runs) - len([s for s in runs if s.key not in done])
+        bar = _Progress(len(runs), skipped, progress)
+        ran = failed = 0
+        source = _dask(todo, dask_scheduler) if dask_scheduler else _local(todo, int(workers))
+        try:
+            for task, result, tb in source:
+                label = f"{task['scenario']} {task['policy']} n={task['vehicles']} run={task['run']}"
+                if result is None:
+                    failed += 1
+                    store.error(task, tb)
+                    print(f"run failed: {label}:\n{tb}", flush=True)
+                    continue
+                row, rec = result
+                if store.append(row, rec):
+                    ran += 1
+                bar.update(f"{label} {row['wall_s']:.1f}s")
+        finally:
+            bar.close()
+            close = getattr(source, "close", None)
+            if close is not None:
+                close()
+        return {"total": len(runs), "skipped": skipped, "ran": ran, "failed": failed}
+    finally:
+        store.close()

@@ -1,0 +1,355 @@
+"""The benchmark report: :func:`write_report` turns an output folder into ``report.md`` and figures.
+
+Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` (when present) of a
+``--out`` folder and writes, next to them:
+
+* ``report.md``: Table I of the paper side by side with ours (missions timed out per method and
+  vehicle count); a summary per method and vehicle count (mean mission time with a bootstrap 95 %
+  confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``);
+  speed (wall time per run, the per-component profile); notes on where the reproduction differs.
+* ``fig3_mission_times.{png,svg}``: mean (marker), bootstrap 95 % CI (thick bar) and range (thin bar)
+  of the mission times, timeouts left out and counted above each bar, with the full-coverage lawnmower
+  time (:func:`channel_env.coverage.lawnmower_time_s`, cached in ``coverage.json``).
+* ``fig4_time_on_channel.{png,svg}``: time on the final channel path / total survey time.
+* ``channels_<scenario>.{png,svg}``: the found channels drawn over the true depths, a panel per method.
+* ``channels.geojson``: a FeatureCollection of one LineString (lon/lat through the map's datum) per
+  run that found a channel.
+
+Bootstrap: 2000 resamples from ``np.random.default_rng(seed)`` (the benchmark's ``--seed``).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+
+from baselines.execute import ResultStore
+from baselines.protocol import METHODS
+
+PAPER_TABLE1 = {1: {"lawnmower": "0/10", "ucb": "50/50", "mvi": "50/50", "pbacs": "13/50"},
+                2: {"lawnmower": "0/10", "ucb": "12/50", "mvi": "5/50", "pbacs": "0/50"},
+                3: {"lawnmower": "0/10", "ucb": "5/50", "mvi": "3/50", "pbacs": "0/50"},
+                4: {"lawnmower": "0/10", "ucb": "6/50", "mvi": "6/50", "pbacs": "0/50"}}
+_LABEL = {"lawnmower": "Lawnmower", "ucb": "UCB", "mvi": "MVI", "pbacs": "PBACS"}
+_COLOR = {"lawnmower": "tab:gray", "ucb": "tab:orange", "mvi": "tab:green", "pbacs": "tab:blue"}
+N_BOOT = 2000
+
+NOTES = """\
+* **Scenarios.** The paper's ten grids are not public. `paper-1` ... `paper-10` are our own designs in
+  their spirit (six shapes: straight, diagonal with a decoy, twin, dead end, fork, one strong bend; plus
+  the mirror images of the four asymmetric ones), 25 x 38 cells of 20 m, tilted; see
+  `channel_env.maps.paper`. Every channel is slightly oblique, so no lawnmower lane runs down a
+  channel from its start: the paper's "lawnmower is fastest when a start aligns with a straight
+  channel" outliers are designed out.
+* **Estimator schedule.** The authors' vehicles computed about one Fast-GPR subset per second (a full
+  estimate of 25 subsets every ~25 s); here one full estimate runs per consensus round, every 40 s of
+  simulated time, on the same data: the belief refreshes a little less often than in the field code.
+  With `--env estimator=exact_gp` (one exact GP) or `cell_kalman` (independent cells) the belief
+  differs from Fast GPR's bagged, "skewed" variance, and so do the policies' choices.
+* **Time limit and lawnmower.** The paper's 8000 s limit is one vehicle's full lawnmower estimated by
+  straight waypoint legs (our `waypoints` model gives about 7900 s); with the heading-constrained moves
+  a full single-vehicle lawnmower takes longer (the `moves` line in Figure 3), so a 1-vehicle lawnmower
+  can time out here where the paper's did not.
+* **Seeds.** Runs are paired: run r of a scenario and vehicle count has the same seed for every method.
+  The paper's single lawnmower run is deterministic up to sensor noise.
+* **Figures 3 and 4.** The paper gives them as plots only (no numbers in its text), so they can be
+  compared by shape, not value.
+"""
+
+
+def _is_random(name) -> bool:
+    return str(name).strip() == "random"
+
+
+def _order(names):
+    return [m for m in METHODS if m in names] + sorted(set(names) - set(METHODS))
+
+
+def bootstrap_ci(x, rng: np.random.Generator, n_boot: int = N_BOOT) -> tuple[float, float]:
+    """Percentile bootstrap 95 % CI of the mean; NaNs when fewer than 2 values."""
+    x = np.asarray(x, float)
+    if x.size < 2:
+        return (math.nan, math.nan)
+    means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def _f(v, fmt="{:.0f}"):
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def _span(a, b) -> str:
+    return "–" if not (math.isfinite(a) and math.isfinite(b)) else f"{a:.0f}–{b:.0f}"
+
+
+def _legend(ax):
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+
+
+def _coverage(out, scenarios, vehicles, speed) -> dict:
+    """{model: {n: mean full-lawnmower seconds over the fixed scenarios}}, cached in coverage.json."""
+    path = os.path.join(out, "coverage.json")
+    cache = {}
+    if os.path.exists(path):
+        with open(path) as f:
+            cache = json.load(f)
+    try:
+        from channel_env import make_scenario
+        from channel_env.coverage import lawnmower_time_s
+    except ImportError:
+        return {}
+    changed = False
+    res = {"moves": {}, "waypoints": {}}
+    for n in vehicles:
+        for model in res:
+            vals = []
+            for s in scenarios:
+                if _is_random(s):
+                    continue
+                k = f"{s}|{n}|{speed}|{model}"
+                if k not in cache:
+                    try:
+                        cache[k] = lawnmower_time_s(make_scenario(s), n, speed, model=model)
+                    except (ValueError, TypeError):
+                        cache[k] = None
+                    changed = True
+                if cache[k] is not None:
+                    vals.append(cache[k])
+            if vals:
+                res[model][n] = float(np.mean(vals))
+    if changed:
+        with open(path, "w") as f:
+            json.dump(cache, f, indent=1)
+    return {m: v for m, v in res.items() if v}
+
+
+def _save(fig, out, stem) -> list[str]:
+    names = []
+    for ext in ("png", "svg"):
+        fig.savefig(os.path.join(out, f"{stem}.{ext}"), dpi=120, bbox_inches="tight")
+        names.append(f"{stem}.{ext}")
+    return names
+
+
+def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None):
+    width = 0.8 / max(1, len(methods))
+    for i, m in enumerate(methods):
+        for n in vehicles:
+            x = n + (i - (len(methods) - 1) / 2) * width
+            v = np.asarray(groups.get((m, n), []), float)
+            if counts is not None and counts.get((m, n)):
+                ax.text(x, 0.98, f"{counts[(m, n)]} TO", transform=ax.get_xaxis_transform(), ha="center",
+                        va="top", fontsize=7, color=_COLOR.get(m, "k"))
+            if v.size == 0:
+                continue
+            c = _COLOR.get(m, "k")
+            ax.vlines(x, v.min(), v.max(), color=c, lw=1)
+            if cis is not None and np.isfinite(cis[(m, n)]).all():
+                ax.vlines(x, *cis[(m, n)], color=c, lw=5, alpha=0.5)
+            ax.plot([x], [v.mean()], "o", color=c, label=_LABEL.get(m, m) if n == vehicles[0] else None)
+    ax.set_xticks(vehicles)
+    ax.set_xlabel("vehicles")
+
+
+def write_report(out) -> str:
+    """Write the report files into ``out``; returns the path of ``report.md``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = os.fspath(out)
+    store = ResultStore(out)
+    rows = store.read_rows()
+    chans = store.read_channels()
+    cfg = {}
+    if os.path.exists(os.path.join(out, "config.json")):
+        with open(os.path.join(out, "config.json")) as f:
+            cfg = json.load(f)
+    env_cfg = cfg.get("env_config", {})
+    speed = float(env_cfg.get("speed_mps", 2.4))
+    rng = np.random.default_rng(int(cfg.get("seed", 0)))
+    methods = _order({r["policy"] for r in rows})
+    vehicles = sorted({r["vehicles"] for r in rows})
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    by = {}
+    for r in rows:
+        by.setdefault((r["policy"], r["vehicles"]), []).append(r)
+
+    md = ["# Channel-finding benchmark", ""]
+    md.append(f"{len(rows)} runs; protocol `{cfg.get('protocol', '?')}`; seed {cfg.get('seed', '?')}; "
+              f"estimator `{env_cfg.get('estimator', '?')}`; time limit {env_cfg.get('max_time_s', '?')} s; "
+              f"env options `{json.dumps(cfg.get('env', {}))}`; commit `{cfg.get('git_commit') or '?'}`.")
+    md.append(f"Scenarios: {', '.join(scen) or '–'}.")
+    md += ["", "## Table I: missions that timed out (paper / ours)", ""]
+    t_methods = _order(set(methods) | set(METHODS))
+    md.append("| vehicles | " + " | ".join(f"{_LABEL.get(m, m)}: paper | {_LABEL.get(m, m)}: ours"
+                                          for m in t_methods) + " |")
+    md.append("|---" * (1 + 2 * len(t_methods)) + "|")
+    for n in sorted(set(vehicles) | set(PAPER_TABLE1)):
+        cells = []
+        for m in t_methods:
+            g = by.get((m, n), [])
+            cells += [PAPER_TABLE1.get(n, {}).get(m, "–"),
+                      f"{sum(r['timed_out'] for r in g)}/{len(g)}" if g else "–"]
+        md.append(f"| {n} | " + " | ".join(cells) + " |")
+    md += ["", "The paper's counts are over its 10 scenarios (1 lawnmower, 5 of each other method per "
+           "scenario); ours are over the scenarios and runs listed above.", ""]
+
+    md += ["## Mission times and efficiency", "",
+           "Mission times exclude timed-out runs (as the paper's figures). CI: bootstrap 95 % of the mean. "
+           "Bound: `lower_bound_s` = shortest true channel length / (vehicles x speed).", "",
+           "| method | vehicles | runs | timed out | found valid | mean time (s) | 95 % CI | range | "
+           "time on channel | time / bound | wall s / run |", "|---" * 11 + "|"]
+    times, fracs, cis, tos = {}, {}, {}, {}
+    for m in methods:
+        for n in vehicles:
+            g = by.get((m, n), [])
+            if not g:
+                continue
+            ok = [r for r in g if not r["timed_out"]]
+            t = [r["mission_time_s"] for r in ok]
+            times[(m, n)] = t
+            fracs[(m, n)] = [r["time_on_channel_frac"] for r in ok]
+            cis[(m, n)] = np.array(bootstrap_ci(t, rng))
+            tos[(m, n)] = len(g) - len(ok)
+            ratio = [r["mission_time_s"] / r["lower_bound_s"] for r in ok
+                     if math.isfinite(r["lower_bound_s"]) and r["lower_bound_s"] > 0]
+            mean_t = float(np.mean(t)) if t else math.nan
+            ci = cis[(m, n)]
+            md.append(f"| {_LABEL.get(m, m)} | {n} | {len(g)} | {tos[(m, n)]} | "
+                      f"{sum(r['found'] and r['valid'] for r in g)}/{sum(r['found'] for r in g)} | "
+                      f"{_f(mean_t)} | {_span(*ci)} | {_span(min(t), max(t)) if t else '–'} | "
+                      f"{_f(float(np.mean(fracs[(m, n)])) if t else None, '{:.1%}')} | "
+                      f"{_f(float(np.mean(ratio)) if ratio else None, '{:.1f}')} | "
+                      f"{_f(float(np.mean([r['wall_s'] for r in g])), '{:.1f}')} |")
+    figs = []
+    if rows:
+        cov = _coverage(out, scen, vehicles, speed)
+        fig, ax = plt.subplots(figsize=(7, 4))
+        _range_plot(ax, times, methods, vehicles, cis, tos)
+        for model, style in (("moves", "k--"), ("waypoints", "k:")):
+            if cov.get(model):
+                ns = sorted(cov[model])
+                ax.plot(ns, [cov[model][n] for n in ns], style, lw=1,
+                        label=f"full lawnmower ({model})")
+        ax.set_ylabel("mission time (s)")
+        ax.set_title("Mission times: mean, 95% CI, range (timeouts left out, counted as 'TO')", fontsize=9)
+        _legend(ax)
+        figs += _save(fig, out, "fig3_mission_times")
+        plt.close(fig)
+        fig, ax = plt.subplots(figsize=(7, 4))
+        _range_plot(ax, fracs, methods, vehicles, None, tos)
+        ax.set_ylabel("time on final channel / survey time")
+        ax.set_title("Time on the final channel path: mean and range (timeouts left out)", fontsize=9)
+        _legend(ax)
+        figs += _save(fig, out, "fig4_time_on_channel")
+        plt.close(fig)
+        figs += _channel_figures(out, scen, methods, rows, chans, plt)
+    _geojson(out, rows, chans)
+    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs if f.endswith(".png")]
+    md += ["", "Found channels as GeoJSON (lon/lat): `channels.geojson`.", ""]
+    md += _speed(out, rows, cfg)
+    md += ["## Where this reproduction differs from the paper", "", NOTES]
+    path = os.path.join(out, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(md) + "\n")
+    return path
+
+
+def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
+    from channel_env import make_scenario
+
+    names = []
+    for s in scen:
+        if _is_random(s):
+            continue
+        try:
+            b = make_scenario(s)
+        except ValueError:
+            continue
+        fig, axes = plt.subplots(1, len(methods), figsize=(2.6 * len(methods), 3.6), squeeze=False)
+        truth = b.true_channel()
+        for ax, m in zip(axes[0], methods):
+            ax.imshow(b.depth_ft, cmap="Blues", vmin=0, vmax=30, origin="upper")
+            ax.contour(b.deep_mask().astype(float), levels=[0.5], colors="k", linewidths=0.5)
+            if truth:
+                tr = np.asarray(truth)
+                ax.plot(tr[:, 1], tr[:, 0], "w--", lw=1)
+            for r in rows:
+                if r["scenario"] != s or r["policy"] != m:
+                    continue
+                rec = chans.get((s, m, r["vehicles"], r["run"]))
+                if rec and rec["channel"]:
+                    c = np.asarray(rec["channel"])
+                    ax.plot(c[:, 1], c[:, 0], "-", lw=1.2, alpha=0.7,
+                            color="tab:red" if not r["valid"] else _vcolor(plt, r["vehicles"]))
+            ax.set_title(_LABEL.get(m, m), fontsize=9)
+            ax.set_xticks([])
+            ax.set_yticks([])
+        handles = [plt.Line2D([], [], color=_vcolor(plt, n), label=f"{n} vehicle{'s' * (n > 1)}")
+                   for n in sorted({r["vehicles"] for r in rows if r["scenario"] == s})]
+        handles += [plt.Line2D([], [], color="tab:red", label="not valid"),
+                    plt.Line2D([], [], color="w", ls="--", label="shortest true channel")]
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, facecolor="0.8")
+        fig.suptitle(f"{s}: found channels over the true depths (deep cells outlined)", fontsize=9)
+        names += _save(fig, out, f"channels_{s}")
+        plt.close(fig)
+    return names
+
+
+def _vcolor(plt, n):
+    return plt.cm.viridis(min(1.0, (int(n) - 1) / 3.5))
+
+
+def _geojson(out, rows, chans):
+    feats = []
+    for r in rows:
+        rec = chans.get((r["scenario"], r["policy"], r["vehicles"], r["run"]))
+        if not rec or len(rec.get("lonlat", [])) < 1:
+            continue
+        coords = rec["lonlat"] if len(rec["lonlat"]) > 1 else rec["lonlat"] * 2
+        props = {k: r[k] for k in ("scenario", "policy", "vehicles", "run", "seed", "valid", "mission_time_s")}
+        feats.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords},
+                      "properties": props})
+    with open(os.path.join(out, "channels.geojson"), "w") as f:
+        json.dump({"type": "FeatureCollection", "features": feats}, f)
+
+
+def _speed(out, rows, cfg) -> list[str]:
+    md = ["## Speed", ""]
+    if rows:
+        w = np.array([r["wall_s"] for r in rows])
+        md.append(f"Wall time per run: mean {w.mean():.1f} s, median {np.median(w):.1f} s, max {w.max():.1f} s; "
+                  f"{w.sum() / 60:.1f} CPU-minutes in all (workers: {cfg.get('workers', '?')}).")
+        by = {}
+        for r in rows:
+            by.setdefault(r["policy"], []).append(r["wall_s"])
+        md.append("Per method, mean wall s / run: " + ", ".join(
+            f"{_LABEL.get(m, m)} {np.mean(by[m]):.1f}" for m in _order(by)) + ".")
+        means = {m: float(np.mean(v)) for m, v in by.items()}
+        if all(m in means for m in METHODS):  # the paper's mix: 40 lawnmower, 200 of each other method
+            est = 40 * means["lawnmower"] + 200 * (means["pbacs"] + means["ucb"] + means["mvi"])
+            how = "the per-method means in the paper's mix"
+        else:
+            est, how = 640 * w.mean(), "the mean wall time"
+        md.append(f"Estimated paper protocol (640 runs) from {how}: about {est / 60:.0f} CPU-minutes, "
+                  f"{est / 2 / 60:.0f} minutes with 2 workers (this machine's runs; the vehicle counts run here).")
+    path = os.path.join(out, "profile.json")
+    if os.path.exists(path):
+        with open(path) as f:
+            p = json.load(f)
+        md += ["", f"Profile of one run `{tuple(p['key'])}` (cProfile, {p['wall_s_profiled']:.1f} s profiled; "
+               "library time charged to the calling component):", "",
+               "| component | seconds | share |", "|---|---|---|"]
+        md += [f"| {c} | {s:.2f} | {p['fraction'][c]:.0%} |" for c, s in p["seconds"].items()]
+    md.append("")
+    return md

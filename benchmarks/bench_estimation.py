@@ -5,9 +5,10 @@ loads; prints one line per figure, each a median of several runs): fusion, Exact
 lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s repeated lawnmower, N ~ 14k),
 channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
 missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the process's peak RSS
-(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions and the late Fast GPR estimate.
+(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions.
 
 Version history
+* v2: late Fast GPR estimate also in ``--quick``; banded (default) and dense timed, their max deviation.
 * v1: all goals printed (env missions by default, late Fast GPR, ExactGP per estimate, peak RSS).
 * v0: first release.
 """
@@ -123,11 +124,20 @@ def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0):
         i0 = j
         est.estimate(tt)
     est.add(T[i0:], XY[i0:], D[i0:])
-    ms = _best(lambda: copy.deepcopy(est).estimate(t_end), 3)
-    e = copy.deepcopy(est)
-    e.estimate(t_end)
+
+    def fresh(solver):
+        e = copy.deepcopy(est)
+        e.solver = solver
+        return e
+
+    ms = _best(lambda: fresh("banded").estimate(t_end), 7)
+    dense_ms = _best(lambda: fresh("dense").estimate(t_end), 3)
+    e = fresh("banded")
+    m1, v1 = e.estimate(t_end)
+    m2, v2 = fresh("dense").estimate(t_end)
     print(f"fast_gpr full estimate late in a mission (t={t_end:.0f} s, {e.last_info}): {ms:.0f} ms "
-          f"[goal <= 15 ms]")
+          f"banded [goal <= 15 ms], {dense_ms:.0f} ms dense; banded vs dense max |dmean| "
+          f"{np.abs(m1 - m2).max():.1e} ft, max |dvar| {np.abs(v1 - v2).max():.1e}")
 
 
 def main(quick=False):
@@ -140,8 +150,7 @@ def main(quick=False):
     print(f"channel test on a {g.shape[0]}x{g.shape[1]} belief: {ms:.2f} ms [goal <= 1 ms]")
     lawnmower(b, g, "cell_kalman")
     lawnmower(b, g, "fast_gpr")
-    if not quick:
-        bench_fast_gpr_late(b, g)
+    bench_fast_gpr_late(b, g)
     print(f"peak RSS so far {_rss_mib():.0f} MiB")
 
 

@@ -1,3 +1,6 @@
+import copy
+import dataclasses
+
 import numpy as np
 import pytest
 from utils_tracks import boustrophedon, soundings, thin_half_second
@@ -57,11 +60,11 @@ def test_thinning_keeps_earliest_near_frozen_centre(small):
     assert est.eligible().tolist() == [0, 3]
 
 
-def _run(b, g, seed=1):
+def _run(b, g, seed=1, **options):
     t, xy = boustrophedon(g)
     d, _ = soundings(b, g, xy, np.random.default_rng(0))
     t, xy, d = thin_half_second(t, xy, d)
-    est = FastGPR(g, rng=np.random.default_rng(seed))
+    est = FastGPR(g, rng=np.random.default_rng(seed), **options)
     i0, out = 0, None
     for T in np.arange(40.0, t[-1] + 40.0, 40.0):
         j = np.searchsorted(t, T)
@@ -88,4 +91,83 @@ def test_full_pass_deep_cells(small):
     interior[0, :] = interior[-1, :] = False
     path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
     assert (m2[interior] >= g.threshold_ft).all()
+    assert path is not None and b.is_valid_channel(path)
+
+
+def _both_solvers(est, t):
+    a, b = copy.deepcopy(est), copy.deepcopy(est)
+    a.solver = "dense"
+    return a.estimate(t), b.estimate(t), b
+
+
+@pytest.mark.parametrize("rotation", [0.0, 33.0])
+def test_banded_equals_dense(small, rotation):
+    """The banded path (kernel entries < eps = 1e-12 dropped) equals the exact dense one."""
+    b, g = small
+    g = dataclasses.replace(g, rotation_deg=rotation, origin_xy_m=(120.0, -45.0))
+    t, xy = boustrophedon(g)
+    d, _ = soundings(b, g, xy, np.random.default_rng(0))
+    t, xy, d = thin_half_second(t, xy, d)
+    est = FastGPR(g, rng=np.random.default_rng(3))
+    n = len(t) // 4
+    est.add(t[:n], xy[:n], d[:n])
+    est.estimate(t[n])                       # freezes some cells: thinning and frozen cells in play
+    est.add(t[n:2 * n], xy[n:2 * n], d[n:2 * n])
+    (m1, v1), (m2, v2), e = _both_solvers(est, t[2 * n])
+    assert e.last_info["K"] == 25 and e.last_info["cells"] > 0 and e.frozen.any()
+    assert np.abs(m1 - m2).max() <= 1e-6
+    assert np.abs(v1 - v2).max() <= 1e-9
+
+
+def test_combine_formulas(small):
+    _, g = small
+    rng = np.random.default_rng(0)
+    mk = rng.normal(20, 3, (25, 40))
+    vk = rng.uniform(0.05, 0.5, (25, 40))
+    m, v = FastGPR(g)._combine(mk, vk)
+    assert np.allclose(m, mk.mean(0)) and np.allclose(v, vk.sum(0) / 625)
+    m, v = FastGPR(g, combine="bcm")._combine(mk, vk)
+    rv = 1 / ((1 / vk).sum(0) - 24)
+    assert np.allclose(v, rv) and np.allclose(m, rv * (mk / vk).sum(0))
+    m, v = FastGPR(g, combine="rbcm")._combine(mk, vk)
+    beta = -0.5 * np.log(vk)
+    rv = 1 / ((beta / vk).sum(0) + 1 - beta.sum(0))
+    assert np.allclose(v, rv) and np.allclose(m, rv * (beta * mk / vk).sum(0))
+    # prior everywhere stays the prior; a single subset is that subset
+    for c in ("bcm", "rbcm"):
+        m, v = FastGPR(g, combine=c)._combine(np.zeros((25, 3)), np.ones((25, 3)))
+        assert np.allclose(m, 0) and np.allclose(v, 1)
+    m, v = FastGPR(g, combine="bcm")._combine(mk[:1], vk[:1])
+    assert np.allclose(m, mk[0]) and np.allclose(v, vk[0])
+    with pytest.raises(ValueError):
+        FastGPR(g, combine="poe")
+    with pytest.raises(ValueError):
+        FastGPR(g, solver="sparse")
+
+
+@pytest.fixture(scope="module")
+def paper1():
+    b = channel_env.make_scenario("paper-1")
+    return b, MapGeometry.from_bathymetry(b)
+
+
+def _channel_check(b, g, mean):
+    m2 = mean.reshape(g.shape)
+    deep = b.depth_ft > g.threshold_ft + 1
+    interior = deep.copy()
+    interior[0, :] = interior[-1, :] = False
+    path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
+    return float(np.mean(m2[interior] >= g.threshold_ft)), path
+
+
+def test_full_pass_paper1_rbcm(paper1):
+    """Generalized robust BCM: after a full pass the channel test finds a truly valid channel and every
+    interior cell deeper than threshold + 1 ft is estimated deep (measured: share 1.0 of 108; the
+    authors' combination: 0.009 and no channel; plain BCM: 1.0 but one cell of truth 19.0 ft estimated
+    20.6 ft at var 0.012, frozen, so its channel is not valid)."""
+    b, g = paper1
+    est, (mean, var) = _run(b, g, combine="rbcm")
+    share, path = _channel_check(b, g, mean)
+    assert est.frozen.any()
+    assert share == 1.0
     assert path is not None and b.is_valid_channel(path)

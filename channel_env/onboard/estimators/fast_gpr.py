@@ -7,22 +7,46 @@ Bagging: with ``N`` eligible samples, ``N <= 5``: no estimate (None); ``N <= 20`
 ``N``; otherwise ``K = 25`` subsets of ``Ns = min(N, floor(5 N^(1 / ln ln N)))`` samples, each drawn
 uniformly without replacement (``self.rng``). Thinning, exactly: when subsets are drawn, of the
 samples within 5 m of a frozen cell's centre only the earliest is eligible. Per subset one Cholesky,
-then mean and variance at every non-frozen cell centre; combined as the mean of the means and
-``(1/K^2) * sum`` of the variances (the paper's "skewed" variance). A cell whose combined variance is
-<= ``freeze_var`` (0.015) is frozen: kept, never recomputed.
+then mean and variance at every non-frozen cell centre, combined over the subsets (``combine``). A
+cell whose combined variance is <= ``freeze_var`` (0.015) is frozen: kept, never recomputed.
 
-Cells with no eligible sample within ``R = sqrt(ln(1e12) / ks)`` (74 m at ks = 0.005) are not computed:
-their kernel row is below 1e-12, so their mean is 0 and their subset variance 1 to within 1e-12.
+Options (keyword arguments)
+* ``ks`` (m^-2, default 0.005, the implementation's), or ``length_m`` (the paper's l = 28.8 ft =
+  8.78 m gives ks = 1/(2 l^2)); ``noise_var`` (0.1); ``n_subsets`` (25); ``freeze_var`` (0.015);
+  ``thin_radius_m`` (5).
+* ``solver``: ``"banded"`` (default) or ``"dense"`` (the exact dense posterior per subset, no
+  truncation: reference and fallback). ``eps`` (1e-12): the banded path's truncation.
+* ``combine``: ``"mean"`` (default, the authors': mean of the subset means, ``(1/K^2) sum`` of the
+  subset variances, the paper's "skewed" variance); ``"bcm"``: Bayesian Committee Machine (Tresp
+  2000): ``1/var = sum_k 1/var_k - (K - 1)/prior_var``, ``mean = var sum_k mean_k / var_k``;
+  ``"rbcm"``: generalized robust BCM (Deisenroth and Ng 2015), ``beta_k = 0.5 (ln prior_var -
+  ln var_k)``, ``1/var = sum_k beta_k / var_k + (1 - sum_k beta_k)/prior_var``, ``mean = var sum_k
+  beta_k mean_k / var_k``. ``prior_var = 1`` (the signal variance); subset variances and the result
+  are clipped to ``[1e-9, prior_var]``. Freezing is ``var <= freeze_var`` in every mode. With the zero
+  prior mean and ``"mean"``, cells first measured when ``N`` is large freeze while still shrunk toward
+  0 (paper-1, one full boustrophedon, an estimate every 40 s: 1 % of interior cells deeper than
+  threshold + 1 ft estimated deep, no channel); ``"bcm"``: 100 % but one truly shallow cell
+  (19.0 ft) frozen at 20.6 ft, so the channel found is not valid; ``"rbcm"``: 100 % and a valid
+  channel (``tests/test_fast_gpr.py``).
+
+Truncation (``solver="banded"``): cells with no eligible sample within ``R = sqrt(-ln eps / ks)``
+(74 m at ks = 0.005) are not computed (prior from every subset); kernel entries ``< eps`` (distance
+``>= R``) are set to 0 in the subset kernel matrices and in the cell-to-point kernels; the rest is
+exact (banded Cholesky, Takahashi selected inverse: see ``_fast_gpr_banded``). The perturbation of
+the matrix is ``||dK||_2 <= eps Ns`` and of each ``k_c``, ``||dk||_2 <= eps sqrt(Ns)``; with
+``||K^-1|| <= 1/noise_var`` this bounds the subset mean error by about
+``eps Ns^(3/2) ||y||_2 / noise_var^2`` (``||y||_2 <= 30 sqrt(Ns)`` ft: ~4e-4 ft at Ns = 342; loose)
+and the subset variance error by about ``eps Ns^2 / noise_var^2`` (~1e-5); the combined values by
+the same (``mean``). Measured against the dense path: max |d mean| 7e-12 ft, max |d var|
+5e-15 on a late paper-1 state (N = 13,702, Ns = 342); the test asserts <= 1e-6 ft and <= 1e-9.
 
 Schedule (simulated time): one full estimate (all ``K`` subsets) each time :meth:`estimate` is called;
 MDKC calls it once per consensus round (every 40 s). The field ran about one subset per second (a
 full estimate every ~25 s); one per round is the same data at a slightly lower refresh rate.
 
-Arguments: ``ks`` (m^-2, default 0.005, the implementation's), or ``length_m`` (the paper's
-l = 28.8 ft = 8.78 m gives ks = 1/(2 l^2)), ``noise_var`` (0.1), ``n_subsets`` (25),
-``freeze_var`` (0.015), ``thin_radius_m`` (5).
-
 Version history
+* v1: ``solver`` (banded default, dense kept), ``eps``, ``combine`` (``mean`` | ``bcm`` | ``rbcm``);
+  per-subset predictions only at non-frozen cells in reach.
 * v0: first release.
 """
 
@@ -33,9 +57,13 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from channel_env.onboard.estimators._fast_gpr_banded import long_axis, subset_predictions
 from channel_env.onboard.estimators.base import Estimator
 
 PAPER_LENGTH_M = 28.8 * 0.3048
+SOLVERS = ("banded", "dense")
+COMBINES = ("mean", "bcm", "rbcm")
+TINY_VAR = 1e-9
 
 
 def subset_size(n: int) -> int:
@@ -53,7 +81,8 @@ class FastGPR(Estimator):
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
                  length_m: float | None = None, noise_var: float = 0.1, n_subsets: int = 25,
-                 freeze_var: float = 0.015, thin_radius_m: float = 5.0, **options):
+                 freeze_var: float = 0.015, thin_radius_m: float = 5.0, solver: str = "banded",
+                 combine: str = "mean", eps: float = 1e-12, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")
@@ -68,7 +97,15 @@ class FastGPR(Estimator):
         self.n_subsets = int(n_subsets)
         self.freeze_var = float(freeze_var)
         self.thin_radius_m = float(thin_radius_m)
-        self.reach_m = math.sqrt(math.log(1e12) / self.ks)
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if combine not in COMBINES:
+            raise ValueError(f"combine must be one of {COMBINES}, got {combine!r}")
+        if not 0 < eps < 1e-6:
+            raise ValueError(f"eps must be in (0, 1e-6), got {eps}")
+        self.solver, self.combine, self.eps = solver, combine, float(eps)
+        self.reach_m = math.sqrt(-math.log(self.eps) / self.ks)
+        self._axis, self._line = long_axis(geometry)
         m = geometry.n_cells
         self.frozen = np.zeros(m, dtype=bool)
         self._mean = np.zeros(m)
@@ -142,36 +179,47 @@ class FastGPR(Estimator):
             K, ns = self.n_subsets, subset_size(N)
             subsets = np.stack([self.rng.choice(el, size=ns, replace=False) for _ in range(K)])
         cells = self._cells_to_compute(el)
-        mean_sum = np.zeros(len(cells))
-        var_sum = np.zeros(len(cells))
+        mk = np.zeros((K, len(cells)))
+        vk = np.ones((K, len(cells)))
         if len(cells):
             X = self._xy[subsets]                                        # (K, ns, 2)
             y = self._d[subsets]                                         # (K, ns)
-            sq = (X ** 2).sum(-1)
-            d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * X @ np.swapaxes(X, 1, 2)
-            Kss = np.exp(-self.ks * np.maximum(d2, 0.0))
-            Kss[:, np.arange(ns), np.arange(ns)] += self.noise_var
-            L = np.linalg.cholesky(Kss)
             cxy = self.geometry.centers_xy[cells]
-            d2c = sq[:, :, None] + (cxy ** 2).sum(1)[None, None, :] - 2.0 * X @ cxy.T
-            Ksc = np.exp(-self.ks * np.maximum(d2c, 0.0))                # (K, ns, nc)
-            rhs = np.concatenate([Ksc, y[:, :, None]], axis=2)
-            W = sla.solve_triangular(L, rhs, lower=True, check_finite=False)
-            mean_sum = np.einsum("kic,ki->c", W[:, :, :-1], W[:, :, -1])
-            var_sum = K - np.einsum("kic,kic->c", W[:, :, :-1], W[:, :, :-1])
+            if self.solver == "dense":
+                mk, vk = _dense_predictions(X, y, cxy, self.ks, self.noise_var)
+            else:
+                mk, vk = subset_predictions(X, y, cxy, self._line[cells], self._axis, self.ks,
+                                            self.noise_var, self.eps)
         mean = np.zeros(self.geometry.n_cells)
-        var = np.full(self.geometry.n_cells, 1.0 / K)
-        nf = ~self.frozen
-        mean[nf], var[nf] = 0.0, 1.0 / K
-        mean[cells] = mean_sum / K
-        var[cells] = np.maximum(var_sum, 0.0) / K ** 2
+        var = np.full(self.geometry.n_cells, self._uncomputed_var(K))
+        mean[cells], var[cells] = self._combine(mk, vk)
         mean[self.frozen] = self._mean[self.frozen]
         var[self.frozen] = self._var[self.frozen]
-        newly = nf & (var <= self.freeze_var)
+        newly = ~self.frozen & (var <= self.freeze_var)
         self.frozen |= newly
         self._mean, self._var = mean, var
         self.last_info = {"N": N, "K": K, "Ns": ns, "cells": len(cells), "newly_frozen": int(newly.sum())}
         return mean.copy(), var.copy()
+
+    def _uncomputed_var(self, K: int) -> float:
+        """Combined variance of a cell no subset reaches (every subset: mean 0, variance 1)."""
+        return self.prior_var_ft2 / K if self.combine == "mean" else self.prior_var_ft2
+
+    def _combine(self, mk: np.ndarray, vk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Combine per-subset ``(K, m)`` means and variances into one ``(m,)`` mean and variance."""
+        K = len(mk)
+        pv = self.prior_var_ft2
+        vk = np.clip(vk, TINY_VAR, pv)
+        if self.combine == "mean":
+            return mk.mean(0), vk.sum(0) / K ** 2
+        if self.combine == "bcm":
+            beta = np.ones_like(vk)
+        else:
+            beta = 0.5 * (math.log(pv) - np.log(vk))
+        prec = (beta / vk).sum(0) + (1.0 - beta.sum(0)) / pv
+        var = 1.0 / np.maximum(prec, 1.0 / pv)
+        var = np.clip(var, TINY_VAR, pv)
+        return var * (beta * mk / vk).sum(0), var
 
     def _cells_to_compute(self, el: np.ndarray) -> np.ndarray:
         """Non-frozen cells with an eligible sample within the kernel's reach (others: prior)."""
@@ -190,3 +238,20 @@ class FastGPR(Estimator):
                 src = h2[max(0, -dr):rows - max(0, dr), max(0, -dc):cols - max(0, dc)]
                 grown[max(0, dr):rows - max(0, -dr), max(0, dc):cols - max(0, -dc)] |= src
         return np.flatnonzero(grown.ravel() & ~self.frozen)
+
+
+def _dense_predictions(X, y, cxy, ks, noise_var):
+    """Exact dense per-subset predictions (no truncation): ``(mean, var)``, each (K, m)."""
+    ns = X.shape[1]
+    sq = (X ** 2).sum(-1)
+    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * X @ np.swapaxes(X, 1, 2)
+    Kss = np.exp(-ks * np.maximum(d2, 0.0))
+    Kss[:, np.arange(ns), np.arange(ns)] += noise_var
+    L = np.linalg.cholesky(Kss)
+    d2c = sq[:, :, None] + (cxy ** 2).sum(1)[None, None, :] - 2.0 * X @ cxy.T
+    Ksc = np.exp(-ks * np.maximum(d2c, 0.0))                            # (K, ns, m)
+    rhs = np.concatenate([Ksc, y[:, :, None]], axis=2)
+    W = sla.solve_triangular(L, rhs, lower=True, check_finite=False)
+    mean = np.einsum("kic,ki->kc", W[:, :, :-1], W[:, :, -1])
+    var = 1.0 - np.einsum("kic,kic->kc", W[:, :, :-1], W[:, :, :-1])
+    return mean, var

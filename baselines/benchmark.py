@@ -35,7 +35,7 @@ import subprocess
 import sys
 import time
 
-from baselines.protocol import PROTOCOLS, QUICK_HELP, build_runs, parse_env_options
+from baselines.protocol import PROTOCOL_ENV, PROTOCOLS, QUICK_HELP, build_runs, parse_env_options
 
 _PKGS = ("numpy", "scipy", "gymnasium", "pettingzoo", "channel-env", "matplotlib", "dask", "distributed", "tqdm")
 #: config.json fields that must match to resume into an existing --out
@@ -199,7 +199,7 @@ def main(argv=None) -> int:
         print(f"report: {write_report(args.out)}")
         return 0
     try:
-        env = parse_env_options(args.env)
+        env = {**PROTOCOL_ENV[args.protocol], **parse_env_options(args.env)}
     except ValueError as e:
         p.error(f"--env: {e}")
     if args.workers < 1:

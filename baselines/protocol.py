@@ -8,8 +8,9 @@ Protocols
 ``quick``
     :data:`QUICK_SCENARIOS` (``paper-1``, a straight channel, and ``paper-6``, the very curved one)
     x vehicles 1 and 3 x 1 run of each of lawnmower, PBACS, UCB and MVI = 16 runs, the full time
-    limit. Sized for about two minutes with two workers at the ~15 s mean per run that the paper
-    protocol's 90-minute budget implies (about 25 s here with ``--env estimator=exact_gp``).
+    limit, with ``estimator=exact_gp`` unless ``--env estimator=...`` overrides it
+    (:data:`PROTOCOL_ENV`): about a minute with two workers here. With the env's default, the
+    authors' literal Fast GPR, the same 16 runs take about 20 minutes and time out.
 
 ``--scenarios``, ``--policies``, ``--vehicles`` and ``--runs`` replace the protocol's lists; with
 ``--runs R`` every policy gets ``R`` runs, otherwise a policy keeps the protocol's count (a policy the
@@ -53,8 +54,14 @@ PROTOCOLS = {
     "quick": (QUICK_SCENARIOS, (1, 3), {"lawnmower": 1, "pbacs": 1, "ucb": 1, "mvi": 1}, 1),
 }
 
+#: Env options a protocol sets unless ``--env`` overrides them. ``quick`` runs the exact GP (the authors'
+#: kernel and noise): with the authors' literal Fast GPR (the env default) a quick run takes ~20 min
+#: here and, on these maps, its mean-of-means belief finds no channel (see channel_env's fast_gpr docs).
+PROTOCOL_ENV = {"paper": {}, "quick": {"estimator": "exact_gp"}}
+
 QUICK_HELP = ("quick = scenarios paper-1 and paper-6 x vehicles 1 and 3 x 1 run each of lawnmower, pbacs, "
-              "ucb and mvi = 16 runs at the full time limit (max_time_s)")
+              "ucb and mvi = 16 runs at the full time limit (max_time_s), with estimator=exact_gp unless "
+              "--env estimator=... says otherwise (about a minute with 2 workers here)")
 
 _RESERVED_ENV = ("scenario", "n_vehicles")
 

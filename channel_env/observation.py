@@ -88,22 +88,26 @@ class ObservationBuilder:
         static = np.stack([geometry.navigable, geometry.start_mask, geometry.goal_mask]).astype(np.float32)
         self._static_pad = np.pad(static, ((0, 0), (p, p), (p, p)))
         self._static_sum = self._pool(static)
-        self._cache: dict[str, tuple] = {}
+        self._cache: dict[str, dict] = {}
+        self._stamps: dict[int, np.ndarray] = {}
 
     def _pool(self, maps: np.ndarray) -> np.ndarray:
         return np.matmul(np.matmul(self.wr, maps), self.wc.T).astype(np.float32)
 
     def _belief_maps(self, view):
-        """Padded window source (channels 0-5) and pooled summary (0-5), cached per vehicle."""
+        """Padded window source (channels 0-5) and an output template holding the pooled summary
+        (channels 0-5), cached per vehicle and refreshed when its belief or sample count changes."""
         c = self._cache.get(view.name)
         p = self.pad
+        nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * self.S ** 2
         if c is None:
             padded = np.zeros((6, self.rows + 2 * p, self.cols + 2 * p), dtype=np.float32)
             padded[3:] = self._static_pad
-            summary = np.zeros((6, self.S, self.S), dtype=np.float32)
-            summary[3:] = self._static_sum
+            template = np.zeros(self.size, dtype=np.float32)
+            template[nw:nw + ns].reshape(N_CHANNELS, self.S, self.S)[3:6] = self._static_sum
             c = self._cache[view.name] = {"version": None, "count": None, "padded": padded,
-                                          "summary": summary}
+                                          "template": template}
+        summary = c["template"][nw:nw + ns].reshape(N_CHANNELS, self.S, self.S)
         nav = self.geometry.navigable
         inner = c["padded"][:, p:p + self.rows, p:p + self.cols]
         if c["version"] != view.version:
@@ -112,41 +116,45 @@ class ObservationBuilder:
             v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *_LIMITS[1])
             inner[0] = np.where(nav, m, 0.0)
             inner[1] = np.where(nav, v, 0.0)
-            c["summary"][:2] = self._pool(inner[:2])
+            summary[:2] = self._pool(inner[:2])
             c["version"] = view.version
         total = view.n_samples
         if c["count"] != total:
             inner[2] = _COUNT_LUT[np.minimum(view.sample_count, _COUNT_LUT.size - 1)]  # 0 where never sounded
-            c["summary"][2] = self._pool(inner[2])
+            summary[2] = self._pool(inner[2])
             c["count"] = total
-        return c["padded"], c["summary"]
+        return c["padded"], c["template"]
+
+    def _stamp(self, r: int, c: int) -> np.ndarray:
+        """Pooled footprint of one cell on the summary grid (cached)."""
+        key = r * self.cols + c
+        st = self._stamps.get(key)
+        if st is None:
+            st = self._stamps[key] = np.outer(self._wr32[:, r], self._wc32[:, c])
+        return st
 
     def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,
               teammate_cells: list[tuple[int, int]]) -> np.ndarray:
         W, S = self.W, self.S
         nw, ns = N_CHANNELS * W * W, N_CHANNELS * S * S
-        out = np.empty(self.size, dtype=np.float32)
-        padded, summ = self._belief_maps(view)
-        win = out[:nw].reshape(N_CHANNELS, W, W)
-        win[:6] = padded[:, row:row + W, col:col + W]
-        win[6] = 0.0
-        sm = out[nw:nw + ns].reshape(N_CHANNELS, S, S)
-        sm[:6] = summ
-        sm[6] = 0.0
+        padded, template = self._belief_maps(view)
+        out = template.copy()
+        out[:6 * W * W].reshape(6, W, W)[:] = padded[:, row:row + W, col:col + W]
         if teammate_cells:
-            rs = [r for r, _ in teammate_cells]
-            cs = [c for _, c in teammate_cells]
+            win6 = out[6 * W * W:nw].reshape(W, W)
+            sm6 = out[nw + 6 * S * S:nw + ns].reshape(S, S)
             for r, c in teammate_cells:
                 dr, dc = r - row + self.pad, c - col + self.pad
                 if 0 <= dr < W and 0 <= dc < W:
-                    win[6, dr, dc] = 1.0
-            np.clip(self._wr32[:, rs] @ self._wc32[:, cs].T, 0.0, 1.0, out=sm[6])
-        vec = out[nw + ns:]
-        vec[:] = 0.0
-        vec[heading] = 1.0
-        vec[8] = row / max(self.rows - 1, 1)
-        vec[9] = col / max(self.cols - 1, 1)
-        vec[10] = min(max(t / self.max_time_s, 0.0), 1.0)
-        vec[11] = min(max((t - view.t_updated) / _UPDATE_SCALE_S, 0.0), 1.0)
-        vec[12] = 1.0 if needs_action else 0.0
+                    win6[dr, dc] = 1.0
+                sm6 += self._stamp(r, c)
+            if len(teammate_cells) > 1:
+                np.minimum(sm6, 1.0, out=sm6)
+        v = nw + ns
+        out[v + heading] = 1.0
+        out[v + 8] = row / max(self.rows - 1, 1)
+        out[v + 9] = col / max(self.cols - 1, 1)
+        out[v + 10] = min(max(t / self.max_time_s, 0.0), 1.0)
+        out[v + 11] = min(max((t - view.t_updated) / _UPDATE_SCALE_S, 0.0), 1.0)
+        out[v + 12] = 1.0 if needs_action else 0.0
         return out

@@ -41,6 +41,7 @@ class Fusion(abc.ABC):
                          cells: np.ndarray | None = None) -> None:
         """Hook: the vehicle accepted these soundings of its own (already given to the estimator);
         ``cells`` are their flat cell indices."""
+        return None
 
     @abc.abstractmethod
     def next_event_time(self) -> float: ...

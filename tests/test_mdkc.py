@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import channel_env
 from channel_env.onboard import payloads
 from channel_env.onboard.fusion.kernel_precision import dense_fuse, kernel_precision
 from channel_env.onboard.fusion.mdkc import MDKC
@@ -140,3 +141,17 @@ def test_single_vehicle_publishes_own_estimate():
     assert w.step() == [True]
     assert np.allclose(w.f[0].mean, 3.0) and np.allclose(w.f[0].var, 0.2)
     assert w.f[0].next_event_time() == 80.0
+
+
+def test_cell_kalman_fused_with_the_kernel_correlation():
+    """cell_kalman's option to fuse by MDKC (P = D^1/2 C D^1/2 with the RBF kernel) instead of sharing soundings."""
+    import agents
+
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=3, estimator="cell_kalman", fusion="mdkc")
+    r = agents.run_episode(env, "pbacs", seed=0)
+    assert r.found and r.valid
+    stats = env.unwrapped.onboard("usv_0").stats
+    assert stats["fusions"] > 0 and stats["messages_used"] > 0
+    # No raw soundings travel: the fusion is MDKC, and only its map messages are sent.
+    assert env.unwrapped.mission.onboard[0].fusion.name == "mdkc"
+    assert stats["messages_sent"] == env.unwrapped.radio("usv_0").counts["messages_sent"]

@@ -8,6 +8,10 @@ closed form, so the order of readings does not matter and a sounding applied twi
 twice: the fusion dedupes by id). Default fusion: ``share_soundings`` (teammates' raw accepted
 soundings, each applied once).
 
+With env config ``fusion="mdkc"`` the vehicles instead fuse their cell_kalman maps by the paper's
+Kalman consensus with the kernel's correlation (P = D^1/2 C D^1/2, C the RBF kernel over the cell
+centres, ks = 0.005 m^-2): no raw soundings travel, only maps.
+
 Arguments: ``prior_var_ft2`` (float, default 1e4).
 
 Version history

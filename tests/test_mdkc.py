@@ -148,7 +148,7 @@ def test_cell_kalman_fused_with_the_kernel_correlation():
     import agents
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=3, estimator="cell_kalman", fusion="mdkc")
-    r = agents.run_episode(env, "pbacs", seed=0)
+    r = agents.run_episode(env, "lawnmower", seed=0)  # a policy that sends no messages of its own
     assert r.found and r.valid
     stats = env.unwrapped.onboard("usv_0").stats
     assert stats["fusions"] > 0 and stats["messages_used"] > 0

@@ -171,3 +171,19 @@ def test_full_pass_paper1_rbcm(paper1):
     assert est.frozen.any()
     assert share == 1.0
     assert path is not None and b.is_valid_channel(path)
+
+
+@pytest.mark.parametrize("n", [2, 6, 31, 32, 33, 65, 150])
+def test_banded_solver_matches_dense_on_random_clouds(n):
+    """Block-boundary sizes, clustered points and several subsets per call: banded == dense."""
+    from channel_env.onboard.estimators._fast_gpr_banded import subset_predictions
+    from channel_env.onboard.estimators.fast_gpr import _dense_predictions
+    rng = np.random.default_rng(n)
+    X = rng.random((5, n, 2)) * [300.0, 500.0]
+    X[:2, : n // 2] = X[:2, :1] + rng.normal(0.0, 2.0, (2, n // 2, 2))   # clusters: large K^-1
+    y = rng.normal(12.0, 5.0, (5, n))
+    cxy = np.stack(np.meshgrid(np.arange(10.0, 300.0, 20.0), np.arange(10.0, 500.0, 20.0)), -1).reshape(-1, 2)
+    line = (cxy[:, 1] // 20).astype(int)
+    m1, v1 = subset_predictions(X, y, cxy, line, np.array([0.0, 1.0]), 0.005, 0.1, 1e-12)
+    m2, v2 = _dense_predictions(X, y, cxy, 0.005, 0.1)
+    assert np.abs(m1 - m2).max() <= 1e-8 and np.abs(v1 - v2).max() <= 1e-9

@@ -12,7 +12,8 @@ from pettingzoo.utils.conversions import parallel_to_aec
 import channel_env
 from tests.conftest import make_env, random_actions, straight_map
 
-# The two warnings pettingzoo's api_test always raises for a Dict observation space.
+# The two warnings pettingzoo's api_test raised for any Dict observation space before 1.28 (1.28 checks
+# the "observation" and "action_mask" entries of a dict observation instead, and raises neither).
 DICT_OBS_WARNINGS = {
     "Observation space for each agent probably should be gymnasium.spaces.box or gymnasium.spaces.discrete",
     "Observation is not a NumPy array",
@@ -25,12 +26,12 @@ def test_parallel_api_test():
         parallel_api_test(make_env(), num_cycles=300)
 
 
-def test_aec_api_test_raises_exactly_the_dict_warnings():
+def test_aec_api_test_raises_no_warning_but_the_old_dict_ones():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         api_test(parallel_to_aec(make_env()), num_cycles=300)
     messages = {str(w.message) for w in caught}
-    assert messages == DICT_OBS_WARNINGS, messages
+    assert messages <= DICT_OBS_WARNINGS, messages - DICT_OBS_WARNINGS
 
 
 def test_module_level_aec_env_runs():

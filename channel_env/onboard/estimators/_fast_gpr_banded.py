@@ -25,6 +25,8 @@ import numpy as np
 from scipy.linalg import lapack
 
 BLOCK = 32          # Takahashi block width (columns)
+EXP_FLOOR = -300.0  # exponent floor, exp(-300) ~ 5e-131: exp and products of two such values stay
+                    # clear of the slow underflow / subnormal paths (~20x slower); effect < 1e-120
 CHUNK = 4           # subsets per Takahashi / window pass (work arrays ~ CHUNK * (n + 2 b2)^2 doubles)
 
 
@@ -93,16 +95,23 @@ def _band_cholesky(X, y, b, ks, noise_var, R2):
     """Band ``Lp[k, j, o] = L[j + o, j]`` (o <= b; columns to ``BLOCK + b``, rows past n padded with
     the identity, for :func:`_block_inverses`) of each subset's truncated kernel matrix, and ``K^-1 y``."""
     Kn, n = y.shape
-    Xp = np.concatenate([X, np.full((Kn, b, 2), 1e12)], axis=1)
-    Xw = np.lib.stride_tricks.sliding_window_view(Xp, b + 1, axis=1)   # (K, n, 2, b + 1): rows j..j+b
-    dx = Xw[:, :, 0, :] - X[:, :, 0, None]
-    d2 = dx * dx
-    dx = Xw[:, :, 1, :] - X[:, :, 1, None]
-    d2 += dx * dx
-    far = d2 >= R2                                             # includes rows past n (far away)
-    d2[far] = 0.0
-    ab = np.exp(-ks * d2)                                      # (K, n, b + 1); ab[k].T: LAPACK's band
-    ab[far] = 0.0
+    swv = np.lib.stride_tricks.sliding_window_view
+    d2 = np.empty((Kn, n, b + 1))
+    tmp = np.empty_like(d2)
+    for a in range(2):
+        xa = np.ascontiguousarray(X[:, :, a])
+        xp = np.concatenate([xa, np.full((Kn, b), 1e12)], axis=1)      # rows past n: far away
+        np.subtract(swv(xp, b + 1, axis=1), xa[:, :, None], out=tmp)     # x[j + o] - x[j]
+        if a == 0:
+            np.multiply(tmp, tmp, out=d2)
+        else:
+            tmp *= tmp
+            d2 += tmp
+    near = d2 < R2
+    d2 *= -ks
+    np.maximum(d2, EXP_FLOOR, out=d2)
+    ab = np.exp(d2, out=d2)                                    # (K, n, b + 1); ab[k].T: LAPACK's band
+    ab *= near                                                 # entries < eps (and rows past n): 0
     ab[:, :, 0] += noise_var
     nb = -(-n // BLOCK)
     Lp = np.zeros((Kn, nb * BLOCK + b + BLOCK, BLOCK + b + 1))
@@ -157,9 +166,9 @@ def _takahashi(blocks, n, b, b2):
     C = len(blocks[0][1])
     N = blocks[0][0] + BLOCK
     npad = N + b2
+    # Rows/columns >= N are never written before they are read, but they only ever meet zero rows
+    # of ``Gm`` (L's padding is the identity): the reused buffer only needs to hold finite values.
     Z = _work("Z", (C, npad, npad))
-    Z[:, N:, :] = 0.0
-    Z[:, :, N:] = 0.0
     for j0, Li, Gm in blocks:
         j1 = j0 + BLOCK
         ZA = -(Z[:, j1:j1 + b2, j1:j1 + b] @ Gm)
@@ -185,7 +194,9 @@ def _windows(Z, X, alpha, lo, hi, gxy, gok, cnt, ks):
     d2c = dx * dx
     dx = Xw[:, :, None, :, 1] - gxy[None, :, :, 1, None]
     d2c += dx * dx
-    Kt = np.exp(-ks * d2c)
+    d2c *= -ks
+    np.maximum(d2c, EXP_FLOOR, out=d2c)
+    Kt = np.exp(d2c, out=d2c)
     Kt *= wok[:, :, None, :]
     aw = alpha[kk, widx] * wok
     mg = np.einsum("kgmw,kgw->kgm", Kt, aw)

@@ -182,8 +182,36 @@ def test_banded_solver_matches_dense_on_random_clouds(n):
     X = rng.random((5, n, 2)) * [300.0, 500.0]
     X[:2, : n // 2] = X[:2, :1] + rng.normal(0.0, 2.0, (2, n // 2, 2))   # clusters: large K^-1
     y = rng.normal(12.0, 5.0, (5, n))
-    cxy = np.stack(np.meshgrid(np.arange(10.0, 300.0, 20.0), np.arange(10.0, 500.0, 20.0)), -1).reshape(-1, 2)
-    line = (cxy[:, 1] // 20).astype(int)
-    m1, v1 = subset_predictions(X, y, cxy, line, np.array([0.0, 1.0]), 0.005, 0.1, 1e-12)
+    pos_v, line_u = np.arange(10.0, 300.0, 20.0), np.arange(10.0, 500.0, 20.0)   # v across, u along
+    line, pos = np.divmod(np.arange(len(line_u) * len(pos_v)), len(pos_v))
+    keep = rng.random(len(line)) < 0.7                                 # some cells skipped (frozen)
+    line, pos = line[keep], pos[keep]
+    P = X[..., ::-1]                                                   # (u, v) = (y, x)
+    m1, v1 = subset_predictions(P, y, line, pos, line_u, pos_v, 0.005, 0.1, 1e-12)
+    cxy = np.stack([pos_v[pos], line_u[line]], -1)
     m2, v2 = _dense_predictions(X, y, cxy, 0.005, 0.1)
     assert np.abs(m1 - m2).max() <= 1e-8 and np.abs(v1 - v2).max() <= 1e-9
+
+
+def test_banded_solver_reuses_buffers_safely_across_calls_and_threads():
+    """Work buffers are reused (grown, reshaped) between calls and kept per thread: results do not
+    depend on what ran before or beside."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from channel_env.onboard.estimators._fast_gpr_banded import subset_predictions
+    rng = np.random.default_rng(7)
+    pos_v, line_u = np.arange(10.0, 200.0, 20.0), np.arange(10.0, 400.0, 20.0)
+    line, pos = np.divmod(np.arange(len(line_u) * len(pos_v)), len(pos_v))
+
+    def run(n, seed):
+        r = np.random.default_rng(seed)
+        P = r.random((4, n, 2)) * [400.0, 200.0]
+        y = r.normal(12.0, 5.0, (4, n))
+        return subset_predictions(P, y, line, pos, line_u, pos_v, 0.005, 0.1, 1e-12)
+
+    jobs = [(int(n), i) for i, n in enumerate(rng.integers(6, 160, 24))]
+    first = [run(n, s) for n, s in jobs]
+    with ThreadPoolExecutor(4) as pool:
+        again = list(pool.map(lambda a: run(*a), jobs[::-1]))[::-1]
+    for (m1, v1), (m2, v2) in zip(first, again):
+        assert np.array_equal(m1, m2) and np.array_equal(v1, v2)

@@ -20,6 +20,7 @@ Version history
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from scipy.linalg import lapack
@@ -30,74 +31,90 @@ EXP_FLOOR = -300.0  # exponent floor, exp(-300) ~ 5e-131: exp and products of tw
 CHUNK = 4           # subsets per Takahashi / window pass (work arrays ~ CHUNK * (n + 2 b2)^2 doubles)
 
 
-def long_axis(geometry) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vector of the field's long axis (local frame) and, per cell, its grid line across it."""
-    rows, cols = geometry.shape
-    t = math.radians(geometry.rotation_deg)
-    rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
-    if rows >= cols:
-        axis, line = rot @ np.array([0.0, -1.0]), np.repeat(np.arange(rows), cols)
-    else:
-        axis, line = rot @ np.array([1.0, 0.0]), np.tile(np.arange(cols), rows)
-    return axis, line
+class GridFrame:
+    """The grid's own frame, ``u`` along the field's long axis and ``v`` across it (metres; distances
+    equal the local frame's): cell centres sit on the lattice ``(line_u[line], pos_v[pos])``."""
+
+    def __init__(self, geometry):
+        rows, cols = geometry.shape
+        h = float(geometry.cell_size_m)
+        t = math.radians(geometry.rotation_deg)
+        self._rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+        self._origin = np.asarray(geometry.origin_xy_m, float)
+        rr, cc = np.divmod(np.arange(rows * cols), cols)
+        self.along_rows = rows >= cols                         # lines are grid rows (else columns)
+        if self.along_rows:
+            self.cell_line, self.cell_pos = rr, cc
+            self.line_u, self.pos_v = (np.arange(rows) + 0.5) * h, (np.arange(cols) + 0.5) * h
+        else:
+            self.cell_line, self.cell_pos = cc, rr
+            self.line_u, self.pos_v = (np.arange(cols) + 0.5) * h, (np.arange(rows) + 0.5) * h
+
+    def to_uv(self, xy: np.ndarray) -> np.ndarray:
+        """Local metres (..., 2) -> (u, v) (..., 2)."""
+        g = (np.asarray(xy, float) - self._origin) @ self._rot      # (grid-right, grid-up)
+        if self.along_rows:
+            return np.stack([-g[..., 1], g[..., 0]], -1)
+        return g.copy()
 
 
-def subset_predictions(X, y, cxy, cline, axis, ks, noise_var, eps):
-    """Per-subset mean and variance at cells: ``X`` (K, n, 2), ``y`` (K, n), ``cxy`` (m, 2) cell centres,
-    ``cline`` (m,) their grid line across the long axis. Returns ``(mean, var)``, each (K, m)."""
+def subset_predictions(P, y, cell_line, cell_pos, line_u, pos_v, ks, noise_var, eps):
+    """Per-subset mean and variance at cells. ``P`` (K, n, 2): the subsets' points in a grid frame
+    (``u`` along the long axis, ``v`` across; see :class:`GridFrame`), ``y`` (K, n); cell ``c`` sits at
+    ``(line_u[cell_line[c]], pos_v[cell_pos[c]])``. Returns ``(mean, var)``, each (K, m)."""
     Kn, n = y.shape
     R2 = -math.log(eps) / ks
     R = math.sqrt(R2)
-    s = X @ axis
-    order = np.argsort(s, axis=1, kind="stable")
-    s = np.take_along_axis(s, order, 1)
-    X = np.take_along_axis(X, order[:, :, None], 1)
+    order = np.argsort(P[:, :, 0], axis=1, kind="stable")
+    P = np.take_along_axis(P, order[:, :, None], 1)
     y = np.take_along_axis(y, order, 1)
+    s = np.ascontiguousarray(P[:, :, 0])
     ar = np.arange(n)
     b = 1
     for k in range(Kn):
         b = max(b, int((np.searchsorted(s[k], s[k] + R, "left") - ar).max()) - 1)
     b = min(b, n - 1)
-    Lp, alpha = _band_cholesky(X, y, b, ks, noise_var, R2)
+    Lp, alpha = _band_cholesky(P, y, b, ks, noise_var, R2)
     # cell groups (grid lines across the long axis) and their point windows [lo, hi) per subset
-    cu = cxy @ axis
-    lines, inv = np.unique(cline, return_inverse=True)
-    G = len(lines)
+    lines, inv = np.unique(cell_line, return_inverse=True)
+    G, m = len(lines), len(cell_line)
     cnt = np.bincount(inv, minlength=G)
     Cg = int(cnt.max())
-    slot = np.empty(len(cu), dtype=np.int64)
+    slot = np.empty(m, dtype=np.int64)
     pos = np.argsort(inv, kind="stable")
-    slot[pos] = np.arange(len(cu)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    slot[pos] = np.arange(m) - np.repeat(np.cumsum(cnt) - cnt, cnt)
     gcell = np.full((G, Cg), -1, dtype=np.int64)
-    gcell[inv, slot] = np.arange(len(cu))
-    umin = np.full(G, np.inf)
-    umax = np.full(G, -np.inf)
-    np.minimum.at(umin, inv, cu)
-    np.maximum.at(umax, inv, cu)
-    lo = np.stack([np.searchsorted(s[k], umin - R, "right") for k in range(Kn)])
-    hi = np.stack([np.searchsorted(s[k], umax + R, "left") for k in range(Kn)])
-    b2 = max(int((hi - lo).max()), b)
-    gxy = cxy[np.maximum(gcell, 0)]                           # (G, Cg, 2)
+    gcell[inv, slot] = np.arange(m)
     gok = gcell >= 0
-    mean = np.zeros((Kn, len(cu)))
-    q = np.zeros((Kn, len(cu)))
+    gpos = np.where(gok, np.asarray(cell_pos)[np.maximum(gcell, 0)], 0)   # (G, Cg)
+    gu = np.asarray(line_u, float)[lines]
+    lo = np.stack([np.searchsorted(s[k], gu - R, "right") for k in range(Kn)])
+    hi = np.stack([np.searchsorted(s[k], gu + R, "left") for k in range(Kn)])
+    b2 = max(int((hi - lo).max()), b)
+    mean = np.zeros((Kn, m))
+    q = np.zeros((Kn, m))
     blocks = _block_inverses(Lp, n, b)
+    pv = np.asarray(pos_v, float)
     for k0 in range(0, Kn, CHUNK):
         ks_ = slice(k0, min(Kn, k0 + CHUNK))
         Z = _takahashi([(j0, Li[ks_], Gm[ks_]) for j0, Li, Gm in blocks], n, b, b2)
-        mg, qg = _windows(Z, X[ks_], alpha[ks_], lo[ks_], hi[ks_], gxy, gok, cnt, ks)
+        mg, qg = _windows(Z, P[ks_], alpha[ks_], lo[ks_], hi[ks_], gu, gpos, pv, cnt, ks)
         mean[ks_, gcell[gok]] = mg[:, gok]
         q[ks_, gcell[gok]] = qg[:, gok]
     return mean, 1.0 - q
 
 
 def _band_cholesky(X, y, b, ks, noise_var, R2):
-    """Band ``Lp[k, j, o] = L[j + o, j]`` (o <= b; columns to ``BLOCK + b``, rows past n padded with
-    the identity, for :func:`_block_inverses`) of each subset's truncated kernel matrix, and ``K^-1 y``."""
+    """Band ``Lp[k, j, o] = L[j + o, j]`` (K, N, b + 1) of each subset's truncated kernel matrix (rows
+    from n to N = n rounded up to BLOCK: the identity), and ``alpha = K^-1 y``."""
     Kn, n = y.shape
+    N = -(-n // BLOCK) * BLOCK
+    Lp = _work("Lp", (Kn, N, b + 1))
+    Lp[:, n:, :] = 0.0
+    Lp[:, n:, 0] = 1.0
+    d2 = Lp[:, :n, :]                                          # (K, n, b + 1); d2[k].T: LAPACK's band
+    tmp = _work("tmp", (Kn, n, b + 1))
     swv = np.lib.stride_tricks.sliding_window_view
-    d2 = np.empty((Kn, n, b + 1))
-    tmp = np.empty_like(d2)
     for a in range(2):
         xa = np.ascontiguousarray(X[:, :, a])
         xp = np.concatenate([xa, np.full((Kn, b), 1e12)], axis=1)      # rows past n: far away
@@ -108,45 +125,41 @@ def _band_cholesky(X, y, b, ks, noise_var, R2):
             tmp *= tmp
             d2 += tmp
     near = d2 < R2
-    d2 *= -ks
-    np.maximum(d2, EXP_FLOOR, out=d2)
-    ab = np.exp(d2, out=d2)                                    # (K, n, b + 1); ab[k].T: LAPACK's band
+    ab = _kexp(d2, ks)
     ab *= near                                                 # entries < eps (and rows past n): 0
     ab[:, :, 0] += noise_var
-    nb = -(-n // BLOCK)
-    Lp = np.zeros((Kn, nb * BLOCK + b + BLOCK, BLOCK + b + 1))
-    Lp[:, n:, 0] = 1.0
     alpha = np.empty_like(y)
     for k in range(Kn):
         c, info = lapack.dpbtrf(ab[k].T, lower=1, overwrite_ab=1)
         if info != 0:
             raise np.linalg.LinAlgError(f"banded Cholesky failed (info={info})")
-        Lp[k, :n, :b + 1] = c.T
+        if not np.shares_memory(c, Lp):                        # f2py worked on a copy
+            ab[k] = c.T
         alpha[k] = lapack.dpbtrs(c, y[k], lower=1)[0]
     return Lp, alpha
 
 
-_BUF: dict = {}
+_BUF = threading.local()                                       # work buffers, one set per thread
 
 
 def _work(name, shape):
-    """A reused float64 work array (grown as needed; a view cut to ``shape``, contents left over)."""
-    z = _BUF.get(name)
-    if z is None or any(a < s for a, s in zip(z.shape, shape)):
-        old = z.shape if z is not None else shape
-        z = np.zeros(tuple(max(a, s) for a, s in zip(old, shape)))
-        _BUF[name] = z
-    return z[tuple(slice(0, s) for s in shape)]
+    """A reused C-contiguous float64 work array of ``shape`` (one flat buffer per name, grown as
+    needed; contents are left over from earlier calls)."""
+    size = int(np.prod(shape))
+    z = getattr(_BUF, name, None)
+    if z is None or z.size < size:
+        z = np.zeros(max(size, 2 * (z.size if z is not None else 0)))
+        setattr(_BUF, name, z)
+    return z[:size].reshape(shape)
 
 
 def _block_inverses(Lp, n, b):
     """Per column block J (BLOCK wide, from the last): ``(j0, inv(L_JJ), L_AJ inv(L_JJ))`` with A the
-    b rows below the block, each (K, ...), from the padded band of :func:`_band_cholesky`."""
-    Kn = len(Lp)
-    N = -(-n // BLOCK) * BLOCK
+    b rows below the block, each (K, ...), from the band of :func:`_band_cholesky`."""
+    Kn, N = Lp.shape[:2]
     r = np.arange(BLOCK)
     oJJ = r[:, None] - r[None, :]
-    mJJ = oJJ >= 0
+    mJJ = (oJJ >= 0) & (oJJ <= b)
     oJJ = np.where(mJJ, oJJ, 0)
     oAJ = BLOCK + np.arange(b)[:, None] - r[None, :]
     mAJ = oAJ <= b
@@ -166,9 +179,11 @@ def _takahashi(blocks, n, b, b2):
     C = len(blocks[0][1])
     N = blocks[0][0] + BLOCK
     npad = N + b2
-    # Rows/columns >= N are never written before they are read, but they only ever meet zero rows
-    # of ``Gm`` (L's padding is the identity): the reused buffer only needs to hold finite values.
+    # Rows/columns >= N are read (against zero rows of ``Gm``) but never computed: zero them, so they
+    # stay exactly 0 (left-over values could grow from call to call and overflow).
     Z = _work("Z", (C, npad, npad))
+    Z[:, N:, :] = 0.0
+    Z[:, :N, N:] = 0.0
     for j0, Li, Gm in blocks:
         j1 = j0 + BLOCK
         ZA = -(Z[:, j1:j1 + b2, j1:j1 + b] @ Gm)
@@ -180,27 +195,25 @@ def _takahashi(blocks, n, b, b2):
     return Z
 
 
-def _windows(Z, X, alpha, lo, hi, gxy, gok, cnt, ks):
-    """Per group and subset: mean ``k_w . alpha_w`` and ``q = k_w^T Z_ww k_w`` at the group's cells."""
+def _windows(Z, P, alpha, lo, hi, gu, gpos, pos_v, cnt, ks):
+    """Per group and subset: mean ``k_w . alpha_w`` and ``q = k_w^T Z_ww k_w`` at the group's cells.
+    The kernel separates on the lattice: ``k = exp(-ks du^2) exp(-ks dv^2)``."""
     C, G = lo.shape
-    n = X.shape[1]
+    n = P.shape[1]
     W = max(int((hi - lo).max()), 1)
     widx = lo[:, :, None] + np.arange(W)                      # (C, G, W)
     wok = widx < hi[:, :, None]
     widx = np.minimum(widx, n - 1)
     kk = np.arange(C)[:, None, None]
-    Xw = X[kk, widx]                                          # (C, G, W, 2)
-    dx = Xw[:, :, None, :, 0] - gxy[None, :, :, 0, None]       # (C, G, Cg, W)
-    d2c = dx * dx
-    dx = Xw[:, :, None, :, 1] - gxy[None, :, :, 1, None]
-    d2c += dx * dx
-    d2c *= -ks
-    np.maximum(d2c, EXP_FLOOR, out=d2c)
-    Kt = np.exp(d2c, out=d2c)
-    Kt *= wok[:, :, None, :]
-    aw = alpha[kk, widx] * wok
-    mg = np.einsum("kgmw,kgw->kgm", Kt, aw)
-    mg *= gok
+    du = P[kk, widx, 0] - gu[None, :, None]
+    Eu = _kexp(du * du, ks) * wok                             # (C, G, W); 0 outside the window
+    dv = P[:, :, 1, None] - pos_v[None, None, :]              # (C, n, npos)
+    Ev = np.zeros((C, len(pos_v), n + W))                     # (C, npos, n + W): room for windows
+    Ev[:, :, :n] = np.swapaxes(_kexp(dv * dv, ks), 1, 2)
+    Evw = np.lib.stride_tricks.sliding_window_view(Ev, W, axis=2)       # (C, npos, n + 1, W)
+    Kt = Evw[kk, gpos[None, :, :], lo[:, :, None]]             # (C, G, Cg, W)
+    Kt *= Eu[:, :, None, :]
+    mg = np.einsum("kgmw,kgw->kgm", Kt, alpha[kk, widx])
     qg = np.zeros(mg.shape)
     for k in range(C):
         Zk = Z[k]
@@ -208,6 +221,13 @@ def _windows(Z, X, alpha, lo, hi, gxy, gok, cnt, ks):
         for g in range(G):
             a, e = lk[g], hk[g]
             if e > a:
-                Kg = Ktk[g, :, :e - a]
-                qk[g] = np.einsum("mw,mw->m", Kg @ Zk[a:e, a:e], Kg)
+                Kg = Ktk[g, :cnt[g], :e - a]
+                qk[g, :cnt[g]] = np.einsum("mw,mw->m", Kg @ Zk[a:e, a:e], Kg)
     return mg, qg
+
+
+def _kexp(d2, ks):
+    """``exp(-ks d2)`` with the exponent floored at EXP_FLOOR (in place on ``d2``)."""
+    d2 *= -ks
+    np.maximum(d2, EXP_FLOOR, out=d2)
+    return np.exp(d2, out=d2)

@@ -57,7 +57,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-from channel_env.onboard.estimators._fast_gpr_banded import long_axis, subset_predictions
+from channel_env.onboard.estimators._fast_gpr_banded import GridFrame, subset_predictions
 from channel_env.onboard.estimators.base import Estimator
 
 PAPER_LENGTH_M = 28.8 * 0.3048
@@ -105,7 +105,7 @@ class FastGPR(Estimator):
             raise ValueError(f"eps must be in (0, 1e-6), got {eps}")
         self.solver, self.combine, self.eps = solver, combine, float(eps)
         self.reach_m = math.sqrt(-math.log(self.eps) / self.ks)
-        self._axis, self._line = long_axis(geometry)
+        self._frame = GridFrame(geometry)
         m = geometry.n_cells
         self.frozen = np.zeros(m, dtype=bool)
         self._mean = np.zeros(m)
@@ -188,8 +188,9 @@ class FastGPR(Estimator):
             if self.solver == "dense":
                 mk, vk = _dense_predictions(X, y, cxy, self.ks, self.noise_var)
             else:
-                mk, vk = subset_predictions(X, y, cxy, self._line[cells], self._axis, self.ks,
-                                            self.noise_var, self.eps)
+                f = self._frame
+                mk, vk = subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
+                                            f.pos_v, self.ks, self.noise_var, self.eps)
         mean = np.zeros(self.geometry.n_cells)
         var = np.full(self.geometry.n_cells, self._uncomputed_var(K))
         mean[cells], var[cells] = self._combine(mk, vk)

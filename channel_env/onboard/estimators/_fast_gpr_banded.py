@@ -1,19 +1,25 @@
 """Banded per-subset GP predictions for :mod:`~channel_env.onboard.estimators.fast_gpr` (``solver="banded"``).
 
-Each subset's points are sorted along the field's long axis ``u``; kernel entries below ``eps``
+Works in the grid's own frame (:class:`GridFrame`: ``u`` along the field's long axis, ``v`` across;
+cell centres on a lattice). Each subset's points are sorted by ``u``; kernel entries below ``eps``
 (distance >= ``R = sqrt(-ln eps / ks)``) are dropped, so the kernel matrix is banded (half-bandwidth
 ``b`` = most points within ``R`` ahead along ``u``). Per subset: banded Cholesky ``K = L L^T`` (LAPACK
-``dpbtrf``) and ``alpha = K^-1 y`` (``dpbtrs``). Then, a few subsets at a time (``CHUNK``, so the work
-arrays stay in cache), the entries of ``Z = K^-1`` within a band ``b2`` by the blocked Takahashi
+``dpbtrf``, in place) and ``alpha = K^-1 y`` (``dpbtrs``). Then, ``CHUNK`` subsets at a time (so the
+work arrays stay in cache), the entries of ``Z = K^-1`` within a band ``b2`` by the blocked Takahashi
 recurrence (``Z L = L^-T``, blocks of ``BLOCK`` columns from the last). Cells are grouped by their grid
 line across the long axis; a group's window is the contiguous run of sorted points within ``R`` along
 ``u`` (width ``<= b2``), so each cell's mean is ``k_w . alpha_w`` and its variance
-``1 - k_w^T Z_ww k_w``: exact for the truncated kernel matrix (the cell-to-point kernels inside the
-window are not truncated).
+``1 - k_w^T Z_ww k_w``: exact for the truncated kernel matrix. The cell-to-point kernels inside the
+window are not truncated; they separate on the lattice, ``exp(-ks du^2) exp(-ks dv^2)``. Exponents
+are floored at ``EXP_FLOOR`` = -300 (values below 5e-131 raised to it: no effect above 1e-120, and
+numpy's ``exp`` and the products stay off their ~20x slower underflow / subnormal paths).
+
+Work arrays are reused between calls (one set per thread); the padding of ``Z`` is zeroed every call.
 
 Version history
-* v1: chunked over subsets, dense per-chunk factors, batched block inverses, per-window products
-  (about 3x faster, same results to rounding).
+* v1: grid-frame input ``(P, y, cell_line, cell_pos, line_u, pos_v, ...)``; chunked Takahashi,
+  in-place band Cholesky, separable cell kernels, per-window products (late paper-1 estimate
+  ~148 -> ~45 ms on one core; same results to rounding).
 * v0: first release.
 """
 

@@ -31,14 +31,17 @@ Options (keyword arguments)
 
 Truncation (``solver="banded"``): cells with no eligible sample within ``R = sqrt(-ln eps / ks)``
 (74 m at ks = 0.005) are not computed (prior from every subset); kernel entries ``< eps`` (distance
-``>= R``) are set to 0 in the subset kernel matrices and in the cell-to-point kernels; the rest is
-exact (banded Cholesky, Takahashi selected inverse: see ``_fast_gpr_banded``). The perturbation of
+``>= R``) are set to 0 in the subset kernel matrices, and points at ``>= R`` along the long axis are
+left out of a cell's kernel vector; the rest is exact (banded Cholesky, Takahashi selected inverse:
+see ``_fast_gpr_banded``). The perturbation of
 the matrix is ``||dK||_2 <= eps Ns`` and of each ``k_c``, ``||dk||_2 <= eps sqrt(Ns)``; with
 ``||K^-1|| <= 1/noise_var`` this bounds the subset mean error by about
 ``eps Ns^(3/2) ||y||_2 / noise_var^2`` (``||y||_2 <= 30 sqrt(Ns)`` ft: ~4e-4 ft at Ns = 342; loose)
 and the subset variance error by about ``eps Ns^2 / noise_var^2`` (~1e-5); the combined values by
-the same (``mean``). Measured against the dense path: max |d mean| 7e-12 ft, max |d var|
-5e-15 on a late paper-1 state (N = 13,702, Ns = 342); the test asserts <= 1e-6 ft and <= 1e-9.
+the same (``mean``). Measured against the dense path: max |d mean| 6e-12 ft, max |d var|
+6e-15 on a late paper-1 state (N = 13,702, Ns = 342; ``benchmarks/bench_estimation.py``), 1.2e-10 on
+random clustered clouds; the tests assert <= 1e-6 ft and <= 1e-9 (paper maps) and <= 1e-8 / 1e-9
+(random clouds). ``eps`` is also the speed knob: 1e-9 is ~15 % faster (error ~1e-8 ft).
 
 Schedule (simulated time): one full estimate (all ``K`` subsets) each time :meth:`estimate` is called;
 MDKC calls it once per consensus round (every 40 s). The field ran about one subset per second (a

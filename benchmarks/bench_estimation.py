@@ -5,9 +5,10 @@ loads; prints one line per figure, each a median of several runs): fusion, Exact
 lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s repeated lawnmower, N ~ 14k),
 channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
 missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the process's peak RSS
-(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions.
+(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
 
 Version history
+* v3: missions always run the full 8000 s (threshold above every cell); ``--missions``.
 * v2: late Fast GPR estimate also in ``--quick``; banded (default) and dense timed, their max deviation.
 * v1: all goals printed (env missions by default, late Fast GPR, ExactGP per estimate, peak RSS).
 * v0: first release.
@@ -155,8 +156,10 @@ def main(quick=False):
 
 
 def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
-    """8000 s 4-vehicle mission on ``paper-1`` with random legal actions (seeded), MDKC fusion."""
-    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=4, estimator=estimator)
+    """8000 s 4-vehicle mission on ``paper-1`` with random legal actions (seeded), MDKC fusion. The
+    channel threshold is set to 30 ft (deeper than any cell) so that the channel test never ends the
+    mission early: the full 8000 s always run (the estimation workload does not depend on it)."""
+    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=4, estimator=estimator, threshold_ft=30.0)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t = time.perf_counter()
@@ -167,13 +170,15 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
         steps += 1
     wall = time.perf_counter() - t
     est = env.unwrapped.onboard(env.possible_agents[0]).stats if hasattr(env.unwrapped, "onboard") else {}
-    print(f"{estimator} + mdkc mission (seed {seed}, {steps} steps, fusion stats of usv_0 {est}): {wall:.1f} s "
+    print(f"{estimator} + mdkc mission (seed {seed}, {env.unwrapped.mission_time_s:.0f} s simulated, {steps} steps, "
+          f"fusion stats of usv_0 {est}): {wall:.1f} s "
           f"wall [goal <= {goal_s:g} s]; peak RSS {_rss_mib():.0f} MiB [goal <= 1024 MiB]")
 
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
-    main(quick)
+    if "--missions" not in sys.argv:
+        main(quick)
     if not quick:
         bench_env_mission("exact_gp", goal_s=4.0)
         bench_env_mission("fast_gpr", goal_s=20.0)

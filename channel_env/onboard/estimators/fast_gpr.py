@@ -48,6 +48,8 @@ MDKC calls it once per consensus round (every 40 s). The field ran about one sub
 full estimate every ~25 s); one per round is the same data at a slightly lower refresh rate.
 
 Version history
+* v2: banded solver v1 (``_fast_gpr_banded``: grid frame, chunked selected inverse, separable cell
+  kernels): late paper-1 estimate 148 -> 40 ms, same results to rounding.
 * v1: ``solver`` (banded default, dense kept), ``eps``, ``combine`` (``mean`` | ``bcm`` | ``rbcm``);
   per-subset predictions only at non-frozen cells in reach.
 * v0: first release.

@@ -253,3 +253,12 @@ def test_follower_moves_are_legal_and_cover_the_path():
         r, c, h = moves.apply(r, c, h, a)
         seen.add((r, c))
     assert f.done and set(path) <= seen
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_pbacs_through_the_decentralization_proxy(n):
+    """Built through the proxy that raises on ground truth and on other vehicles' views and radios, the
+    PBACS team (sweep, bidding over the radio, path following, MDP fallback) still finds the channel."""
+    from tests.test_lawnmower import run_decentralized
+    m = run_decentralized(make_env(n=n), "pbacs", seed=3)
+    assert m.channel is not None and m.valid()

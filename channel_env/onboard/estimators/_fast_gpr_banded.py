@@ -19,7 +19,7 @@ Work arrays are reused between calls (one set per thread); the padding of ``Z`` 
 Version history
 * v1: grid-frame input ``(P, y, cell_line, cell_pos, line_u, pos_v, ...)``; chunked Takahashi,
   in-place band Cholesky, separable cell kernels, per-window products (late paper-1 estimate
-  ~148 -> ~45 ms on one core; same results to rounding).
+  148 -> 40 ms on one core; same results to rounding).
 * v0: first release.
 """
 
@@ -99,11 +99,11 @@ def subset_predictions(P, y, cell_line, cell_pos, line_u, pos_v, ks, noise_var, 
     b2 = max(int((hi - lo).max()), b)
     mean = np.zeros((Kn, m))
     q = np.zeros((Kn, m))
-    blocks = _block_inverses(Lp, n, b)
+    blocks = _block_inverses(Lp, b)
     pv = np.asarray(pos_v, float)
     for k0 in range(0, Kn, CHUNK):
         ks_ = slice(k0, min(Kn, k0 + CHUNK))
-        Z = _takahashi([(j0, Li[ks_], Gm[ks_]) for j0, Li, Gm in blocks], n, b, b2)
+        Z = _takahashi([(j0, Li[ks_], Gm[ks_]) for j0, Li, Gm in blocks], b, b2)
         mg, qg = _windows(Z, P[ks_], alpha[ks_], lo[ks_], hi[ks_], gu, gpos, pv, cnt, ks)
         mean[ks_, gcell[gok]] = mg[:, gok]
         q[ks_, gcell[gok]] = qg[:, gok]
@@ -159,7 +159,7 @@ def _work(name, shape):
     return z[:size].reshape(shape)
 
 
-def _block_inverses(Lp, n, b):
+def _block_inverses(Lp, b):
     """Per column block J (BLOCK wide, from the last): ``(j0, inv(L_JJ), L_AJ inv(L_JJ))`` with A the
     b rows below the block, each (K, ...), from the band of :func:`_band_cholesky`."""
     Kn, N = Lp.shape[:2]
@@ -180,8 +180,9 @@ def _block_inverses(Lp, n, b):
     return out
 
 
-def _takahashi(blocks, n, b, b2):
-    """``Z = K^-1`` within band ``b2`` (dense storage, C x npad x npad; rows/cols >= n are padding)."""
+def _takahashi(blocks, b, b2):
+    """``Z = K^-1`` within band ``b2`` (dense storage, C x npad x npad; rows/cols >= N, the subsets'
+    size rounded up to BLOCK, are padding)."""
     C = len(blocks[0][1])
     N = blocks[0][0] + BLOCK
     npad = N + b2

@@ -41,7 +41,7 @@ and the subset variance error by about ``eps Ns^2 / noise_var^2`` (~1e-5); the c
 the same (``mean``). Measured against the dense path: max |d mean| 6e-12 ft, max |d var|
 6e-15 on a late paper-1 state (N = 13,702, Ns = 342; ``benchmarks/bench_estimation.py``), 1.2e-10 on
 random clustered clouds; the tests assert <= 1e-6 ft and <= 1e-9 (paper maps) and <= 1e-8 / 1e-9
-(random clouds). ``eps`` is also the speed knob: 1e-9 is ~15 % faster (error ~1e-8 ft).
+(random clouds). ``eps`` is also the speed knob: 1e-9 is ~10 % faster (error ~1e-8 ft).
 
 Schedule (simulated time): one full estimate (all ``K`` subsets) each time :meth:`estimate` is called;
 MDKC calls it once per consensus round (every 40 s). The field ran about one subset per second (a

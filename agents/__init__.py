@@ -8,12 +8,14 @@
 | ``ucb`` | myopic MDP, GP-UCB reward |
 | ``mvi`` | myopic MDP, max-value information reward |
 | ``pbacs`` | Proposal Based Adaptive Channel Search (Algorithm 1) |
+| ``pursuit`` | channel pursuit: the most probable channel, its open cells split by claims (ours; ``docs/method.md``) |
 | ``random`` | a random legal move (a floor) |
 
 ``register(name, "module:Class")`` adds one. ``run_episode(env, policy, seed=..., **options)`` runs a
 mission and returns an :class:`~agents.runner.EpisodeResult`.
 
 Version history
+* v1: ``pursuit``.
 * v0: first release.
 """
 
@@ -29,6 +31,7 @@ _SPECS = {
     "ucb": "agents.mdp_policy:UCBPolicy",
     "mvi": "agents.mdp_policy:MVIPolicy",
     "pbacs": "agents.pbacs:PBACSPolicy",
+    "pursuit": "agents.pursuit:PursuitPolicy",
     "random": "agents.random_policy:RandomPolicy",
 }
 

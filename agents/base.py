@@ -4,11 +4,13 @@ A :class:`VehiclePolicy` is built for one vehicle from a :class:`VehicleContext`
 name and index, the team's names, the map geometry (no depths), the move rules, its own read-only
 onboard belief (``view``: mean, variance, version, own pose and cell, teammates' last node reports),
 its own radio (send / receive / wake_at / now) and a ``np.random.Generator``. Nothing else: no
-ground truth, no other vehicle's belief. The same object drives the hardware bridge.
+ground truth, no other vehicle's belief. Nothing in it is specific to the simulator, so the same
+policy could be driven by a hardware bridge.
 
 Each env step the team calls :meth:`VehiclePolicy.tick` on every vehicle (messages, timers), then
-:meth:`VehiclePolicy.act` on the vehicles that must decide, which returns 0 (ahead-left), 1 (ahead)
-or 2 (ahead-right), legal under ``obs["action_mask"]``.
+:meth:`VehiclePolicy.act` on the vehicles that must decide, which returns an action of the vehicle's
+move model (``ctx.moves``: 0 ahead-left, 1 ahead, 2 ahead-right for the default heading-constrained
+moves; the heading 0-7 of the next cell for waypoint moves), legal under ``obs["action_mask"]``.
 
 Version history
 * v0: first release.
@@ -33,7 +35,7 @@ class VehicleContext:
     index: int
     names: tuple[str, ...]
     geometry: object  # channel_env.onboard.MapGeometry
-    moves: MoveTable
+    moves: MoveTable  # or a WaypointMoveTable: this vehicle's move model (config ``move_model``)
     view: object  # channel_env.onboard.BeliefView (own belief, read-only)
     radio: object  # channel_env.onboard.Radio (own radio)
     rng: np.random.Generator
@@ -47,11 +49,6 @@ class VehicleContext:
     @property
     def threshold_ft(self) -> float:
         return float(self.geometry.threshold_ft)
-
-    @property
-    def cell_time_s(self) -> float:
-        """Seconds for one straight move."""
-        return float(self.geometry.cell_size_m) / float(self.speed_mps)
 
     def pose(self) -> tuple[int, int, int]:
         """Own ``(row, col, heading)`` from the vehicle's navigation (onboard pose)."""
@@ -68,6 +65,16 @@ class VehiclePolicy(abc.ABC):
         if options:
             raise TypeError(f"policy {self.name!r} got unknown option(s): {sorted(options)}")
         self.ctx = ctx
+
+    @property
+    def view(self):
+        """The vehicle's own read-only belief (``ctx.view``)."""
+        return self.ctx.view
+
+    def _pos(self) -> tuple[int, int]:
+        """The vehicle's own cell, from its navigation."""
+        r, c, _ = self.ctx.pose()
+        return r, c
 
     def tick(self, obs: dict, t: float) -> None:
         """Called every env step for every vehicle (read messages, run timers, ``wake_at``)."""

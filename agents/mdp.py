@@ -6,11 +6,10 @@ of a state are the three cells of :class:`~channel_env.kinematics.MoveTable` (``
 the graph of the states reachable within ``depth`` moves of the root (one node per distinct
 ``(cell, heading)``, with its smallest depth); a state at depth ``depth`` is a leaf (U = R).
 
-Transition model (algorithms.md, "Baselines"), over the outcome slots of action ``a``:
-
-* keep heading (a = 1): 0.818 intended, 0.091 each other child;
-* change heading (a = 0 / 2): 0.7 intended, 0.2 straight ahead, 0.1 the other side;
-* renormalised over the valid children; at a forced turn only the forced child (probability 1).
+Transition model: the env's actuation noise, :data:`channel_env.kinematics.ACTUATION_PROBS`
+(algorithms.md, "Baselines"; 0.818 / 0.091 keeping the heading, 0.7 / 0.2 / 0.1 changing it),
+renormalised over the valid children; at a forced turn only the forced child (probability 1).
+The children are :attr:`channel_env.routes.RouteGraph.child` (the one state graph).
 
 Value iteration: ``U(s) = R(s) + gamma max_a sum_o P(o|s,a) U(child(s,o))`` (leaves: ``U = R``),
 Jacobi sweeps from ``U = 0``, stopped when the largest change of a sweep is below ``epsilon`` or
@@ -30,6 +29,7 @@ iteration still runs, as in the implementation, though its result does not chang
 skips it: the same moves, faster).
 
 Version history
+* v1: transition probabilities and the state graph come from ``channel_env`` (one definition each).
 * v0: first release.
 """
 
@@ -39,12 +39,9 @@ import weakref
 
 import numpy as np
 
-from channel_env.grid import HEADING_OFFSETS
+from channel_env.kinematics import ACTUATION_PROBS, outcome_probs
+from channel_env.routes import RouteGraph
 
-#: P(outcome slot | action) before renormalisation, rows = actions 0, 1, 2.
-BASE_PROBS = np.array([[0.7, 0.2, 0.1],
-                       [0.091, 0.818, 0.091],
-                       [0.1, 0.2, 0.7]])
 CHOICES = ("reward", "utility")
 _GRAPHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -52,47 +49,32 @@ _GRAPHS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def transition_probs(mask, forced: bool = False) -> np.ndarray:
     """``(3, 3)`` array ``P[action, outcome_slot]`` for a state with legal-move mask ``mask``.
 
-    Rows of illegal actions are zero; each legal row sums to 1. ``forced``: the state is a forced
-    turn (only action 1, whose single child has probability 1).
+    The env's actuation noise (:func:`channel_env.kinematics.outcome_probs`): rows of illegal actions
+    are zero; each legal row sums to 1; ``forced``: only action 1, whose single child has probability 1.
     """
-    m = np.asarray(mask, dtype=float).reshape(3)
-    if forced:
-        p = np.zeros((3, 3))
-        p[1, 1] = 1.0
-        return p
-    p = BASE_PROBS * m[None, :]
-    s = p.sum(axis=1, keepdims=True)
-    p = np.divide(p, s, out=np.zeros_like(p), where=s > 0)
-    p[m == 0] = 0.0
-    return p
+    return outcome_probs(mask, forced)
 
 
 def state_graph(moves):
     """Whole-map tables for a MoveTable (cached): ``(child, probs)``.
 
     ``child``: int64 ``(rows*cols*8, 3)``: flat state id of the child in each outcome slot, -1 where
-    none. ``probs``: ``(rows*cols*8, 3, 3)``: :func:`transition_probs` of every state.
+    none (:attr:`channel_env.routes.RouteGraph.child`). ``probs``: ``(rows*cols*8, 3, 3)``:
+    :func:`transition_probs` of every state.
     """
     got = _GRAPHS.get(moves)
     if got is not None:
         return got
-    rows, cols = moves.shape
-    nh = moves.next_heading.astype(np.int64)                      # (rows, cols, 8, 3)
-    rr, cc = np.mgrid[0:rows, 0:cols]
-    off = HEADING_OFFSETS[np.clip(nh, 0, 7)]                      # (rows, cols, 8, 3, 2)
-    r2 = rr[:, :, None, None] + off[..., 0]
-    c2 = cc[:, :, None, None] + off[..., 1]
-    child = np.where(nh >= 0, (r2 * cols + c2) * 8 + nh, -1).reshape(-1, 3)
+    child = RouteGraph.for_moves(moves).child
     mask = moves.mask.astype(float).reshape(-1, 3)
     forced = moves.forced.reshape(-1)
-    p = BASE_PROBS[None, :, :] * mask[:, None, :]
+    p = ACTUATION_PROBS[None, :, :] * mask[:, None, :]
     s = p.sum(axis=2, keepdims=True)
     p = np.divide(p, s, out=np.zeros_like(p), where=s > 0)
     p *= mask[:, :, None]
     p[forced] = 0.0
     p[forced, 1, 1] = 1.0
-    for a in (child, p):
-        a.flags.writeable = False
+    p.flags.writeable = False
     _GRAPHS[moves] = (child, p)
     return child, p
 

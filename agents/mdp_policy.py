@@ -11,13 +11,21 @@ Options (keyword arguments of ``run_episode`` / ``make_team``)
 --------------------------------------------------------------
 Both: ``depth`` (6), ``gamma`` (0.9), ``epsilon`` (0.1), ``max_sweeps`` (50), ``choose``
 (``"reward"``: the implementation's next cell = the child with the highest reward, default;
-``"utility"``: argmax of expected utility), ``var_scale`` (10000), ``form``
+``"utility"``: argmax of expected utility), ``var_scale`` (``"auto"``: the scale that keeps the
+paper's balance for the vehicle's own estimator, :func:`agents.rewards.balanced_var_scale` of
+``ctx.view.unmeasured_var``: 10000 for Fast GPR, 400 for ``exact_gp``; or a number, e.g. 10000 for
+the implementation's factor on any estimator), ``form
 (``"implementation"`` default | ``"textbook"``; see :mod:`agents.rewards`).
 ``ucb`` only: ``delta`` (0.1). ``mvi`` only: ``n_samples`` (M = 20), ``noise`` (1.0).
 
 Ties between equally rewarded moves (common on an unmeasured map) are broken with ``ctx.rng``.
 
+Move models: the MDP plans heading-constrained moves (the paper's planner model). On a waypoint
+vehicle (config ``move_model="waypoint"``) the planned move is sent as the waypoint of the same
+neighbouring cell.
+
 Version history
+* v1: ``var_scale="auto"`` (estimator-balanced) is the default (was 10000); waypoint vehicles.
 * v0: first release.
 """
 
@@ -27,22 +35,32 @@ import numpy as np
 
 from agents.base import VehiclePolicy
 from agents.mdp import MyopicMDP
-from agents.rewards import FORMS, mvi_reward, ucb_reward
+from agents.rewards import FORMS, balanced_var_scale, mvi_reward, ucb_reward
+from channel_env.kinematics import make_moves
 
 
 class _MDPPolicy(VehiclePolicy):
     name = "mdp"
 
     def __init__(self, ctx, *, depth: int = 6, gamma: float = 0.9, epsilon: float = 0.1, max_sweeps: int = 50,
-                 choose: str = "reward", var_scale: float = 1e4, form: str = "implementation", **options):
+                 choose: str = "reward", var_scale="auto", form: str = "implementation", **options):
         extra = self._take_options(options)
         super().__init__(ctx, **options)
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         self.form = form
-        self.var_scale = float(var_scale)
+        if isinstance(var_scale, str):
+            if var_scale != "auto":
+                raise ValueError(f"var_scale must be 'auto' or a positive number, got {var_scale!r}")
+            self.var_scale = balanced_var_scale(ctx.view.unmeasured_var)
+        else:
+            self.var_scale = float(var_scale)
+            if not (np.isfinite(self.var_scale) and self.var_scale > 0):
+                raise ValueError(f"var_scale must be 'auto' or a positive number, got {var_scale!r}")
         self.opts = extra
-        self.mdp = MyopicMDP(ctx.moves, depth=depth, gamma=gamma, epsilon=epsilon, max_sweeps=max_sweeps,
+        self.waypoint = getattr(ctx.moves, "model", "heading") == "waypoint"
+        self.plan_moves = make_moves(ctx.geometry.navigable, "heading") if self.waypoint else ctx.moves
+        self.mdp = MyopicMDP(self.plan_moves, depth=depth, gamma=gamma, epsilon=epsilon, max_sweeps=max_sweeps,
                              choose=choose)
         self.nav = np.asarray(ctx.geometry.navigable, dtype=bool).ravel()
         self.n_cells = int(self.nav.sum())
@@ -74,6 +92,8 @@ class _MDPPolicy(VehiclePolicy):
         self.round += 1
         r, c, h = self.ctx.pose()
         a = self.mdp.plan(r, c, h, self.cell_rewards(), rng=self.ctx.rng)
+        if self.waypoint:  # the planned heading-constrained move, sent as a waypoint to the same cell
+            a = int(self.plan_moves.next_heading[r, c, h, a])
         mask = obs["action_mask"]
         if not mask[a]:  # belt and braces: the pose is the vehicle's own, the table the env's rule
             a = self.ctx.moves.nearest_legal(r, c, h, a) if self.ctx.moves.mask[r, c, h].any() else 1

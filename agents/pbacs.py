@@ -19,7 +19,20 @@ Each vehicle runs this from its own context only (its belief view, its radio, it
    first, else the larger discounted variance), follow to that end, come back and cover the other
    part; a finished path hands over to MDP surveying until the next win. A win is announced (held).
 
-Every move is a legal heading-constrained action planned over ``(cell, heading)`` states. The
+Two rules Algorithm 1 leaves open, as decided here (``tests/test_pbacs_faithful.py``):
+
+* **A vehicle follows only a path it claims.** Proposing another path gives up the claim on the
+  current one; when the rounds then end without a win (``max_rounds`` lost), the vehicle stops
+  following its old path and surveys (the paper: "a vehicle with no path will revert to using an
+  MDP-based surveying mode"). Following it unclaimed (Algorithm 1 read literally: ``p_curr`` changes
+  only on a win) would let a teammate win the same path while this vehicle still drives it.
+* **A finished path won again is driven again.** A path still free after it was driven end to end
+  has cells the belief still calls unexplored (``s_th`` falls as the map fills in) and no teammate may
+  take it while it is held; Algorithm 1's guard ``p_prop != p_curr`` keeps a path in progress from
+  being restarted, which is kept (an unfinished current path won again is not re-entered).
+
+Every move is a legal action of the vehicle's move model (``ctx.moves``: heading-constrained, or
+waypoint moves with config ``move_model="waypoint"``), planned over ``(cell, heading)`` states. The
 channel test is the env's (each map epoch); the policy does not repeat it.
 
 Options
@@ -28,13 +41,20 @@ Options
 ``hysteresis`` (``"length"``: polyline length, the implementation's; ``"vertices"``: vertex count, the
 paper's text), ``max_keeps`` (5), ``discount`` (0.5), ``release_after_windows`` (2: a teammate silent
 for that many proposal windows loses its path), ``survey_policy`` (``"ucb"``), ``sweep`` (True),
-``lookahead`` (3: path cells the route plans through at once).
+``lookahead`` (3: path cells the route plans through at once), ``follow`` (``"extended"``, default:
+path cells already explored, variance < s_th when the path is entered, are skipped and the route
+plans ``lookahead`` cells at once; ``"paper"``: Algorithm 1's form, the won path driven end to end,
+every cell in order, one at a time), ``tie_break`` (``"centre"``: the A*'s ties toward the central
+column, mirror-symmetric; ``"seeded"``: by the vehicle's generator; :func:`channel_env.grid.shortest_path`).
 
 Instrumentation: ``held_path`` (flat cells of the path this vehicle claims: won and not given up
 since, or None), ``current`` (the path it follows), ``proposal`` (last sent),
-``mode`` (``"sweep" | "path" | "survey"``), ``events`` (``(t, kind, data)``), ``decision_times_s``.
+``mode`` (``"sweep" | "path" | "survey"``), ``events`` (``(t, kind, data)``), ``decision_times_s``,
+``garbled`` (proposals that did not decode, skipped).
 
 Version history
+* v1: ``follow`` (``"paper"`` form), ``tie_break``; a vehicle stops following a path it no longer
+  claims when its rounds end without a win (it kept following it).
 * v0: first release.
 """
 
@@ -47,8 +67,11 @@ import numpy as np
 from agents import pbacs_bidding as bid
 from agents import pbacs_paths as pp
 from agents.base import VehiclePolicy
+from channel_env.onboard.codec import CodecError
 
 HYSTERESIS = ("length", "vertices")
+FOLLOW = ("extended", "paper")
+TIE_BREAKS = ("centre", "seeded")
 
 
 class PBACSPolicy(VehiclePolicy):
@@ -57,10 +80,18 @@ class PBACSPolicy(VehiclePolicy):
     def __init__(self, ctx, *, eta: float = pp.ETA, border_cells: int = pp.BORDER_CELLS, gate_s: float = 5.5,
                  wait_s: float = 2.0, max_rounds: int = 10, hysteresis: str = "length", max_keeps: int = 5,
                  discount: float = pp.DISCOUNT, release_after_windows: int = 2, survey_policy: str = "ucb",
-                 sweep: bool = True, lookahead: int = 3):
+                 sweep: bool = True, lookahead: int = 3, follow: str = "extended", tie_break: str = "centre"):
         super().__init__(ctx)
         if hysteresis not in HYSTERESIS:
             raise ValueError(f"hysteresis must be one of {HYSTERESIS}, got {hysteresis!r}")
+        if follow not in FOLLOW:
+            raise ValueError(f"follow must be one of {FOLLOW}, got {follow!r}")
+        if tie_break not in TIE_BREAKS:
+            raise ValueError(f"tie_break must be one of {TIE_BREAKS}, got {tie_break!r}")
+        if int(lookahead) < 1:
+            raise ValueError(f"lookahead must be >= 1, got {lookahead!r}")
+        self.follow = follow
+        self.tie_break = ctx.rng if tie_break == "seeded" else "centre"
         if not wait_s > 0 or gate_s < 0 or max_rounds < 1:
             raise ValueError("need wait_s > 0, gate_s >= 0 and max_rounds >= 1")
         self.eta, self.border_cells = float(eta), int(border_cells)
@@ -90,16 +121,9 @@ class PBACSPolicy(VehiclePolicy):
         self.events: list[tuple[float, str, object]] = []
         self.decision_times_s: list[float] = []
         self.illegal_fixes = 0
+        self.garbled = 0
 
     # ----------------------------------------------------------------- helpers
-    @property
-    def view(self):
-        return self.ctx.view
-
-    def _pos(self) -> tuple[int, int]:
-        r, c, _ = self.ctx.pose()
-        return r, c
-
     def _send(self, path, cost, round_id, held) -> None:
         if self.ctx.n_vehicles > 1:
             self.ctx.radio.send(bid.encode(path, cost, self.epoch, round_id, held, self.ctx.geometry.n_cells),
@@ -111,10 +135,15 @@ class PBACSPolicy(VehiclePolicy):
             if j is None or j == self.ctx.index:
                 continue
             ts = float(getattr(m, "t_sent", np.nan))
-            if not np.isfinite(ts):  # the bridge may not stamp messages: use the arrival
+            if not np.isfinite(ts):  # a radio may not stamp messages: use the arrival
                 ts = float(getattr(m, "t_received", np.nan))
                 ts = ts if np.isfinite(ts) else float(self.ctx.radio.now())
-            self.book.add(bid.decode(m.payload, j, ts), self.epoch)
+            try:
+                prop = bid.decode(m.payload, j, ts, self.ctx.geometry.n_cells)
+            except CodecError:  # a garbled or foreign proposal: counted, never a crash
+                self.garbled += 1
+                continue
+            self.book.add(prop, self.epoch)
 
     def obstacles(self, before_t: float | None = None) -> tuple[np.ndarray, float]:
         """This vehicle's proposal obstacle map and s_th now."""
@@ -167,10 +196,12 @@ class PBACSPolicy(VehiclePolicy):
             self._bidding = False
             self.proposal = None
             self.events.append((t, "gave_up", self._round))
+            if self.current is not None and self.current != self.held_path:
+                self._drop_path()  # a vehicle follows only the path it claims (module docstring)
             self._send(self.held_path or (), 0.0, self._round, self.held_path is not None)
             return
         obst, _ = self.obstacles(before_t=t)
-        new = pp.candidate_path(obst, self.ctx.geometry)
+        new = pp.candidate_path(obst, self.ctx.geometry, tie_break=self.tie_break)
         if new is None:
             self._bidding = False
             self.proposal = None
@@ -230,9 +261,12 @@ class PBACSPolicy(VehiclePolicy):
         _, s_th = self.obstacles()
         var = np.asarray(self.view.var)
         d = pp.choose_direction(cells, a, var, s_th, self.discount)
-        explored = [x for x in cells if var[x] < s_th]  # measured already: no need to pass again
+        if self.follow == "paper":  # Algorithm 1: the won path end to end, waypoint by waypoint
+            explored, lookahead = [], 1
+        else:  # measured already: no need to pass again; plan a few cells at once
+            explored, lookahead = [x for x in cells if var[x] < s_th], self.lookahead
         self.follower = pp.Follower(self.planner, pp.traversal(cells, a, d), "path", skip=explored,
-                                    lookahead=self.lookahead)
+                                    lookahead=lookahead)
         self.mode = "path"
 
     # ----------------------------------------------------------------- moves
@@ -288,6 +322,6 @@ class PBACSPolicy(VehiclePolicy):
         mask = obs["action_mask"]
         if not mask[a]:  # never expected: the planner uses the same move table as the env
             self.illegal_fixes += 1
-            a = int(self.ctx.moves.nearest_legal(r, c, h, a))
+            a = int(self.ctx.moves.nearest_legal(r, c, h, a))  # any move model's table
         self.decision_times_s.append(time.perf_counter() - t0)
         return int(a)

@@ -32,6 +32,7 @@ import dataclasses
 import numpy as np
 
 from channel_env.onboard import payloads
+from channel_env.onboard.codec import CodecError
 
 TOPIC = "pbacs"
 WIN_ROUND = 255
@@ -55,8 +56,17 @@ def encode(path, cost: float, epoch: int, round_id: int, held: bool, n_cells: in
                          {"path": code, "cost": "f4", "epoch": "u4", "round": "u1", "held": "u1"})
 
 
-def decode(payload: bytes, index: int, t_sent: float = 0.0) -> Proposal:
+def decode(payload: bytes, index: int, t_sent: float = 0.0, n_cells: int | None = None) -> Proposal:
+    """The proposal in ``payload``; a garbled one (a field missing or of the wrong size, a cell outside
+    ``n_cells``) raises :class:`~channel_env.onboard.codec.CodecError` naming the problem."""
     d = payloads.unpack(payload)
+    missing = [k for k in ("path", "cost", "epoch", "round", "held") if k not in d]
+    if missing:
+        raise CodecError(f"pbacs proposal lacks field(s) {missing}")
+    if any(d[k].size != 1 for k in ("cost", "epoch", "round", "held")):
+        raise CodecError("pbacs proposal: cost, epoch, round and held must be single values")
+    if n_cells is not None and d["path"].size and not (0 <= int(d["path"].min()) and int(d["path"].max()) < n_cells):
+        raise CodecError(f"pbacs proposal names a cell outside the map's {n_cells} cells")
     return Proposal(index=int(index), path=tuple(int(x) for x in d["path"]), cost=float(d["cost"][0]),
                     held=bool(d["held"][0]), epoch=int(d["epoch"][0]), round=int(d["round"][0]),
                     t_sent=float(t_sent))

@@ -13,13 +13,14 @@ Pure functions of a vehicle's own belief and the map geometry (no depths of the 
   :func:`choose_direction` (unexplored end first, else the larger discounted variance
   ``sum_k var_k 0.5^k``), :func:`traversal` (enter, go to one end, come back over the other part).
 * :func:`sweep_lines`: the exploratory sweep's line for each vehicle.
-* :class:`RoutePlanner` / :class:`Follower`: heading-constrained routes over ``(cell, heading)``
-  states with the env's :class:`~channel_env.kinematics.MoveTable`, and cell-by-cell following of a
-  cell sequence through legal actions only.
+* :class:`RoutePlanner` / :class:`Follower`: in-order visits of short cell windows on the shared route
+  search (:mod:`channel_env.routes`), and cell-by-cell following of a cell sequence through legal
+  actions only.
 
 Options (arguments): ``eta`` (0.33), ``border_cells`` (2), ``discount`` (0.5).
 
 Version history
+* v1: routes searched by :class:`channel_env.routes.RouteGraph` (the same search as before, moved).
 * v0: first release.
 """
 
@@ -30,11 +31,9 @@ import math
 import weakref
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from channel_env import grid
-from channel_env.grid import HEADING_OFFSETS, HEADING_STEP
+from channel_env.routes import RouteGraph
 
 ETA = 0.33
 BORDER_CELLS = 2
@@ -93,10 +92,13 @@ def obstacle_map(mean, var, geometry, *, eta: float = ETA, border_cells: int = B
     return obst, s_th
 
 
-def candidate_path(obstacles: np.ndarray, geometry) -> list[tuple[int, int]] | None:
-    """Shortest free path from any start cell to any goal cell (A* of the paper), or None."""
+def candidate_path(obstacles: np.ndarray, geometry, tie_break="centre") -> list[tuple[int, int]] | None:
+    """Shortest free path from any start cell to any goal cell (A* of the paper), or None.
+
+    ``tie_break``: how equal-length paths are chosen (:func:`channel_env.grid.shortest_path`:
+    ``"centre"``, or a Generator)."""
     free = geometry.navigable & ~obstacles
-    return grid.shortest_path(free, geometry.start_mask, geometry.goal_mask)
+    return grid.shortest_path(free, geometry.start_mask, geometry.goal_mask, tie_break=tie_break)
 
 
 def crosses(path, obstacles: np.ndarray) -> bool:
@@ -226,19 +228,15 @@ def sweep_lines(geometry, n_vehicles: int) -> list[list[tuple[int, int]]]:
 
 # --------------------------------------------------------------------------- routes
 class RoutePlanner:
-    """Shortest heading-constrained routes over ``(cell, heading)`` states of a MoveTable.
+    """Costs of visiting short windows of cells in order, on the shared :class:`~channel_env.routes.RouteGraph`.
 
-    State ``s = flat_cell * 8 + heading``; an edge per legal action (to the state the move leads to),
-    weighted by its length in cells. :meth:`chain_cost_to_go` gives, for every state, the least cost
-    of visiting a short window of cells in order (backward Dijkstras from a super-source whose edges
-    carry the cost still to come); :meth:`best_action` picks the legal action minimizing step +
+    :meth:`chain_cost_to_go` gives, for every ``(cell, heading)`` state, the least cost of visiting the
+    cells of a window in order (one backward search per cell, the later cells' costs as the goals'
+    offsets; cached per window); :meth:`best_action` picks the legal action minimizing step +
     cost-to-go. One planner is shared by every vehicle of a MoveTable.
     """
 
     _shared: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-    EPS = 1e-6
-    BIG = 1e12
-    LIMIT = 1e11
 
     @classmethod
     def for_moves(cls, moves) -> RoutePlanner:
@@ -249,44 +247,10 @@ class RoutePlanner:
 
     def __init__(self, moves, cache_size: int = 64):
         self.moves = moves
-        rows, cols = moves.shape
-        self.cols = cols
-        nh = np.asarray(moves.next_heading, dtype=np.int64)  # (rows, cols, 8, 3)
-        r, c, d, a = np.nonzero(nh >= 0)
-        h = nh[r, c, d, a]
-        r2, c2 = r + HEADING_OFFSETS[h, 0], c + HEADING_OFFSETS[h, 1]
-        src = (r * cols + c) * 8 + d
-        dst = (r2 * cols + c2) * 8 + h
-        self.n = n = rows * cols * 8
-        # reversed graph (distances *to* goals) plus a super-source row with an edge to every state;
-        # a query sets the weights of its goal states' edges (the rest stay BIG, beyond any limit)
-        rev = csr_matrix((HEADING_STEP[h], (dst, src)), shape=(n, n))
-        self._row0 = rev.nnz
-        data = np.concatenate([rev.data, np.full(n, self.BIG)])
-        indices = np.concatenate([rev.indices, np.arange(n)]).astype(np.int32)
-        indptr = np.concatenate([rev.indptr, [rev.nnz + n]]).astype(np.int32)
-        self._graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+        self.graph = RouteGraph.for_moves(moves)
+        self.cols = moves.shape[1]
         self._cache: collections.OrderedDict = collections.OrderedDict()
         self._cache_size = int(cache_size)
-
-    def _states(self, cell) -> np.ndarray:
-        return (int(cell[0]) * self.cols + int(cell[1])) * 8 + np.arange(8)
-
-    def _dijkstra(self, goals: np.ndarray, offsets: np.ndarray, limit: float) -> np.ndarray:
-        """Least ``offset[g] + route(s -> g)`` over goal states ``g``, for every state ``s``."""
-        ok = np.isfinite(offsets)
-        goals, offsets = goals[ok], offsets[ok]
-        if goals.size == 0:
-            return np.full(self.n, np.inf)
-        data = self._graph.data
-        data[self._row0 + goals] = offsets + self.EPS
-        try:
-            d = dijkstra(self._graph, directed=True, indices=self.n, limit=min(float(limit), self.LIMIT))
-        finally:
-            data[self._row0 + goals] = self.BIG
-        d = d[:self.n] - self.EPS
-        d[d > self.LIMIT] = np.inf
-        return d
 
     def chain_cost_to_go(self, window, limit: float = np.inf) -> np.ndarray:
         """Cost to visit the cells of ``window`` in order from every state (cached per window)."""
@@ -297,9 +261,9 @@ class RoutePlanner:
             return hit
         v = None
         for cell in reversed(list(window)):
-            goals = self._states(cell)
+            goals = self.graph.cell_states(cell)
             off = np.zeros(8) if v is None else v[goals]
-            v = self._dijkstra(goals, off, limit)
+            v = self.graph.cost_to_go(goals, off, limit)
         v.flags.writeable = False
         self._cache[key] = v
         if len(self._cache) > self._cache_size:
@@ -307,22 +271,12 @@ class RoutePlanner:
         return v
 
     def state_index(self, r: int, c: int, h: int) -> int:
-        return (int(r) * self.cols + int(c)) * 8 + int(h)
+        return self.graph.state(r, c, h)
 
     def best_action(self, r: int, c: int, h: int, ctg: np.ndarray) -> tuple[int | None, float]:
         """``(action, cost)`` of the legal action with the least step + cost-to-go (None: unreachable).
         Ties prefer ahead, then ahead-left, then ahead-right."""
-        best, best_cost = None, math.inf
-        nh = self.moves.next_heading[r, c, h]
-        for a in (1, 0, 2):
-            k = int(nh[a])
-            if k < 0:
-                continue
-            r2, c2 = r + int(HEADING_OFFSETS[k, 0]), c + int(HEADING_OFFSETS[k, 1])
-            cost = float(HEADING_STEP[k]) + float(ctg[self.state_index(r2, c2, k)])
-            if cost < best_cost - 1e-9:
-                best, best_cost = a, cost
-        return best, best_cost
+        return self.graph.best_action(r, c, h, ctg)
 
     def route_cost(self, state, cells) -> float:
         """Cost (cells) of the shortest legal route from ``state`` = (r, c, h) through ``cells`` in order."""

@@ -22,10 +22,24 @@ MVI (max-value information, Flaspohler et al. 2019, after MES of Wang and Jegelk
 ``psi / Psi`` is evaluated as ``exp(log_pdf - log_ndtr)``, so a tiny ``Psi(g)`` stays finite.
 
 Both take ``var_scale`` (default 10000): variances are multiplied by it first (the implementation's
-undoing of Fast GPR's skewed variance). Inputs are arrays of any shape; NaN means a cell off the map
+undoing of Fast GPR's skewed variance). :func:`balanced_var_scale` is the scale that keeps the
+paper's balance for any estimator (the MDP policies' default, ``var_scale="auto"``):
+
+The paper's x10^4 was set on Fast GPR's combined variance ``(1/K^2) sum_k var_k`` (K = 25 subsets),
+about a subset's variance / K: an unmeasured cell has variance 1/25 and x10^4 maps it to
+``10^4 / 25 = 400``. A single GP's (``exact_gp``) variance, or a committee's (``bcm`` / ``rbcm``),
+is not divided by K: an unmeasured cell has variance 1, and x10^4 maps it to 10^4, weighting the
+variance term 25 times more than in the paper. The same balance is reached when the scale maps
+the estimator's unmeasured-cell variance ``v_0`` to the same 400:
+``var_scale = 10^4 * (1/25) / v_0`` (:data:`PAPER_VAR_SCALE`, :data:`PAPER_UNMEASURED_VAR`),
+i.e. 10^4 for Fast GPR (``combine="mean"``, K = 25), 400 for ``exact_gp``, 400 K / 25 for Fast GPR
+with K subsets, 0.04 for ``cell_kalman`` (prior 10^4 ft^2). ``python -m baselines.reward_terms``
+prints the measured magnitudes of the mean and variance terms for each estimator and scale
+(``docs/faithful.md``). Inputs are arrays of any shape; NaN means a cell off the map
 (its reward is ``-inf``; it is also left out of the max-value distribution).
 
 Version history
+* v1: :func:`balanced_var_scale` (the estimator-balanced ``var_scale``).
 * v0: first release.
 """
 
@@ -39,6 +53,18 @@ from scipy.special import log_ndtr, ndtri
 FORMS = ("implementation", "textbook")
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _MIN_VAR = 1e-12
+#: The implementation's variance factor and the Fast GPR unmeasured-cell variance it was set on (1/K, K = 25).
+PAPER_VAR_SCALE = 1.0e4
+PAPER_UNMEASURED_VAR = 1.0 / 25.0
+
+
+def balanced_var_scale(unmeasured_var: float) -> float:
+    """The ``var_scale`` that maps an estimator's unmeasured-cell variance where x10^4 maps Fast GPR's
+    (1/25 -> 400): ``PAPER_VAR_SCALE * PAPER_UNMEASURED_VAR / unmeasured_var`` (module docstring)."""
+    v = float(unmeasured_var)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"unmeasured_var must be a positive number, got {unmeasured_var!r}")
+    return PAPER_VAR_SCALE * PAPER_UNMEASURED_VAR / v
 
 
 def _check_form(form):

@@ -2,8 +2,9 @@
 
 ``run_episode(env, policy, seed=0, **policy_options) -> EpisodeResult``. ``policy`` is a name from
 ``agents.POLICIES`` or a VehiclePolicy class. The env's ``illegal_action`` is set to ``"raise"`` for
-the episode (a scripted policy that picks a masked move is a bug). The evaluation reads the ground
-truth (validity, time on the channel) after the mission; the policies never do.
+the episode through ``env.unwrapped.configure`` and restored after it (a scripted policy that picks
+a masked move is a bug). The evaluation reads the ground truth (validity, time on the channel) after
+the mission; the policies never do.
 
 Metrics: ``found``, ``valid`` (truly valid in the ground truth), ``mission_time_s``, ``timed_out``,
 ``time_on_channel_frac`` (sum over vehicles of the time spent in cells of the final channel / sum of
@@ -46,17 +47,12 @@ class EpisodeResult:
     wall_s: float
     tracks: list = dataclasses.field(default_factory=list, repr=False)
 
-    def as_row(self) -> dict:
-        d = dataclasses.asdict(self)
-        d.pop("tracks")
-        return d
-
 
 def run_episode(env, policy, *, seed: int = 0, max_steps: int | None = None, **policy_options) -> EpisodeResult:
     cls = policy_class(policy)
     u = env.unwrapped
     old = u.config["illegal_action"]
-    u.config["illegal_action"] = "raise"
+    u.configure(illegal_action="raise")
     t0 = time.perf_counter()
     try:
         obs, infos = env.reset(seed=seed)
@@ -70,7 +66,7 @@ def run_episode(env, policy, *, seed: int = 0, max_steps: int | None = None, **p
             if max_steps is not None and steps >= max_steps:
                 break
     finally:
-        u.config["illegal_action"] = old
+        u.configure(illegal_action=old)
     wall = time.perf_counter() - t0
     m = u.mission
     found = m.channel is not None

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.base import VehicleContext
-from channel_env.kinematics import MoveTable
+from channel_env.kinematics import moves_for_config
 
 
 class Team:
@@ -30,7 +30,7 @@ class Team:
             if infos[a]["needs_action"]:
                 out[a] = int(self.policies[a].act(obs[a], t))
             else:
-                out[a] = 1
+                out[a] = int(np.flatnonzero(obs[a]["action_mask"])[0])  # ignored by the env
         return out
 
 
@@ -40,12 +40,12 @@ def make_team(env, policy_cls, seed_seq: np.random.SeedSequence, **options) -> T
     names = tuple(u.possible_agents)
     views = {a: u.onboard(a) for a in names}
     geometry = views[names[0]].geometry
-    moves = MoveTable(geometry.navigable)
     cfg = u.config
+    moves = moves_for_config(geometry.navigable, cfg, geometry.cell_size_m)  # each vehicle's own move model
     rngs = [np.random.default_rng(s) for s in seed_seq.spawn(len(names))]
     policies = {}
     for i, a in enumerate(names):
-        ctx = VehicleContext(name=a, index=i, names=names, geometry=geometry, moves=moves, view=views[a],
+        ctx = VehicleContext(name=a, index=i, names=names, geometry=geometry, moves=moves[i], view=views[a],
                              radio=u.radio(a), rng=rngs[i], speed_mps=float(cfg["speed_mps"]),
                              max_time_s=float(cfg["max_time_s"]))
         policies[a] = policy_cls(ctx, **options)

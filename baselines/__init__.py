@@ -1,8 +1,10 @@
-"""baselines: the Monte Carlo benchmark that reproduces the PBACS paper's comparison.
+"""baselines: the Monte Carlo benchmark of the PBACS paper's comparison, run on our maps.
 
 ``python -m baselines.benchmark`` (console script ``channel-bench``) runs lawnmower, UCB, MVI and
-PBACS with 1-4 vehicles on the paper's scenarios, locally with a process pool or on a Dask cluster,
-and writes ``results.csv``, ``channels.jsonl``, ``config.json``, ``report.md`` and figures.
+PBACS with 1-4 vehicles on our ``paper-*`` scenarios (designed in the spirit of the paper's, whose
+grids are not public), locally with a process pool or on a Dask cluster, and writes ``results.csv``,
+``channels.jsonl``, ``config.json``, ``report.md`` (the paper's Table I beside ours: the counts
+differ) and figures. With no arguments it runs the ``quick`` protocol.
 
 Modules
 -------

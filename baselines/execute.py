@@ -62,10 +62,14 @@ def _limit_threads():
     threadpool_limits(1)
 
 
-def task_of(spec, env: dict) -> dict:
-    """A picklable task: the run's fields plus the env options."""
+def task_of(spec, env: dict, settings: str = "default", options: dict | None = None) -> dict:
+    """A picklable task: the run's fields plus its env options and policy options under ``settings``
+    and ``options`` (``{policy: {key: value}}``; :func:`baselines.protocol.policy_settings`)."""
+    from baselines.protocol import policy_settings
+
+    run_env, options = policy_settings(settings, spec.policy, env, options)
     return {"scenario": spec.scenario, "policy": spec.policy, "vehicles": spec.vehicles, "run": spec.run,
-            "seed": spec.seed, "env": dict(env)}
+            "seed": spec.seed, "env": run_env, "options": options}
 
 
 def key_of(d) -> tuple:
@@ -92,7 +96,12 @@ def run_one(task: dict) -> tuple[dict, dict]:
 
     env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
     try:
-        res = run_episode(env, task["policy"], seed=int(task["seed"]))
+        policy, options = task["policy"], dict(task.get("options") or {})
+        if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
+            from baselines.rl.policy import learned_policy
+
+            policy, options = learned_policy(policy)
+        res = run_episode(env, policy, seed=int(task["seed"]), **options)
         u = env.unwrapped
         bathy, thr = u.mission.bathy, u.mission.threshold_ft
         lb = lower_bound_s(bathy, int(task["vehicles"]), float(u.config["speed_mps"]), thr)
@@ -343,15 +352,21 @@ class _Progress:
 
 
 def execute(runs, env: dict, out, *, workers: int = 1, dask_scheduler=None, progress: bool = True,
-            limit: int | None = None) -> dict:
+            limit: int | None = None, settings: str = "default", options: dict | None = None,
+            reuse=()) -> dict:
     """Run every run of ``runs`` without a row in ``out``; returns counts (done, ran, failed, skipped).
 
-    ``limit`` stops after that many new runs (an interruption for tests).
+    ``limit`` stops after that many new runs (an interruption for tests). ``reuse``: ``(row, channel
+    record)`` pairs of identical runs from another folder (``channel-bench --reuse``), written first.
     """
     store = ResultStore(out)
     done = store.open()
     try:
-        todo = [task_of(s, env) for s in runs if s.key not in done]
+        wanted = {s.key for s in runs}
+        for row, rec in reuse:
+            if key_of(row) in wanted and store.append(row, rec):
+                done.add(key_of(row))
+        todo = [task_of(s, env, settings, options) for s in runs if s.key not in done]
         if limit is not None:
             todo = todo[:int(limit)]
         skipped = len(runs) - len([s for s in runs if s.key not in done])

@@ -31,7 +31,24 @@ integers, floats, JSON objects or lists (``{...}``/``[...]``), else strings; the
 env's own :func:`channel_env.config.make_config` (an unknown key or bad value is its error).
 ``scenario`` and ``n_vehicles`` come from the run list and cannot be set there.
 
+Settings
+--------
+``--settings default`` (the default) runs every policy with the env's defaults and its own option
+defaults. ``--faithful`` (= ``--settings faithful``) runs the paper-faithful settings of
+:data:`SETTINGS` (``docs/faithful.md`` says why each): the lawnmower and PBACS on waypoint moves
+(``move_model="waypoint"``, as the Herons drove them), PBACS in Algorithm 1's path-following form
+(``follow="paper"``), UCB and MVI with heading-constrained moves (the MDP's own model). Common to
+both (the defaults): the estimator-balanced MDP variance scale and the symmetric A* tie-break. A
+``--env`` value applies to every policy and wins over the settings.
+
+``--option POLICY.KEY=VALUE`` sets one policy option (repeatable), over the settings', e.g.
+``--faithful --option pbacs.follow=extended``: PBACS on waypoint moves with its additions.
+
+``--aligned`` adds the aligned variant ``paper-K-aligned`` of each ``paper-K`` scenario of the run
+list that has one (:func:`with_aligned`; paper-1, 3, 4, 7 and 9): the lawnmower's lucky case, one lane down a channel.
+
 Version history
+* v1: settings (``default`` / ``faithful``) and ``--aligned``.
 * v0: first release.
 """
 
@@ -57,13 +74,60 @@ PROTOCOLS = {
 #: Env options a protocol sets unless ``--env`` overrides them. ``quick`` runs the exact GP (the authors'
 #: kernel and noise): with the authors' literal Fast GPR (the env default) a quick run takes ~20 min
 #: here and, on these maps, its mean-of-means belief finds no channel (see channel_env's fast_gpr docs).
-PROTOCOL_ENV = {"paper": {}, "quick": {"estimator": "exact_gp"}}
+PROTOCOL_ENV = {"paper": {}, "quick": {}}
 
 QUICK_HELP = ("quick = scenarios paper-1 and paper-6 x vehicles 1 and 3 x 1 run each of lawnmower, pbacs, "
               "ucb and mvi = 16 runs at the full time limit (max_time_s), with estimator=exact_gp unless "
               "--env estimator=... says otherwise (about 20 s with 2 workers here)")
 
 _RESERVED_ENV = ("scenario", "n_vehicles")
+
+#: settings -> policy -> (env overrides, policy options); a policy not named runs with the defaults.
+SETTINGS = {
+    "default": {},
+    "faithful": {
+        "lawnmower": ({"move_model": "waypoint"}, {}),
+        "pbacs": ({"move_model": "waypoint"}, {"follow": "paper"}),
+        "ucb": ({"move_model": "heading"}, {}),
+        "mvi": ({"move_model": "heading"}, {}),
+    },
+}
+
+
+def policy_settings(settings: str, policy: str, env: dict | None = None,
+                    options: dict | None = None) -> tuple[dict, dict]:
+    """``(env, options)`` of ``policy`` under ``settings``: the settings' env overrides under ``env``
+    (the run's ``--env`` values win), and the policy's options under ``options[policy]`` (the run's
+    ``--option`` values win)."""
+    if settings not in SETTINGS:
+        raise ValueError(f"unknown settings {settings!r}; choose one of {sorted(SETTINGS)}")
+    over, opts = SETTINGS[settings].get(policy, ({}, {}))
+    return {**over, **(env or {})}, {**opts, **((options or {}).get(policy) or {})}
+
+
+def parse_policy_options(items) -> dict:
+    """``["pbacs.follow=paper", ...]`` -> ``{"pbacs": {"follow": "paper"}}`` (values as :func:`parse_value`)."""
+    out: dict = {}
+    for item in items or ():
+        lhs, sep, value = str(item).partition("=")
+        pol, dot, key = lhs.strip().partition(".")
+        if not sep or not dot or not pol or not key:
+            raise ValueError(f"--option expects POLICY.KEY=VALUE (e.g. pbacs.follow=paper), got {item!r}")
+        out.setdefault(pol, {})[key] = parse_value(value)
+    return out
+
+
+def with_aligned(scenarios) -> list[str]:
+    """``scenarios`` with ``paper-K-aligned`` after each ``paper-K`` that has one (others unchanged)."""
+    from channel_env.maps import aligned_scenarios
+
+    aligned_names = set(aligned_scenarios())
+    out = []
+    for s in scenarios:
+        out.append(s)
+        if f"{s}-aligned" in aligned_names:
+            out.append(f"{s}-aligned")
+    return list(dict.fromkeys(out))
 
 
 @dataclasses.dataclass(frozen=True, order=True)

@@ -6,18 +6,30 @@ Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` 
 * ``report.md``: Table I of the paper side by side with ours (missions timed out per method and
   vehicle count); a summary per method and vehicle count (mean mission time with a bootstrap 95 %
   confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``);
-  speed (wall time per run, the per-component profile); notes on where the reproduction differs.
+  speed (wall time per run measured on the machine and load recorded in ``config.json``, no
+  extrapolation to other protocols; the per-component profile); notes on where the reproduction differs.
 * ``fig3_mission_times.{png,svg}``: mean (marker), bootstrap 95 % CI (thick bar) and range (thin bar)
   of the mission times, timeouts left out and counted above each bar, with the full-coverage lawnmower
   time (:func:`channel_env.coverage.lawnmower_time_s`, cached in ``coverage.json``).
 * ``fig4_time_on_channel.{png,svg}``: time on the final channel path / total survey time.
-* ``channels_<scenario>.{png,svg}``: the found channels drawn over the true depths, a panel per method.
+* ``channels_<scenario>.{png,svg}``: the found channels drawn over the true depths (colour bar in ft),
+  a panel per method.
+
+A figure with nothing to show (every run timed out, no channel found) says so in its axes.
 * ``channels.geojson``: a FeatureCollection of one LineString (lon/lat through the map's datum) per
   run that found a channel.
+
+With ``compare`` (``channel-bench --compare DIR``, recorded in ``config.json``): a section with Table I
+and the mean mission times of this run beside those of the benchmark folder ``DIR`` (e.g. the
+default-settings run beside a ``--faithful`` one), with the paired mean difference over the runs
+that finished in both.
 
 Bootstrap: 2000 resamples from ``np.random.default_rng(seed)`` (the benchmark's ``--seed``).
 
 Version history
+* v2: the settings line (``--settings`` / ``--faithful`` and each policy's env and options); ``compare``.
+* v1: no empty figures (a note instead), "TO" counts inside the axes, depth colour bar on the channel
+  maps; the speed section names the machine and load and no longer extrapolates other protocols.
 * v0: first release.
 """
 
@@ -31,13 +43,12 @@ import numpy as np
 
 from baselines.execute import ResultStore
 from baselines.protocol import METHODS
+from baselines.report_compare import LABEL as _LABEL
+from baselines.report_compare import PAPER_TABLE1, compare_lines, settings_lines
+from baselines.report_compare import fmt_value as _f
 
-PAPER_TABLE1 = {1: {"lawnmower": "0/10", "ucb": "50/50", "mvi": "50/50", "pbacs": "13/50"},
-                2: {"lawnmower": "0/10", "ucb": "12/50", "mvi": "5/50", "pbacs": "0/50"},
-                3: {"lawnmower": "0/10", "ucb": "5/50", "mvi": "3/50", "pbacs": "0/50"},
-                4: {"lawnmower": "0/10", "ucb": "6/50", "mvi": "6/50", "pbacs": "0/50"}}
-_LABEL = {"lawnmower": "Lawnmower", "ucb": "UCB", "mvi": "MVI", "pbacs": "PBACS"}
-_COLOR = {"lawnmower": "tab:gray", "ucb": "tab:orange", "mvi": "tab:green", "pbacs": "tab:blue"}
+_COLOR = {"lawnmower": "tab:gray", "ucb": "tab:orange", "mvi": "tab:green", "pbacs": "tab:blue",
+          "pursuit": "tab:red"}
 N_BOOT = 2000
 
 NOTES = """\
@@ -46,16 +57,24 @@ NOTES = """\
   the mirror images of the four asymmetric ones), 25 x 38 cells of 20 m, tilted; see
   `channel_env.maps.paper`. Every channel is slightly oblique, so no lawnmower lane runs down a
   channel from its start: the paper's "lawnmower is fastest when a start aligns with a straight
-  channel" outliers are designed out.
-* **Estimator schedule.** The authors' vehicles computed about one Fast-GPR subset per second (a full
-  estimate of 25 subsets every ~25 s); here one full estimate runs per consensus round, every 40 s of
-  simulated time, on the same data: the belief refreshes a little less often than in the field code.
-  With `--env estimator=exact_gp` (one exact GP) or `cell_kalman` (independent cells) the belief
-  differs from Fast GPR's bagged, "skewed" variance, and so do the policies' choices.
+  channel" outliers are designed out; the aligned variants `paper-K-aligned` (`channel-bench
+  --aligned`) put them back.
+* **Estimator.** The default is `exact_gp`: the GP that the paper's Fast GPR approximates (same kernel,
+  noise and zero prior mean), computed exactly. Fast GPR (`--env estimator=fast_gpr`) thins within
+  half a cell of frozen cells by default (the field code's 5 m on its 10 m cells); with the authors'
+  literal 5 m on these 20 m cells (`estimator_options={"thin_radius_m": 5}`) it finds no channel
+  (`docs/estimators.md` measures why); its bagged, "skewed" variance also changes the policies' choices. Fast GPR's schedule: one full
+  estimate per consensus round (40 s) by default; `estimator_options={"schedule": "field"}` is the
+  field code's one subset a second.
 * **Time limit and lawnmower.** The paper's 8000 s limit is one vehicle's full lawnmower estimated by
   straight waypoint legs (our `waypoints` model gives about 7900 s); with the heading-constrained moves
-  a full single-vehicle lawnmower takes longer (the `moves` line in Figure 3), so a 1-vehicle lawnmower
-  can time out here where the paper's did not.
+  the lawnmower policy's full single-vehicle pass takes longer (9953 s on the paper fields; the `moves`
+  line in Figure 3 is the policy's own time), so a 1-vehicle lawnmower can time out here where the
+  paper's did not. With waypoint moves (`move_model="waypoint"`, the `--faithful` lawnmower and PBACS:
+  in-place turns at `turn_rate_dps`) the pass takes 8108 s.
+* **Settings.** The Settings line above names each policy's move model and the options that tell the
+  paper's forms apart (`docs/faithful.md`): PBACS's `follow` (`paper` = Algorithm 1's path following)
+  and `tie_break`, the MDPs' `var_scale` (`auto` = the paper's balance for the estimator).
 * **Seeds.** Runs are paired: run r of a scenario and vehicle count has the same seed for every method.
   The paper's single lawnmower run is deterministic up to sensor noise.
 * **Figures 3 and 4.** The paper gives them as plots only (no numbers in its text), so they can be
@@ -79,10 +98,6 @@ def bootstrap_ci(x, rng: np.random.Generator, n_boot: int = N_BOOT) -> tuple[flo
     means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
     lo, hi = np.percentile(means, [2.5, 97.5])
     return float(lo), float(hi)
-
-
-def _f(v, fmt="{:.0f}"):
-    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
 def _span(a, b) -> str:
@@ -114,7 +129,7 @@ def _coverage(out, scenarios, vehicles, speed) -> dict:
             for s in scenarios:
                 if _is_random(s):
                     continue
-                k = f"{s}|{n}|{speed}|{model}"
+                k = f"v1|{s}|{n}|{speed}|{model}"  # v1: the policy's time (coverage.py v1)
                 if k not in cache:
                     try:
                         cache[k] = lawnmower_time_s(make_scenario(s), n, speed, model=model)
@@ -139,8 +154,14 @@ def _save(fig, out, stem) -> list[str]:
     return names
 
 
-def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None):
+def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None) -> int:
+    """Mean / CI / range bars per method and vehicle count; returns the number of bars drawn.
+
+    The x axis spans the vehicle counts run (so the "TO" counts, drawn inside the top of the axes,
+    always sit over their bars); when nothing was drawn the caller puts a note in the axes instead.
+    """
     width = 0.8 / max(1, len(methods))
+    drawn = 0
     for i, m in enumerate(methods):
         for n in vehicles:
             x = n + (i - (len(methods) - 1) / 2) * width
@@ -155,12 +176,23 @@ def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None):
             if cis is not None and np.isfinite(cis[(m, n)]).all():
                 ax.vlines(x, *cis[(m, n)], color=c, lw=5, alpha=0.5)
             ax.plot([x], [v.mean()], "o", color=c, label=_LABEL.get(m, m) if n == vehicles[0] else None)
+            drawn += 1
     ax.set_xticks(vehicles)
+    ax.set_xlim(min(vehicles) - 0.6, max(vehicles) + 0.6)
     ax.set_xlabel("vehicles")
+    return drawn
 
 
-def write_report(out) -> str:
-    """Write the report files into ``out``; returns the path of ``report.md``."""
+def _note(ax, text):
+    """A message in place of data on an axis that would otherwise be empty."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9, wrap=True,
+            bbox={"facecolor": "0.95", "edgecolor": "0.6"})
+
+
+def write_report(out, compare=None) -> str:
+    """Write the report files into ``out``; returns the path of ``report.md``.
+
+    ``compare``: another benchmark folder to set beside this one (default: ``config.json``'s)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -185,11 +217,29 @@ def write_report(out) -> str:
         by.setdefault((r["policy"], r["vehicles"]), []).append(r)
 
     md = ["# Channel-finding benchmark", ""]
+    est = env_cfg.get("estimator", "?")
+    est_opts = env_cfg.get("estimator_options") or {}
+    est_text = f"`{est}`" + (f" with options `{json.dumps(est_opts, sort_keys=True)}`" if est_opts else
+                             " (its defaults)")
+    fusion = env_cfg.get("fusion")
+    if not fusion:
+        try:
+            from channel_env.onboard.estimators import estimator_class
+
+            fusion = f"`{estimator_class(est).default_fusion}` (the estimator's default)"
+        except (KeyError, ValueError):
+            fusion = "the estimator's default"
+    else:
+        fusion = f"`{fusion}`"
+    md.append(f"**Estimator: {est_text}; fusion: {fusion}.** Every table and figure below comes from these "
+              "settings.")
+    md.append("")
+    md += settings_lines(cfg)
     md.append(f"{len(rows)} runs; protocol `{cfg.get('protocol', '?')}`; seed {cfg.get('seed', '?')}; "
-              f"estimator `{env_cfg.get('estimator', '?')}`; time limit {env_cfg.get('max_time_s', '?')} s; "
+              f"estimator `{est}`; time limit {env_cfg.get('max_time_s', '?')} s; "
               f"env options `{json.dumps(cfg.get('env', {}))}`; commit `{cfg.get('git_commit') or '?'}`.")
     md.append(f"Scenarios: {', '.join(scen) or '–'}.")
-    md += ["", "## Table I: missions that timed out (paper / ours)", ""]
+    md += ["", f"## Table I: missions that timed out (paper / ours, estimator `{est}`)", ""]
     t_methods = _order(set(methods) | set(METHODS))
     md.append("| vehicles | " + " | ".join(f"{_LABEL.get(m, m)}: paper | {_LABEL.get(m, m)}: ours"
                                           for m in t_methods) + " |")
@@ -231,23 +281,36 @@ def write_report(out) -> str:
                       f"{_f(float(np.mean(fracs[(m, n)])) if t else None, '{:.1%}')} | "
                       f"{_f(float(np.mean(ratio)) if ratio else None, '{:.1f}')} | "
                       f"{_f(float(np.mean([r['wall_s'] for r in g])), '{:.1f}')} |")
+    if compare is None and cfg.get("compare"):
+        compare = os.path.join(out, cfg["compare"])  # recorded relative to the folder
+        if not os.path.isdir(compare) and os.path.isdir(cfg["compare"]):
+            compare = cfg["compare"]
+    if compare:
+        if not os.path.isfile(os.path.join(compare, "results.csv")):
+            raise ValueError(f"compare folder {compare!r} has no results.csv")
+        md += [""] + compare_lines(out, compare, rows, methods, vehicles)
     figs = []
     if rows:
         cov = _coverage(out, scen, vehicles, speed)
         fig, ax = plt.subplots(figsize=(7, 4))
-        _range_plot(ax, times, methods, vehicles, cis, tos)
+        drawn = _range_plot(ax, times, methods, vehicles, cis, tos)
         for model, style in (("moves", "k--"), ("waypoints", "k:")):
             if cov.get(model):
                 ns = sorted(cov[model])
-                ax.plot(ns, [cov[model][n] for n in ns], style, lw=1,
+                ax.plot(ns, [cov[model][n] for n in ns], style, lw=1, marker="." if len(ns) == 1 else None,
                         label=f"full lawnmower ({model})")
+        if not drawn:
+            _note(ax, f"no mission ended before the time limit ({len(rows)} runs, all timed out):\n"
+                      "no mission times to show")
         ax.set_ylabel("mission time (s)")
         ax.set_title("Mission times: mean, 95% CI, range (timeouts left out, counted as 'TO')", fontsize=9)
         _legend(ax)
         figs += _save(fig, out, "fig3_mission_times")
         plt.close(fig)
         fig, ax = plt.subplots(figsize=(7, 4))
-        _range_plot(ax, fracs, methods, vehicles, None, tos)
+        if not _range_plot(ax, fracs, methods, vehicles, None, tos):
+            _note(ax, f"no run found a channel ({len(rows)} runs): no time on a channel to show")
+            ax.set_yticks([])
         ax.set_ylabel("time on final channel / survey time")
         ax.set_title("Time on the final channel path: mean and range (timeouts left out)", fontsize=9)
         _legend(ax)
@@ -279,7 +342,7 @@ def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
         fig, axes = plt.subplots(1, len(methods), figsize=(2.6 * len(methods), 3.6), squeeze=False)
         truth = b.true_channel()
         for ax, m in zip(axes[0], methods):
-            ax.imshow(b.depth_ft, cmap="Blues", vmin=0, vmax=30, origin="upper")
+            im = ax.imshow(b.depth_ft, cmap="Blues", vmin=0, vmax=30, origin="upper")
             ax.contour(b.deep_mask().astype(float), levels=[0.5], colors="k", linewidths=0.5)
             if truth:
                 tr = np.asarray(truth)
@@ -300,6 +363,7 @@ def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
         handles += [plt.Line2D([], [], color="tab:red", label="not valid"),
                     plt.Line2D([], [], color="w", ls="--", label="shortest true channel")]
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, facecolor="0.8")
+        fig.colorbar(im, ax=axes[0].tolist(), label="true depth (ft)", shrink=0.8, pad=0.02)
         fig.suptitle(f"{s}: found channels over the true depths (deep cells outlined)", fontsize=9)
         names += _save(fig, out, f"channels_{s}")
         plt.close(fig)
@@ -324,6 +388,13 @@ def _geojson(out, rows, chans):
         json.dump({"type": "FeatureCollection", "features": feats}, f)
 
 
+def _workers(cfg) -> str:
+    if cfg.get("dask_scheduler"):
+        return f"a Dask cluster at {cfg['dask_scheduler']}"
+    w = cfg.get("workers")
+    return f"{w} worker process{'es' if w != 1 else ''}" if w else "workers not recorded"
+
+
 def _speed(out, rows, cfg) -> list[str]:
     md = ["## Speed", ""]
     if rows:
@@ -335,14 +406,11 @@ def _speed(out, rows, cfg) -> list[str]:
             by.setdefault(r["policy"], []).append(r["wall_s"])
         md.append("Per method, mean wall s / run: " + ", ".join(
             f"{_LABEL.get(m, m)} {np.mean(by[m]):.1f}" for m in _order(by)) + ".")
-        means = {m: float(np.mean(v)) for m, v in by.items()}
-        if all(m in means for m in METHODS):  # the paper's mix: 40 lawnmower, 200 of each other method
-            est = 40 * means["lawnmower"] + 200 * (means["pbacs"] + means["ucb"] + means["mvi"])
-            how = "the per-method means in the paper's mix"
-        else:
-            est, how = 640 * w.mean(), "the mean wall time"
-        md.append(f"Estimated paper protocol (640 runs) from {how}: about {est / 60:.0f} CPU-minutes, "
-                  f"{est / 2 / 60:.0f} minutes with 2 workers (this machine's runs; the vehicle counts run here).")
+        md.append(f"Measured on {cfg.get('platform', 'an unrecorded machine')}, {cfg.get('cores', '?')} cores, "
+                  f"{_workers(cfg)}, load average {_f(cfg.get('load_avg_at_start'), '{:.1f}')} when the run "
+                  "started (wall times grow with the load of a shared machine). Times of other protocols "
+                  "are not extrapolated from these: their mix of methods, vehicle counts and mission "
+                  "lengths differs; run them to time them.")
     path = os.path.join(out, "profile.json")
     if os.path.exists(path):
         with open(path) as f:

@@ -8,6 +8,7 @@ missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
 
 Version history
+* v4: the full-length missions keep a valid threshold (one deep cell, threshold 30 ft).
 * v3: missions always run the full 8000 s (threshold above every cell); ``--missions``.
 * v2: late Fast GPR estimate also in ``--quick``; banded (default) and dense timed, their max deviation.
 * v1: all goals printed (env missions by default, late Fast GPR, ExactGP per estimate, peak RSS).
@@ -34,6 +35,8 @@ from utils_tracks import boustrophedon, soundings, thin_half_second  # noqa: E40
 
 import channel_env  # noqa: E402
 from channel_env import grid  # noqa: E402
+from channel_env.bathymetry import Bathymetry  # noqa: E402
+from channel_env.maps import make_scenario  # noqa: E402
 from channel_env.onboard import codec, payloads  # noqa: E402
 from channel_env.onboard.estimators import make_estimator  # noqa: E402
 from channel_env.onboard.fusion.kernel_precision import dense_fuse, kernel_precision  # noqa: E402
@@ -75,11 +78,11 @@ def bench_fusion(g):
           f"message {len(msg)} B payload, {wire} B on the wire")
 
 
-def lawnmower(b, g, name, seed=1):
+def lawnmower(b, g, name, seed=1, label=None, **options):
     t, xy = boustrophedon(g)
     d, idx = soundings(b, g, xy, np.random.default_rng(0))
     t, xy, d, idx = thin_half_second(t, xy, d, idx)
-    est = make_estimator(name, g, rng=np.random.default_rng(seed))
+    est = make_estimator(name, g, rng=np.random.default_rng(seed), **options)
     i0, out, ms = 0, None, []
     for T in np.arange(40.0, t[-1] + 40.0, 40.0):
         j = np.searchsorted(t, T)
@@ -95,15 +98,17 @@ def lawnmower(b, g, name, seed=1):
     rm = np.sqrt(np.mean((mean[meas] - tr[meas]) ** 2))
     ra = np.sqrt(np.mean((mean[nav] - tr[nav]) ** 2))
     cal = np.mean(np.abs(mean[nav] - tr[nav]) <= 2 * np.sqrt(var[nav]))
-    print(f"{name:12s} lawnmower pass ({len(t)} soundings): RMSE measured {rm:.2f} ft, all {ra:.2f} ft, "
+    print(f"{label or name:12s} lawnmower pass ({len(t)} soundings): RMSE measured {rm:.2f} ft, all {ra:.2f} ft, "
           f"within 2 sigma {cal:.1%}; estimates every 40 s: mean {np.mean(ms):.2f} ms, median "
           f"{np.median(ms):.2f} ms, last {ms[-1]:.1f} ms")
     return mean
 
 
-def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0):
+def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0, label="authors' literal 5 m thinning", **options):
     """One vehicle, the lawnmower pass repeated (alternating direction) to ``t_end``; estimates every
-    ``every`` s (for speed of the benchmark), then the timed full estimate (25 subsets) at the end."""
+    ``every`` s (for speed of the benchmark), then the timed full estimate (25 subsets) at the end.
+    Default options: the authors' literal 5 m thinning (the largest N, the worst case)."""
+    options = options or {"thin_radius_m": 5.0}
     import copy
     t, xy = boustrophedon(g)
     d, _ = soundings(b, g, xy, np.random.default_rng(0))
@@ -117,7 +122,7 @@ def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0):
     T, XY, D = np.concatenate(ts), np.concatenate(xs), np.concatenate(ds)
     keep = T < t_end
     T, XY, D = T[keep], XY[keep], D[keep]
-    est = make_estimator("fast_gpr", g, rng=np.random.default_rng(1))
+    est = make_estimator("fast_gpr", g, rng=np.random.default_rng(1), **options)
     i0 = 0
     for tt in np.arange(every, t_end, every):
         j = np.searchsorted(T, tt)
@@ -136,7 +141,7 @@ def bench_fast_gpr_late(b, g, t_end=8000.0, every=400.0):
     e = fresh("banded")
     m1, v1 = e.estimate(t_end)
     m2, v2 = fresh("dense").estimate(t_end)
-    print(f"fast_gpr full estimate late in a mission (t={t_end:.0f} s, {e.last_info}): {ms:.0f} ms "
+    print(f"fast_gpr ({label}) full estimate late in a mission (t={t_end:.0f} s, {e.last_info}): {ms:.0f} ms "
           f"banded [goal <= 15 ms], {dense_ms:.0f} ms dense; banded vs dense max |dmean| "
           f"{np.abs(m1 - m2).max():.1e} ft, max |dvar| {np.abs(v1 - v2).max():.1e}")
 
@@ -149,17 +154,27 @@ def main(quick=False):
     passable = g.navigable & (belief.reshape(g.shape) >= g.threshold_ft)
     ms = _best(lambda: grid.shortest_path(passable, g.start_mask, g.goal_mask), 50)
     print(f"channel test on a {g.shape[0]}x{g.shape[1]} belief: {ms:.2f} ms [goal <= 1 ms]")
+    lawnmower(b, g, "exact_gp", label="exact_gp calibrated", calibrated=True)
     lawnmower(b, g, "cell_kalman")
-    lawnmower(b, g, "fast_gpr")
+    lawnmower(b, g, "fast_gpr", label="fast_gpr (authors' literal: 5 m thinning)", thin_radius_m=5.0)
+    lawnmower(b, g, "fast_gpr", label="fast_gpr (default: half-cell thinning)")
+    lawnmower(b, g, "fast_gpr", label="fast_gpr combine=rbcm", combine="rbcm")
     bench_fast_gpr_late(b, g)
+    bench_fast_gpr_late(b, g, label="default half-cell thinning", thin_radius_m=0.5 * g.cell_size_m)
     print(f"peak RSS so far {_rss_mib():.0f} MiB")
 
 
 def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
     """8000 s 4-vehicle mission on ``paper-1`` with random legal actions (seeded), MDKC fusion. The
-    channel threshold is set to 30 ft (deeper than any cell) so that the channel test never ends the
-    mission early: the full 8000 s always run (the estimation workload does not depend on it)."""
-    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=4, estimator=estimator, threshold_ft=30.0)
+    channel test must never end the mission early (the full 8000 s always run; the estimation workload
+    does not depend on it): ``paper-1``'s relief with one isolated cell of 40 ft in a corner, and the
+    threshold at 30 ft (a valid threshold, but a single deep cell joins no start to a goal)."""
+    base = make_scenario("paper-1")
+    d = np.array(base.depth_ft, float)
+    d[0, 0] = 40.0
+    bathy = Bathymetry(d, base.cell_size_m, origin_xy_m=base.origin_xy_m, rotation_deg=base.rotation_deg,
+                       threshold_ft=30.0, name="paper-1 (no channel at 30 ft)")
+    env = channel_env.parallel_env(scenario=bathy, n_vehicles=4, estimator=estimator, threshold_ft=30.0)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t = time.perf_counter()

@@ -31,7 +31,7 @@ from agents.team import make_team  # noqa: E402
 def measure(policy, scenario, n_vehicles, estimator, decisions, seed=0):
     env = channel_env.parallel_env(scenario=scenario, n_vehicles=n_vehicles, estimator=estimator)
     u = env.unwrapped
-    u.config["illegal_action"] = "raise"
+    u.configure(illegal_action="raise")
     cls = policy_class(policy)
     times = []
     episode = 0

@@ -8,7 +8,11 @@ The public API:
 * :func:`load_bathymetry` - arrays, ``.npy``/``.npz``, CSV/XYZ soundings, GeoTIFF/BAG/NetCDF.
 * :func:`parallel_env` / :func:`env` - the PettingZoo environment ``channel_search_v0``.
 * :mod:`channel_env.onboard` - the vehicle's onboard autonomy (belief, fusion, channel test,
-  radio codec), shared by the simulator and the hardware bridge.
+  radio codec), written to run unchanged behind a hardware bridge.
+
+Importing the package is cheap: everything but :class:`Bathymetry` loads on first use, so
+``import channel_env.onboard`` / ``channel_env.maps`` / ``channel_env.loaders`` load neither
+PettingZoo, Gymnasium, the simulator nor matplotlib (``tests/test_imports.py``).
 """
 
 from __future__ import annotations
@@ -30,8 +34,13 @@ _LAZY = {
     "ChannelSearchEnv": ("channel_env.channel_search", "ChannelSearchEnv"),
     "default_config": ("channel_env.config", "default_config"),
 }
+#: Submodules reached as attributes without an import statement (loaded on first use).
+_LAZY_MODULES = {
+    # Versioned public name, as PettingZoo's own environments (``pursuit_v5``).
+    "channel_search_v0": "channel_env.channel_search",
+}
 
-__all__ = ["Bathymetry", "BathymetryError", "MAX_CELLS", *_LAZY]
+__all__ = ["Bathymetry", "BathymetryError", "MAX_CELLS", *_LAZY, *_LAZY_MODULES]
 
 
 def __getattr__(name):
@@ -40,11 +49,15 @@ def __getattr__(name):
         value = getattr(importlib.import_module(mod), attr)
         globals()[name] = value
         return value
+    if name in _LAZY_MODULES:
+        value = importlib.import_module(_LAZY_MODULES[name])
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'channel_env' has no attribute {name!r}")
 
 
 def __dir__():
     return sorted(__all__)
 
-#: Versioned public name, as PettingZoo's own environments (``pursuit_v5``).
-channel_search_v0 = importlib.import_module("channel_env.channel_search")
+# gymnasium.make("channel_env/ChannelSearch-v0") after `import channel_env`, with no Gymnasium import here.
+importlib.import_module("channel_env._gym_registration").install()

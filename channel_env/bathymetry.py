@@ -10,7 +10,8 @@ Frame
 Row 0 is the top (start) edge, the last row the bottom (goal) edge. The grid may be rotated: in grid
 coordinates ``u`` runs along the columns and ``v`` up the rows (``v = -row``), and the MOOS local frame
 (x east, y north of the datum, metres) is ``(x, y) = origin_xy_m + R(rotation_deg) @ (u, v)`` where
-``origin_xy_m`` is the outer corner of cell (0, 0) and ``R`` turns counter-clockwise. With
+``origin_xy_m`` is the outer corner of cell (0, 0) and ``R`` turns counter-clockwise
+(:class:`~channel_env.frame.GridPlacement`, shared with the onboard ``MapGeometry``). With
 ``rotation_deg = 0`` grid-up is north. The compass heading (NAV_HEADING, degrees clockwise from north)
 of grid heading ``h`` (0-7, 0 = grid-up, clockwise) is ``45 h - rotation_deg``.
 
@@ -29,7 +30,8 @@ import math
 import numpy as np
 
 from channel_env import grid
-from channel_env.geodesy import latlon_to_local, local_to_latlon
+from channel_env.frame import GridPlacement
+from channel_env.geodesy import local_to_latlon
 
 #: Largest grid accepted (cells). 500 x 500 at 20 m is a 10 km square.
 MAX_CELLS = 250_000
@@ -122,10 +124,7 @@ class Bathymetry:
         set_("start_cells", sc)
         set_("goal_cells", gc)
         # Navigable cells with no navigable 8-neighbour cannot be reached or left.
-        padded = np.pad(nav, 1)
-        nbrs = sum(np.roll(np.roll(padded, dr, 0), dc, 1) for dr in (-1, 0, 1) for dc in (-1, 0, 1)
-                   if (dr, dc) != (0, 0))[1:-1, 1:-1]
-        lonely = nav & (nbrs == 0)
+        lonely = nav & ~grid.neighbour_masks(nav).any(axis=0)
         if lonely.any():
             where = np.argwhere(lonely)[:3].tolist()
             raise BathymetryError(
@@ -169,54 +168,36 @@ class Bathymetry:
 
     # ----------------------------------------------------------------- coordinates
     @functools.cached_property
-    def _rot(self) -> np.ndarray:
-        t = math.radians(self.rotation_deg)
-        return np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+    def placement(self) -> GridPlacement:
+        """The grid's place in the MOOS local frame (:class:`~channel_env.frame.GridPlacement`)."""
+        return GridPlacement(self.shape, self.cell_size_m, self.origin_xy_m, self.rotation_deg)
 
     def grid_to_local(self, uv) -> np.ndarray:
         """Grid coordinates ``(u, v)`` (metres, v up) -> MOOS local ``(x, y)``."""
-        uv = np.asarray(uv, dtype=float)
-        return uv @ self._rot.T + np.asarray(self.origin_xy_m)
+        return self.placement.grid_to_local(uv)
 
     def local_to_grid(self, xy) -> np.ndarray:
-        xy = np.asarray(xy, dtype=float)
-        return (xy - np.asarray(self.origin_xy_m)) @ self._rot
+        return self.placement.local_to_grid(xy)
 
     def cell_center_xy(self, rows, cols) -> np.ndarray:
         """Local ``(x, y)`` metres of cell centres; ``rows``/``cols`` scalars or arrays."""
-        r = np.asarray(rows, dtype=float)
-        c = np.asarray(cols, dtype=float)
-        uv = np.stack([(c + 0.5) * self.cell_size_m, -(r + 0.5) * self.cell_size_m], axis=-1)
-        return self.grid_to_local(uv)
+        return self.placement.cell_center_xy(rows, cols)
 
     @functools.cached_property
     def cell_centers_xy(self) -> np.ndarray:
         """``(rows * cols, 2)`` local coordinates of every cell centre, flat (row-major) order."""
-        rr, cc = np.mgrid[0:self.shape[0], 0:self.shape[1]]
-        a = self.cell_center_xy(rr.ravel(), cc.ravel())
+        a = self.placement.all_centers_xy()
         a.flags.writeable = False
         return a
 
     def xy_to_cell(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Local metres -> ``(row, col)`` integer arrays; cells outside the grid come back as -1."""
-        uv = self.local_to_grid(np.stack([np.asarray(x, float), np.asarray(y, float)], axis=-1))
-        c = np.floor(uv[..., 0] / self.cell_size_m).astype(np.int64)
-        r = np.floor(-uv[..., 1] / self.cell_size_m).astype(np.int64)
-        out = (r < 0) | (r >= self.shape[0]) | (c < 0) | (c >= self.shape[1])
-        return np.where(out, -1, r), np.where(out, -1, c)
+        return self.placement.xy_to_cell(x, y)
 
     def cell_latlon(self, rows, cols) -> tuple[np.ndarray, np.ndarray]:
         """Latitude / longitude (degrees) of cell centres through MOOS's geodesy."""
         xy = self.cell_center_xy(rows, cols)
         return local_to_latlon(xy[..., 0], xy[..., 1], *self.datum)
-
-    def latlon_to_cell(self, lat, lon):
-        x, y = latlon_to_local(lat, lon, *self.datum)
-        return self.xy_to_cell(x, y)
-
-    def compass_heading_deg(self, heading: int) -> float:
-        """NAV_HEADING (degrees clockwise from north) of grid heading 0-7."""
-        return (45.0 * int(heading) - self.rotation_deg) % 360.0
 
     # ----------------------------------------------------------------- channels
     def deep_mask(self, threshold_ft: float | None = None) -> np.ndarray:

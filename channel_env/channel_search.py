@@ -17,10 +17,10 @@ while env.agents:
 | | |
 |---|---|
 | Agents | ``usv_0 ... usv_{n-1}`` (``n_vehicles``, 1-16) |
-| Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right |
-| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (3,)))``; see :mod:`channel_env.observation` |
+| Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right (default ``move_model="heading"``); ``Discrete(8)``: the neighbour in heading 0-7 for a ``"waypoint"`` vehicle (one space object per agent) |
+| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation` |
 | State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one |
-| Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC) |
+| Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC); single vehicle: ``gymnasium.make("channel_env/ChannelSearch-v0", **config)`` (:mod:`channel_env.single_vehicle`) |
 
 ## Description
 Each vehicle holds its own belief of the bathymetry (:mod:`channel_env.onboard`: an estimator plus
@@ -40,9 +40,28 @@ ahead, else the other side; ahead -> ahead-left, else ahead-right) and
 edge where none of the three moves is legal the mask is ``[0, 1, 0]`` and action 1 is the paper's
 forced turn (toward the first navigable of d+2 ... d+6).
 
+**Move models** (config ``move_model``, :mod:`channel_env.kinematics`). The default,
+``"heading"``, is the heading-constrained vehicle above (the product's vehicle model, and the paper's
+MDP planner's). ``"waypoint"`` is a vehicle driven by waypoints that turns in place (the Herons with
+the lawnmower and PBACS in the paper): its action space is ``Discrete(8)``, action ``a`` = the
+neighbouring cell in heading ``a``, legal when navigable (``action_mask`` has 8 entries; a
+non-deciding waypoint vehicle's mask holds only its current heading); a move costs the in-place turn
+(``turn_rate_dps``) plus the leg. ``move_model`` may be a list, one per vehicle: each agent's spaces
+then follow its own model (heterogeneous spaces, allowed by PettingZoo; wrappers that stack agents,
+e.g. SuperSuit's vector envs, need one model for the team). An 8-way action space is what a
+learner of waypoint moves expects (no hidden macro actions; every action one cell); the scripted
+policies plan over the same table through ``VehicleContext.moves``.
+
 Headings are 0-7 clockwise, 0 = grid-up (toward the start edge). Default start poses: evenly spaced
 along the start edge, heading down (4), all three moves legal; ``reset(options={"start_poses": ...})``
 sets others.
+
+## Faults
+Vehicle failures, link blackouts, a range schedule, sonar and navigation faults are config keys
+(:mod:`channel_env.config`, ``docs/faults.md``) or per-episode ``reset(options=...)`` keys. A vehicle
+that fails gets ``terminations[a] = True`` (with its last observation, reward and infos) on the step it
+fails and leaves ``env.agents``; the others carry on. If every vehicle fails the mission ends: all
+terminated, no channel, no end bonus.
 
 ## Rewards
 A team reward, the same for every agent: ``-dt / reward_time_scale_s`` each step (dt = the step's
@@ -50,27 +69,47 @@ simulated seconds), plus ``reward_valid`` when the mission ends with a channel v
 truth, or ``reward_false`` when the reported channel is not.
 
 ## Infos
-Plain numbers and arrays: ``mission_time_s``, ``needs_action``, ``illegal_action``; when the mission
-ends ``found``, ``channel`` (int array (k, 2) of cells; (0, 2) when none), ``valid``,
-``distance_m``, ``messages``, ``bytes``.
+The same keys on every step, each a plain scalar (so TorchRL and BenchMARL can build fixed specs):
+``mission_time_s``; ``dt_s`` (the mission seconds the step lasted: 8.33 s for a straight move at the
+default speed and cell size, 11.8 s for a diagonal one, less when a ``wake_at`` or another vehicle's
+arrival ends the step, 0 after ``reset``; steps are of variable length, so a learner can discount by
+``gamma ** (dt_s / tau)``, a semi-MDP); ``needs_action``; ``illegal_action``; ``found`` and ``valid``
+(False until the mission ends with a channel; ``valid``: true in the ground truth); ``distance_m``
+(this vehicle's distance run so far); ``messages`` and ``bytes`` (sent by this vehicle so far);
+``dropped_oversize`` (this vehicle's messages dropped for exceeding ``max_message_bytes``). The
+reported channel's cells are ``env.unwrapped.channel`` (int array (k, 2); (0, 2) when none).
 
 ## Arguments
 See :mod:`channel_env.config` (``channel_env.default_config()``); an unknown key raises naming it.
+``env.config`` is read-only; ``env.unwrapped.configure(illegal_action="raise")`` (or
+``render_vehicle=k``) changes the few keys that may change on a built env, validated.
 
 ## Version history
+* v3: config ``move_model`` / ``turn_rate_dps``: waypoint vehicles with ``Discrete(8)`` action spaces.
+* v2: faults (vehicle failures remove the agent, reset options for fault keys);
+  ``infos[a]["dropped_oversize"]``; a float action (``1.0``) is rejected like any value outside
+  ``Discrete(3)``; more vehicles than the map's start cells, or a ``threshold_ft`` deeper than the
+  map's deepest cell, is an error.
+* v1: read-only ``config`` with ``configure()``; config key ``summary`` renamed ``summary_cells``;
+  ``infos[a]["dt_s"]``; one action and observation space object per agent; the same scalar info
+  keys on every step, the channel's cells in ``env.channel`` (not in infos).
 * v0: first release.
 """
 
 from __future__ import annotations
+
+import numbers
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from channel_env.config import make_config
+from channel_env.config import MUTABLE_KEYS, make_config
+from channel_env.kinematics import vehicle_move_models
 from channel_env.observation import ObservationBuilder, observation_space
-from channel_env.sim.mission import Mission
+from channel_env.sim.faults import FAULT_KEYS
+from channel_env.sim.mission import Mission, check_map
 
 
 class ChannelSearchEnv(ParallelEnv):
@@ -80,7 +119,7 @@ class ChannelSearchEnv(ParallelEnv):
                 "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, **config):
-        self.config = make_config(config)
+        self._config = make_config(config)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
@@ -91,24 +130,51 @@ class ChannelSearchEnv(ParallelEnv):
         self._scenario = self.config["scenario"]
         self._random_maps = isinstance(self._scenario, str) and self._scenario == "random"
         self.bathymetry = self._load_map(np.random.default_rng(0)) if self._random_maps else self._load_map(None)
-        self._obs_space = spaces.Dict({
-            "observation": observation_space(self.config["window"], self.config["summary"]),
-            "action_mask": spaces.Box(0, 1, (3,), dtype=np.int8),
-        })
-        self._act_space = spaces.Discrete(3)
-        inner = self._obs_space["observation"]
+        if not self._random_maps:
+            check_map(self.bathymetry, self.config)
+        # One space object per agent (equal, not shared), so seeding one agent's space leaves the others'.
+        models = vehicle_move_models(self.config)
+        self._n_actions = {a: (8 if m == "waypoint" else 3) for a, m in zip(self.possible_agents, models)}
+        self._obs_spaces = {a: spaces.Dict({
+            "observation": observation_space(self.config["window"], self.config["summary_cells"]),
+            "action_mask": spaces.Box(0, 1, (self._n_actions[a],), dtype=np.int8),
+        }) for a in self.possible_agents}
+        self._act_spaces = {a: spaces.Discrete(self._n_actions[a]) for a in self.possible_agents}
+        inner = self._obs_spaces[self.possible_agents[0]]["observation"]
         self.state_space = spaces.Box(np.tile(inner.low, (n, 1)), np.tile(inner.high, (n, 1)), dtype=np.float32)
         self._root = np.random.SeedSequence()
         self.mission: Mission | None = None
         self._renderer = None
 
+    # ----------------------------------------------------------------- configuration
+    @property
+    def config(self):
+        """The validated configuration, read-only (:class:`channel_env.config.EnvConfig`)."""
+        return self._config
+
+    def configure(self, **changes) -> None:
+        """Change the keys a built env allows (:data:`channel_env.config.MUTABLE_KEYS`: ``illegal_action``,
+        ``render_vehicle``), validated as in the constructor; they apply from the next step / render."""
+        fixed = sorted(set(changes) - set(MUTABLE_KEYS))
+        if fixed:
+            raise ValueError(f"config key(s) {fixed} are fixed once the env is built (build a new env); "
+                             f"configure() changes {list(MUTABLE_KEYS)}")
+        self._config = self._config.replace(**changes)
+
     # ----------------------------------------------------------------- spaces
     def observation_space(self, agent):
-        """The same space object on every call, identical for every agent."""
-        return self._obs_space
+        """The same space object on every call; one object per agent, all equal."""
+        return self._obs_spaces[self._space_key(agent)]
 
     def action_space(self, agent):
-        return self._act_space
+        """``Discrete(3)`` (``Discrete(8)`` for a waypoint vehicle); the same object on every call, one per
+        agent (``seed`` one, not all)."""
+        return self._act_spaces[self._space_key(agent)]
+
+    def _space_key(self, agent):
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
 
     # ----------------------------------------------------------------- maps
     def _load_map(self, rng):
@@ -126,24 +192,29 @@ class ChannelSearchEnv(ParallelEnv):
     # ----------------------------------------------------------------- API
     def reset(self, seed=None, options=None):
         if seed is not None:
+            if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
             self._root = np.random.SeedSequence(int(seed))
         (child,) = self._root.spawn(1)
         map_seq, mission_seq = child.spawn(2)
         if self._random_maps:
             self.bathymetry = self._load_map(np.random.default_rng(map_seq))
         options = options if isinstance(options, dict) else {}
-        self.mission = Mission(self.bathymetry, self.config, self.possible_agents, mission_seq,
+        overrides = {k: options[k] for k in FAULT_KEYS if k in options}
+        cfg = self.config.replace(**overrides) if overrides else self.config
+        self.mission = Mission(self.bathymetry, cfg, self.possible_agents, mission_seq,
                                start_poses=options.get("start_poses"))
         m = self.mission
         self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
-                                           summary=self.config["summary"], max_time_s=self.config["max_time_s"])
+                                           summary_cells=self.config["summary_cells"],
+                                           max_time_s=self.config["max_time_s"])
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
         obs = self._observe()
         if self.render_mode == "human":
             self.render()
-        return obs, self._infos(final=False)
+        return obs, self._infos(final=False, dt=0.0)
 
     def step(self, actions):
         m = self.mission
@@ -161,12 +232,13 @@ class ChannelSearchEnv(ParallelEnv):
         checked = {}
         for a in self.agents:
             act = actions[a]
-            try:
-                ok = int(act) == act and 0 <= int(act) < 3
-            except (TypeError, ValueError):
-                ok = False
-            if not ok or isinstance(act, bool):
-                raise ValueError(f"action {act!r} of {a} is outside Discrete(3) (0 ahead-left, 1 ahead, 2 ahead-right)")
+            if isinstance(act, np.ndarray) and act.shape == ():
+                act = act[()]
+            k = self._n_actions[a]
+            ok = isinstance(act, numbers.Integral) and not isinstance(act, (bool, np.bool_)) and 0 <= int(act) < k
+            if not ok:
+                what = "0 ahead-left, 1 ahead, 2 ahead-right" if k == 3 else "the neighbour in heading 0-7"
+                raise ValueError(f"action {act!r} of {a} is outside Discrete({k}) ({what})")
             checked[a] = int(act)
         t0 = m.t
         for a in self.agents:
@@ -178,16 +250,21 @@ class ChannelSearchEnv(ParallelEnv):
         r = -dt / self.config["reward_time_scale_s"]
         term = m.done and not m.truncated
         trunc = m.truncated
-        if term:
+        if term and m.channel is not None:
             r += self.config["reward_valid"] if m.valid() else self.config["reward_false"]
         obs = self._observe()
-        infos = self._infos(final=m.done)
+        infos = self._infos(final=m.done, dt=dt)
         agents = list(self.agents)
         rewards = dict.fromkeys(agents, float(r))
         terms = dict.fromkeys(agents, bool(term))
         truncs = dict.fromkeys(agents, bool(trunc))
+        failed = {self.possible_agents[i] for i in m.failed_now}
+        for a in failed & set(agents):
+            terms[a] = True
         if m.done:
             self.agents = []
+        elif failed:
+            self.agents = [a for a in self.agents if a not in failed]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terms, truncs, infos
@@ -201,10 +278,10 @@ class ChannelSearchEnv(ParallelEnv):
             ob = m.onboard[i]
             ob.poll()
             mates = [divmod(f, m.cols) for f in ob.teammate_cells]
-            deciding = bool(m.deciding[i]) and not m.done
+            deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
             (r, c), h = ob.pose_cell, ob.pose[3]  # the vehicle's own navigation, as the bridge has it
             vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates)
-            mask = m.action_mask(i) if deciding else np.array([0, 1, 0], dtype=np.int8)
+            mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
             out[a] = {"observation": vec, "action_mask": mask}
             self._last_obs[a] = vec
         return out
@@ -215,21 +292,29 @@ class ChannelSearchEnv(ParallelEnv):
             s[self._index[a]] = v
         return s
 
-    def _infos(self, final: bool) -> dict:
+    def _infos(self, final: bool, dt: float) -> dict:
+        """The same keys, each a scalar, on every step (TorchRL / BenchMARL build fixed specs from them)."""
         m = self.mission
+        found = m.channel is not None
+        valid = bool(m.valid()) if found else False
+        dist = m.distance_now()
         infos = {}
         for a in self.agents:
             i = self._index[a]
-            d = {"mission_time_s": float(m.t), "needs_action": bool(m.deciding[i]) and not m.done,
-                 "illegal_action": bool(self._illegal.get(a, False))}
-            if final:
-                counts = m.medium.radios[i].counts
-                d.update(found=m.channel is not None, valid=bool(m.valid()),
-                         channel=np.asarray(m.channel if m.channel is not None else [], dtype=np.int64).reshape(-1, 2),
-                         distance_m=float(m.distance_now()[i]), messages=int(counts["messages_sent"]),
-                         bytes=int(counts["bytes_sent"]))
-            infos[a] = d
+            counts = m.medium.radios[i].counts
+            infos[a] = {"mission_time_s": float(m.t), "dt_s": float(dt),
+                        "needs_action": bool(m.deciding[i]) and not m.done and bool(m.alive[i]),
+                        "illegal_action": bool(self._illegal.get(a, False)), "found": found, "valid": valid,
+                        "distance_m": float(dist[i]), "messages": int(counts["messages_sent"]),
+                        "bytes": int(counts["bytes_sent"]), "dropped_oversize": int(counts["dropped_size"])}
         return infos
+
+    @property
+    def channel(self) -> np.ndarray:
+        """The channel the mission reported: int array (k, 2) of cells, (0, 2) while none."""
+        if self.mission is None or self.mission.channel is None:
+            return np.zeros((0, 2), dtype=np.int64)
+        return np.asarray(self.mission.channel, dtype=np.int64).reshape(-1, 2)
 
     # ----------------------------------------------------------------- access for policies
     def onboard(self, agent: str):

@@ -2,7 +2,10 @@
 
 One diagonal rule holds everywhere (vehicle moves, every A*, the channel test): a diagonal
 step between two cells is allowed whenever both cells are navigable, whatever their
-orthogonal neighbours (the authors' grid).
+orthogonal neighbours (the authors' grid). It is written once: :func:`neighbour_masks` (which
+steps a mask allows; the move table and the map's lonely-cell check use it) and
+:func:`step_lengths` (which steps a path takes; :func:`path_length_cells` and
+:func:`is_valid_path` use it, and a path with a step that is not between 8-neighbours raises).
 
 Headings are 0-7 clockwise in 45-degree steps; 0 is grid-up (toward row 0, the start edge),
 2 is right (increasing column), 4 is down (toward the goal edge), 6 is left.
@@ -10,6 +13,11 @@ Headings are 0-7 clockwise in 45-degree steps; 0 is grid-up (toward row 0, the s
 Cells are ``(row, col)`` pairs; flat indices are ``row * n_cols + col``.
 
 Version history
+* v3: :func:`cheapest_path` (least summed cell cost; the pursuit policy's candidate channel).
+* v2: :func:`shortest_path` breaks ties symmetrically (``tie_break``: toward the centre column, or
+  seeded); it broke them toward the lowest-index goal, a left bias.
+* v1: ``neighbour_masks`` / ``step_lengths``; ``path_length_cells`` raises on an invalid path (it
+  measured ``[(0, 0), (2, 0)]`` as 1.414); ``heading_between`` removed (unused).
 * v0: first release.
 """
 
@@ -19,9 +27,9 @@ import functools
 import math
 
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+
+# scipy.ndimage / scipy.sparse are imported inside the functions that use them: they are most of the
+# cost of ``import channel_env`` otherwise (about 0.3 s).
 
 #: (d_row, d_col) of one step in each heading 0..7 (clockwise from grid-up).
 HEADING_OFFSETS = np.array(
@@ -33,13 +41,37 @@ HEADING_STEP = np.array([1.0 if h % 2 == 0 else math.sqrt(2.0) for h in range(8)
 _EIGHT = np.ones((3, 3), dtype=bool)
 
 
-def heading_between(a: tuple[int, int], b: tuple[int, int]) -> int:
-    """Heading (0-7) of the one-cell step from cell ``a`` to neighbouring cell ``b``."""
-    d = (int(b[0]) - int(a[0]), int(b[1]) - int(a[1]))
-    for h, off in enumerate(HEADING_OFFSETS):
-        if (int(off[0]), int(off[1])) == d:
-            return h
-    raise ValueError(f"cells {tuple(a)} and {tuple(b)} are not 8-neighbours")
+def neighbour_masks(navigable: np.ndarray) -> np.ndarray:
+    """``(8, rows, cols)`` bool: ``[h][r, c]`` is True when a step from navigable cell ``(r, c)`` in heading
+    ``h`` is allowed, i.e. both cells are navigable (the one diagonal rule; outside the grid is not)."""
+    nav = np.asarray(navigable, dtype=bool)
+    rows, cols = nav.shape
+    pad = np.pad(nav, 1)
+    ok = np.empty((8, rows, cols), dtype=bool)
+    for h in range(8):
+        dr, dc = HEADING_OFFSETS[h]
+        ok[h] = pad[1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols] & nav
+    return ok
+
+
+def step_lengths(path) -> np.ndarray:
+    """Length (cells) of each step of a cell path: 1 straight, sqrt 2 diagonal.
+
+    Raises ``ValueError`` naming the first step that is not between 8-neighbours (a jump, or a
+    repeated cell), and for anything that is not a sequence of ``(row, col)`` pairs.
+    """
+    p = np.asarray(path, dtype=np.int64)
+    if p.size == 0:
+        return np.zeros(0)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"a path is a sequence of (row, col) cells, got shape {p.shape}")
+    d = np.abs(np.diff(p, axis=0))
+    bad = np.flatnonzero(d.max(axis=1, initial=0) != 1) if len(d) else np.zeros(0, dtype=np.int64)
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"path step {k} from {tuple(p[k].tolist())} to {tuple(p[k + 1].tolist())} is not "
+                         "between 8-neighbouring cells")
+    return HEADING_STEP[0] * (d.sum(axis=1) == 1) + HEADING_STEP[1] * (d.sum(axis=1) == 2)
 
 
 @functools.lru_cache(maxsize=64)
@@ -63,6 +95,8 @@ def grid_edges(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 def connects(passable: np.ndarray, start_mask: np.ndarray, goal_mask: np.ndarray) -> bool:
     """True when some passable start cell reaches some passable goal cell (8-connected)."""
+    from scipy import ndimage
+
     labels, n = ndimage.label(passable, structure=_EIGHT)
     if n == 0:
         return False
@@ -72,10 +106,16 @@ def connects(passable: np.ndarray, start_mask: np.ndarray, goal_mask: np.ndarray
     return bool(np.intersect1d(s, g, assume_unique=True).size)
 
 
+#: Weight of the tie-breaking key per cell: far below any difference between two path lengths
+#: (sums of 1 and sqrt 2 over at most a few thousand steps differ by more than 1e-5).
+TIE_EPS = 1e-9
+
+
 def shortest_path(
     passable: np.ndarray,
     start_mask: np.ndarray,
     goal_mask: np.ndarray,
+    tie_break="centre",
 ) -> list[tuple[int, int]] | None:
     """Shortest 8-connected path (Euclidean step cost) from any start cell to any goal cell.
 
@@ -83,6 +123,22 @@ def shortest_path(
     paper's A* with every free start cell on the open list (g = 0) and h = distance to the
     nearest goal: it returns a path of the same, minimal, length. Returns ``None`` when no
     path exists. The path is a list of ``(row, col)`` from a start cell to a goal cell.
+
+    Ties between paths of equal length (common on an open map) are broken by a key per cell, added
+    to every cell of the path (start included) at weight :data:`TIE_EPS`, too small to change which
+    lengths are minimal:
+
+    * ``tie_break="centre"`` (default): the key is the cell's distance from the central column,
+      ``|2 col - (cols - 1)| / (cols - 1)``, so the path nearest the middle wins (remaining ties: a
+      fixed pseudo-random key of (row, distance from the centre), 1000 times smaller). The rule is
+      mirror-symmetric: the path on a left-right mirrored map is the mirrored path
+      (``tests/test_grids.py``). Only paths that are exact mirror images of each other on a
+      symmetric map stay tied (then scipy's search order decides).
+    * a ``np.random.Generator``: the key is uniform in [0, 1) per cell, drawn from it (seeded ties:
+      the same generator state gives the same path; no side is favoured on average).
+
+    (The search used to break ties toward the lowest-index goal: a bias to the left that the
+    symmetric scenarios kept.)
     """
     passable = np.asarray(passable, dtype=bool)
     if passable.ndim != 2:
@@ -91,33 +147,93 @@ def shortest_path(
         return None
     shape = passable.shape
     cols = shape[1]
-    src, dst, w = grid_edges(shape)
+    n = passable.size
+    if isinstance(tie_break, np.random.Generator):
+        key = tie_break.random(n)
+    elif isinstance(tie_break, str) and tie_break == "centre":
+        d = np.abs(2 * np.arange(cols) - (cols - 1))  # distance from the central column, mirror-invariant
+        u = np.random.default_rng(0x7135).random((shape[0], cols))[:, d]  # fixed, mirror-invariant jitter
+        key = (d[None, :] / max(cols - 1, 1) + 1e-3 * u).ravel()
+    else:
+        raise ValueError(f"tie_break must be 'centre' or a numpy Generator, got {tie_break!r}")
+    key = TIE_EPS * key
+    path = _least_cost_path(passable, start_mask, goal_mask, 1.0, key, start_floor=TIE_EPS, edge_floor=0.0)
+    return None if path is None else [(p // cols, p % cols) for p in path]
+
+
+def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.ndarray, *, start_floor: float,
+                     edge_floor: float):
+    """The one search behind :func:`shortest_path` and :func:`cheapest_path`: Dijkstra from a
+    super-source joined to every passable start cell (weight ``cell_w[start] + start_floor``) over the
+    8-connected passable graph (edge ``a -> b``: ``step_w * length + cell_w[b] + edge_floor``; the
+    floors keep zero weights, which scipy drops as no edge). Returns the flat cell indices of the least
+    path to any passable goal cell, or None."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    src, dst, w = grid_edges(passable.shape)
     flat = passable.ravel()
     keep = flat[src] & flat[dst]
     n = flat.size
-    graph = csr_matrix((w[keep], (src[keep], dst[keep])), shape=(n, n))
     starts = np.flatnonzero((start_mask & passable).ravel())
-    dist, pred, _ = dijkstra(graph, directed=True, indices=starts, min_only=True,
-                             return_predecessors=True)
+    rows_ = np.concatenate([src[keep], np.full(starts.size, n)])
+    cols_ = np.concatenate([dst[keep], starts])
+    data = np.concatenate([step_w * w[keep] + cell_w[dst[keep]] + edge_floor, cell_w[starts] + start_floor])
+    graph = csr_matrix((data, (rows_, cols_)), shape=(n + 1, n + 1))
+    dist, pred = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
     goals = np.flatnonzero((goal_mask & passable).ravel())
-    gd = dist[goals]
-    best = goals[int(np.argmin(gd))]
+    best = goals[int(np.argmin(dist[goals]))]
     if not np.isfinite(dist[best]):
         return None
     path = [int(best)]
-    while pred[path[-1]] >= 0:
+    while pred[path[-1]] >= 0 and pred[path[-1]] != n:
         path.append(int(pred[path[-1]]))
     path.reverse()
-    return [(p // cols, p % cols) for p in path]
+    return path
+
+
+def cheapest_path(
+    cell_cost: np.ndarray,
+    passable: np.ndarray,
+    start_mask: np.ndarray,
+    goal_mask: np.ndarray,
+    step_cost: float = 0.0,
+) -> tuple[list[tuple[int, int]], float] | None:
+    """The 8-connected path from a start cell to a goal cell of least total cost, with its cost.
+
+    The cost of a path is the sum of ``cell_cost`` (``>= 0``, grid shape) over its cells, every cell
+    counted once, plus ``step_cost`` times its length in cells. With ``cell_cost = -log P(cell deep)``
+    it is the path most likely to be deep throughout (independent cells). Same graph and diagonal rule
+    as :func:`shortest_path` (one Dijkstra, the start cells' costs on edges from a super-source).
+    Returns ``(path, cost)`` or ``None`` when no passable path exists.
+    """
+    passable = np.asarray(passable, dtype=bool)
+    cost = np.asarray(cell_cost, dtype=float)
+    if cost.shape != passable.shape:
+        raise ValueError(f"cell_cost shape {cost.shape} differs from the grid's {passable.shape}")
+    if not (np.isfinite(cost[passable]).all() and (cost[passable] >= 0).all()):
+        raise ValueError("cell_cost must be finite and >= 0 on passable cells")
+    if not step_cost >= 0:
+        raise ValueError(f"step_cost must be >= 0, got {step_cost}")
+    if not connects(passable, start_mask, goal_mask):
+        return None
+    cols = passable.shape[1]
+    cf = cost.ravel()
+    eps = 1e-12                          # keeps zero-cost edges in the sparse graph
+    path = _least_cost_path(passable, start_mask, goal_mask, float(step_cost), cf, start_floor=eps, edge_floor=eps)
+    if path is None:
+        return None
+    cells = [(p // cols, p % cols) for p in path]
+    total = float(cf[path].sum() + step_cost * (path_length_cells(cells) if len(path) > 1 else 0.0))
+    return cells, total
 
 
 def path_length_cells(path: list[tuple[int, int]]) -> float:
-    """Polyline length of a cell path, in cells (1 per straight step, sqrt 2 per diagonal)."""
-    if len(path) < 2:
-        return 0.0
-    a = np.asarray(path, dtype=float)
-    d = np.abs(np.diff(a, axis=0))
-    return float(np.sum(np.where(d.sum(axis=1) == 2, math.sqrt(2.0), 1.0)))
+    """Polyline length of a cell path, in cells (1 per straight step, sqrt 2 per diagonal).
+
+    Raises ``ValueError`` when a step is not between 8-neighbours (:func:`step_lengths`).
+    """
+    return float(step_lengths(path).sum())
 
 
 def is_valid_path(path, passable: np.ndarray, start_mask: np.ndarray, goal_mask: np.ndarray) -> bool:

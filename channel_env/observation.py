@@ -1,12 +1,14 @@
 """Observations: a fixed-shape float32 vector built from one vehicle's onboard state only.
 
-The same shape for every map size, so one learned policy runs everywhere (and the hardware bridge
-builds the same vector from the same onboard state). Layout of ``obs["observation"]``, in order:
+The same shape for every map size, so one learned policy runs everywhere (and anything holding the
+same onboard state, e.g. a hardware bridge, can build the same vector). Layout of
+``obs["observation"]``, in order:
 
-1. **window**: ``C x W x W`` (default 7 x 11 x 11), egocentric, grid-up (row 0 of the window is
-   toward the start edge), the vehicle in the centre cell; cells off the grid are 0 in every channel.
-2. **summary**: ``C x S x S`` (default 7 x 16 x 16): the whole map area-pooled (each summary cell is
-   the area-weighted mean of the grid cells it overlaps).
+1. **window**: ``C x W x W`` (default 7 x 11 x 11, ``W`` = config ``window``), egocentric, grid-up
+   (row 0 of the window is toward the start edge), the vehicle in the centre cell; cells off the grid
+   are 0 in every channel.
+2. **summary**: ``C x S x S`` (default 7 x 16 x 16, ``S`` = config ``summary_cells``): the whole map
+   area-pooled (each summary cell is the area-weighted mean of the grid cells it overlaps).
 3. **vector** (13): heading one-hot (8), row / (rows - 1), col / (cols - 1), time / max_time_s,
    min(time since the last map update / 400 s, 1), needs_action.
 
@@ -24,6 +26,7 @@ builds the same vector from the same onboard state). Layout of ``obs["observatio
 :func:`split_observation` cuts a vector back into its named parts.
 
 Version history
+* v1: ``split_observation`` takes its sizes from the config (no 11 / 16 defaults); ``summary_cells``.
 * v0: first release.
 """
 
@@ -52,30 +55,47 @@ def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
     return w
 
 
-def observation_space(window: int = 11, summary: int = 16) -> spaces.Box:
-    low = np.concatenate([np.repeat([lo for lo, _ in _LIMITS], window * window),
-                          np.repeat([lo for lo, _ in _LIMITS], summary * summary), np.zeros(N_VECTOR)])
-    high = np.concatenate([np.repeat([hi for _, hi in _LIMITS], window * window),
-                           np.repeat([hi for _, hi in _LIMITS], summary * summary), np.ones(N_VECTOR)])
+def observation_space(window: int = 11, summary_cells: int = 16) -> spaces.Box:
+    """The ``Box`` of ``obs["observation"]`` for a ``window`` and ``summary_cells`` (config keys)."""
+    w2, s2 = window * window, summary_cells * summary_cells
+    low = np.concatenate([np.repeat([lo for lo, _ in _LIMITS], w2),
+                          np.repeat([lo for lo, _ in _LIMITS], s2), np.zeros(N_VECTOR)])
+    high = np.concatenate([np.repeat([hi for _, hi in _LIMITS], w2),
+                           np.repeat([hi for _, hi in _LIMITS], s2), np.ones(N_VECTOR)])
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
-def split_observation(obs: np.ndarray, window: int = 11, summary: int = 16) -> dict[str, np.ndarray]:
-    """Named views of an observation vector: ``window`` (C, W, W), ``summary`` (C, S, S), ``vector``."""
-    a, b = N_CHANNELS * window * window, N_CHANNELS * summary * summary
+def split_observation(obs: np.ndarray, config=None, *, window: int | None = None,
+                      summary_cells: int | None = None) -> dict[str, np.ndarray]:
+    """Named views of an observation vector: ``window`` (C, W, W), ``summary`` (C, S, S), ``vector``.
+
+    The sizes come from ``config`` (the env's ``env.unwrapped.config``, or any mapping with ``window``
+    and ``summary_cells``), or from the keyword arguments; a vector of another length raises.
+    """
+    if config is not None:
+        window = config["window"] if window is None else window
+        summary_cells = config["summary_cells"] if summary_cells is None else summary_cells
+    if window is None or summary_cells is None:
+        raise TypeError("split_observation needs the env's config (split_observation(obs, env.unwrapped.config)) "
+                        "or both window= and summary_cells=")
+    w, s = int(window), int(summary_cells)
+    a, b = N_CHANNELS * w * w, N_CHANNELS * s * s
     obs = np.asarray(obs)
-    return {"window": obs[..., :a].reshape(*obs.shape[:-1], N_CHANNELS, window, window),
-            "summary": obs[..., a:a + b].reshape(*obs.shape[:-1], N_CHANNELS, summary, summary),
+    if obs.shape[-1] != a + b + N_VECTOR:
+        raise ValueError(f"observation has {obs.shape[-1]} values; window={w}, summary_cells={s} give "
+                         f"{a + b + N_VECTOR}")
+    return {"window": obs[..., :a].reshape(*obs.shape[:-1], N_CHANNELS, w, w),
+            "summary": obs[..., a:a + b].reshape(*obs.shape[:-1], N_CHANNELS, s, s),
             "vector": obs[..., a + b:]}
 
 
 class ObservationBuilder:
     """Builds observations for one mission map; one cache entry per vehicle."""
 
-    def __init__(self, geometry, *, window: int, summary: int, max_time_s: float):
+    def __init__(self, geometry, *, window: int, summary_cells: int, max_time_s: float):
         self.geometry = geometry
         self.W = int(window)
-        self.S = int(summary)
+        self.S = int(summary_cells)
         self.max_time_s = float(max_time_s)
         self.rows, self.cols = geometry.shape
         self.pad = self.W // 2

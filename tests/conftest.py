@@ -39,5 +39,26 @@ def make_env(bathy=None, **cfg):
     return channel_env.parallel_env(scenario=bathy if bathy is not None else straight_map(), **cfg)
 
 
+def fusion_inputs(rng, m: int, share: float, log10_var: tuple[float, float]):
+    """Three vehicles' fusion inputs ``(z, v, w)`` over ``m`` cells: each measured a random ``share`` of
+    the cells (variance ``10**U(log10_var)``), the rest at the prior's 1; means N(15, 4^2)."""
+    v = np.ones((3, m))
+    for j in range(3):
+        sel = rng.random(m) < share
+        v[j, sel] = 10 ** rng.uniform(*log10_var, sel.sum())
+    return rng.normal(15.0, 4.0, (3, m)), v, np.array([1.0, 0.5, 0.5])
+
+
 def random_actions(env, obs, rng):
     return {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+
+
+def deep_equal(a, b) -> bool:
+    """Exact equality of nested dicts / sequences / arrays (dtype and shape too): env outputs step by step."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(deep_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(deep_equal(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    return a == b

@@ -15,20 +15,7 @@ from baselines import benchmark
 from baselines.execute import COLUMNS, ResultStore, execute
 from baselines.protocol import build_runs, parse_env_options, parse_value, run_seed
 
-
-def _policies():
-    import agents
-
-    out = ["random"]
-    try:
-        agents.policy_class("lawnmower")
-        out.append("lawnmower")
-    except ImportError:
-        pass
-    return out
-
-
-POLICIES = _policies()
+POLICIES = ["random", "lawnmower"]
 ENV = ["--env", "estimator=cell_kalman", "--env", "max_time_s=600"]
 BASE = ["--protocol", "quick", "--scenarios", "test-straight", "--policies", *POLICIES, "--vehicles", "1", "2", "--runs", "2", *ENV,
         "--no-progress"]
@@ -115,7 +102,10 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert e.value.code == 2 and "did you mean 'comms_range_m'" in capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         benchmark.main(["--policies", "ppo:model.zip", "--out", str(tmp_path / "x")])
-    assert e.value.code == 2 and "RL issue" in capsys.readouterr().err
+    assert e.value.code == 2 and "model file 'model.zip' does not exist" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        benchmark.main(["--policies", "dqn:model.zip", "--out", str(tmp_path / "x")])
+    assert e.value.code == 2 and "unknown kind 'dqn'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         benchmark.main(["--policies", "nope", "--out", str(tmp_path / "x")])
     assert "unknown policy 'nope'" in capsys.readouterr().err
@@ -123,6 +113,48 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
         benchmark.main(["--scenarios", "paper-99", "--out", str(tmp_path / "x")])
     assert "unknown scenario" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_bare_command_is_the_quick_protocol_and_no_abbreviations(capsys):
+    # A bare `channel-bench` must not start the 640-run paper protocol; a typo of an option is an error.
+    args = benchmark._parser().parse_args([])
+    assert args.protocol == "quick" and len(build_runs(args.protocol)) == 16
+    with pytest.raises(SystemExit) as e:
+        benchmark._parser().parse_args(["--vehicle", "2"])
+    assert e.value.code == 2 and "unrecognized arguments: --vehicle" in capsys.readouterr().err
+
+
+def test_interrupt_prints_the_exact_resume_command(tmp_path, monkeypatch, capsys):
+    import baselines.execute
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(baselines.execute, "execute", interrupted)
+    monkeypatch.chdir(tmp_path)
+    args = ["--scenarios", "test-straight", "--policies", "random", "--vehicles", "1", *ENV, "--no-progress"]
+    assert benchmark.main(args) == 130
+    err = capsys.readouterr().err
+    out_dir = next((tmp_path / "runs").iterdir())  # the dated folder this run created
+    want = benchmark.resume_command(args, f"runs/{out_dir.name}")
+    assert want in err and f"--out runs/{out_dir.name}" in want
+    assert want.startswith("channel-bench --scenarios test-straight")
+    # with --out given, it is repeated unchanged
+    assert benchmark.resume_command(["--out", "x y"], "x y") == "channel-bench --out 'x y'"
+
+
+def test_all_timed_out_run_warns_and_draws_notes(tmp_path, capsys):
+    args = ["--scenarios", "test-straight", "--policies", "random", "--vehicles", "1", "--runs", "2",
+            "--env", "estimator=cell_kalman", "--env", "max_time_s=30", "--no-progress", "--no-profile",
+            "--workers", "1", "--out", str(tmp_path)]
+    assert benchmark.main(args) == 0
+    out = capsys.readouterr().out
+    assert "random     1 vehicle : found 0/2; timed out 2" in out
+    assert "warning: no run found a channel" in out and f"report: {tmp_path}" in out
+    svg = (tmp_path / "fig3_mission_times.svg").read_text()
+    assert "no mission ended before the time limit" in svg  # a note, not an empty axis
+    assert "no run found a channel" in (tmp_path / "fig4_time_on_channel.svg").read_text()
+    assert "true depth (ft)" in (tmp_path / "channels_test-straight.svg").read_text()  # the colour bar
 
 
 def test_help_says_what_quick_runs(capsys):
@@ -147,14 +179,20 @@ def test_reference_rows_and_report(reference):
     assert cfg["env_config"]["speed_mps"] == 2.4 and "numpy" in cfg["versions"] and "pettingzoo" in cfg["versions"]
     assert set(cfg) >= {"git_commit", "command", "n_runs", "runs_per_policy"}
     report = (reference / "report.md").read_text()
-    assert "Table I" in report and "13/50" in report and "Speed" in report and "estimator |" in report
+    assert "Table I" in report and "Speed" in report and "estimator |" in report
+    # Table I shows our own timeout counts: the lawnmower row for 1 vehicle, computed from the rows
+    lm1 = [r for r in rows if r["policy"] == "lawnmower" and r["vehicles"] == "1"]
+    ours = f"{sum(r['timed_out'] == 'True' for r in lm1)}/{len(lm1)}"
+    line = next(ln for ln in report.splitlines() if ln.startswith("| 1 |"))
+    assert line.split(" | ")[2] == ours  # columns: vehicles, lawnmower paper, lawnmower ours, ...
+    assert "CPU-minutes" in report and "extrapolated" in report and "Estimated paper protocol" not in report
     for stem in ("fig3_mission_times", "fig4_time_on_channel", "channels_test-straight"):
         for ext in ("png", "svg"):
             assert (reference / f"{stem}.{ext}").stat().st_size > 0
     gj = json.loads((reference / "channels.geojson").read_text())
     assert gj["type"] == "FeatureCollection"
     found = [r for r in rows if r["found"] == "True"]
-    assert len(gj["features"]) == len(found) and (len(found) > 0 or POLICIES == ["random"])
+    assert len(gj["features"]) == len(found) and len(found) > 0
     for feat in gj["features"]:
         lon, lat = np.asarray(feat["geometry"]["coordinates"]).T
         assert feat["geometry"]["type"] == "LineString"

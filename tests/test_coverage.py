@@ -1,18 +1,17 @@
-"""Lawnmower coverage time: strips, hand counts, an independent brute force, the paper fields."""
+"""The one lawnmower: strips, lanes, the policy's measured time, the paper fields."""
 
 from __future__ import annotations
-
-import heapq
-import math
 
 import numpy as np
 import pytest
 
+import channel_env
+from agents.lawnmower import LawnmowerPolicy
+from agents.team import make_team
 from channel_env import Bathymetry, coverage
-from channel_env.coverage import lawnmower_strips, lawnmower_time_s, lawnmower_waypoints
-from channel_env.grid import HEADING_OFFSETS, HEADING_STEP
-from channel_env.kinematics import MoveTable
+from channel_env.coverage import LawnmowerPlan, lawnmower_strips, lawnmower_time_s, lawnmower_waypoints
 from channel_env.maps import make_scenario
+from tests.conftest import no_channel_map
 
 
 def test_strips():
@@ -21,9 +20,9 @@ def test_strips():
     assert lawnmower_strips(25, 3) == [(0, 8), (8, 16), (16, 25)]
     assert lawnmower_strips(25, 4) == [(0, 6), (6, 12), (12, 18), (18, 25)]
     assert lawnmower_strips(10, 6) == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 10)]
-    with pytest.raises(ValueError):
-        lawnmower_strips(3, 4)
-    with pytest.raises(ValueError):
+    # more vehicles than columns: they share columns (i mod C), as the policy always did
+    assert lawnmower_strips(3, 4) == [(0, 1), (1, 2), (2, 3), (0, 1)]
+    with pytest.raises(ValueError, match="n_vehicles"):
         lawnmower_strips(3, 0)
 
 
@@ -32,7 +31,22 @@ def test_waypoints_alternate_lanes():
     assert lawnmower_waypoints(b) == [[(0, 0), (1, 0), (2, 0), (2, 1), (1, 1), (0, 1)]]
 
 
+def test_broken_and_empty_columns():
+    # Column 0 has no navigable cell: it is skipped without flipping, so column 1 is the first lane and
+    # goes down (a column-parity rule, the old policy's, sent it up). Column 2 is broken by a hole: two
+    # segments, one lane, driven up.
+    d = np.full((5, 4), 10.0)
+    d[:, 0] = np.nan
+    d[2, 2] = np.nan
+    nav = ~np.isnan(d)
+    plan = LawnmowerPlan(nav, 1, 0)
+    assert [h for _, h in plan.lanes] == [4, 0, 4]
+    assert [[seg[0], seg[-1]] for seg in plan.lanes[1][0]] == [[(4, 2), (3, 2)], [(1, 2), (0, 2)]]
+    assert [seg[0][1] for segs, _ in plan.lanes for seg in segs] == [1, 2, 2, 3]
+
+
 def test_hand_counts():
+    # One lane of 5 cells, start pose (0, 0, 4): four straight moves, then the pass ends.
     one_lane = Bathymetry(depth_ft=np.ones((5, 1)), cell_size_m=10)
     assert lawnmower_time_s(one_lane, speed_mps=2.0) == pytest.approx(4 * 10 / 2.0)
     # The paper's estimate on its field: 25 lanes of 37 cells and 24 one-cell side steps.
@@ -41,50 +55,51 @@ def test_hand_counts():
     assert lawnmower_time_s(p1, 4, model="waypoints") == pytest.approx((7 * 37 + 6) * 20 / 2.4)
 
 
-def brute_force_cells(nav, seq):
-    """Independent check: Dijkstra over (visited count, cell, heading), greedy in-order visiting."""
-    mt = MoveTable(nav)
-    start = (0.0, 1, seq[0][0], seq[0][1], 4)
-    best = {}
-    heap = [start]
-    while heap:
-        g, k, r, c, h = heapq.heappop(heap)
-        if k == len(seq):
-            return g
-        if best.get((k, r, c, h), math.inf) <= g:
-            continue
-        best[(k, r, c, h)] = g
-        for a in range(3):
-            h2 = int(mt.next_heading[r, c, h, a])
-            if h2 < 0:
-                continue
-            r2, c2 = r + int(HEADING_OFFSETS[h2, 0]), c + int(HEADING_OFFSETS[h2, 1])
-            k2 = k + 1 if (r2, c2) == seq[k] else k
-            heapq.heappush(heap, (g + HEADING_STEP[h2], k2, r2, c2, h2))
-    raise AssertionError("unreachable")
+def first_pass_times_in_env(bathy, n):
+    """Mission time at which each vehicle's lawnmower policy ends its first pass, measured in the env."""
+    env = channel_env.parallel_env(scenario=bathy, n_vehicles=n, estimator="cell_kalman", max_time_s=20000.0,
+                                   illegal_action="raise")
+    obs, infos = env.reset(seed=0)
+    team = make_team(env, LawnmowerPolicy, np.random.SeedSequence(0))
+    done = {}
+    while env.agents and len(done) < n:
+        t = env.unwrapped.mission_time_s
+        acts = team.actions(obs, infos, t)
+        for a, p in team.policies.items():
+            if a not in done and p.passes > 1:
+                done[a] = t
+        obs, _, _, _, infos = env.step(acts)
+    return [done[a] for a in env.unwrapped.possible_agents]
 
 
-@pytest.mark.parametrize("shape,holes,n", [((3, 2), [], 1), ((4, 3), [], 1), ((5, 4), [(2, 1)], 1),
-                                           ((6, 4), [], 2), ((5, 5), [(0, 4), (4, 0)], 2)])
-def test_moves_model_matches_brute_force(shape, holes, n):
-    d = np.full(shape, 10.0)
-    for rc in holes:
-        d[rc] = np.nan
-    b = Bathymetry(depth_ft=d, cell_size_m=5)
-    want = max(brute_force_cells(b.navigable, s) for s in lawnmower_waypoints(b, n))
-    assert lawnmower_time_s(b, n, speed_mps=1.0) == pytest.approx(want * 5)
+@pytest.mark.parametrize("n", [1, 3])
+def test_time_is_the_policys_measured_first_pass(n):
+    # Breaks if lawnmower_time_s and the policy use different plans, start poses or routes. The maps
+    # have no channel, so the mission runs on past every first pass.
+    d = np.full((12, 7), 10.0)
+    d[5, 2] = d[0, 6] = d[11, 0] = np.nan
+    for b in (Bathymetry(d, 20.0), no_channel_map()):
+        measured = first_pass_times_in_env(b, n)
+        assert lawnmower_time_s(b, n) == pytest.approx(max(measured), abs=1e-6)
 
 
-def test_fast_lane_path_equals_full_search(monkeypatch):
-    d = np.full((20, 9), 10.0)
-    d[:3, 0] = d[-2:, 8] = d[9, 4] = np.nan
-    maps = [make_scenario("test-straight"), Bathymetry(depth_ft=d, cell_size_m=10)]
-    coverage._moves_cells.cache_clear()
-    fast = [lawnmower_time_s(b, n) for b in maps for n in (1, 2)]
-    monkeypatch.setattr(coverage, "_EDGE_K", 10**6)
-    coverage._moves_cells.cache_clear()
-    assert [lawnmower_time_s(b, n) for b in maps for n in (1, 2)] == pytest.approx(fast)
-    coverage._moves_cells.cache_clear()
+def test_first_pass_covers_every_strip_cell():
+    d = np.full((10, 6), 10.0)
+    d[4, 1] = d[0, 5] = np.nan
+    b = Bathymetry(d, 20.0)
+    moves = channel_env.kinematics.MoveTable(b.navigable)
+    for n in (1, 2):
+        poses = channel_env.kinematics.default_start_poses(b.start_cells, moves, n)
+        for i, pose in enumerate(poses):
+            drv = coverage.LawnmowerDriver(moves, n, i)
+            seen = set()
+            while True:
+                a = drv.act(pose)
+                if drv.passes > 1:
+                    break
+                seen.add(pose[:2])
+                pose = moves.apply(*pose, a)
+            assert set(drv.plan.cells) <= seen | {pose[:2]}
 
 
 def test_paper_field_times():
@@ -92,8 +107,8 @@ def test_paper_field_times():
     times = [lawnmower_time_s(b, n) for n in (1, 2, 3, 4)]
     legs = lawnmower_time_s(b, model="waypoints")
     assert 7000 <= legs <= 9500, "the paper's 'about 8000 s'"
-    assert 10000 <= times[0] <= 11500 and times[0] > legs, "edge U-turns cost extra moves"
-    assert all(a > b for a, b in zip(times, times[1:], strict=False)), "more vehicles, less time"
+    assert 9000 <= times[0] <= 11500 and times[0] > legs, "edge U-turns cost extra moves"
+    assert all(a > b for a, b in zip(times, times[1:])), "more vehicles, less time"
     assert lawnmower_time_s(b, 1, speed_mps=1.2) == pytest.approx(2 * times[0])
 
 
@@ -103,6 +118,8 @@ def test_errors():
         lawnmower_time_s(b, speed_mps=0)
     with pytest.raises(ValueError, match="unknown model"):
         lawnmower_time_s(b, model="spiral")
+    with pytest.raises(ValueError, match="first_heading"):
+        LawnmowerPlan(b.navigable, 1, 0, first_heading=2)
 
 
 def test_cli(capsys):

@@ -46,7 +46,7 @@ def test_step_ends_at_next_arrival_and_non_deciders_get_the_idle_mask():
     np.testing.assert_array_equal(obs["usv_1"]["action_mask"], [0, 1, 0])
     assert infos["usv_0"]["mission_time_s"] == pytest.approx(STEP)
     m = env.unwrapped.mission
-    before = (int(m.tr[1]), int(m.tc[1]))
+    before = (int(m.dest_r[1]), int(m.dest_c[1]))
     obs, _, _, _, infos = env.step({"usv_0": 1, "usv_1": 2})  # usv_1's action is ignored
     assert (int(m.r[1]), int(m.c[1])) == before
     assert infos["usv_1"]["needs_action"] and not infos["usv_0"]["needs_action"]
@@ -123,7 +123,8 @@ def test_illegal_action_raises_when_asked():
         env.step({"usv_0": 0})
 
 
-@pytest.mark.parametrize("bad", [3, -1, 1.5, "1", None, True])
+@pytest.mark.parametrize("bad", [3, -1, 1.5, "1", None, True, 1.0, np.float64(1.0), np.float32(2.0), np.array([1]),
+                                 np.bool_(True), 1 + 0j])
 def test_action_outside_the_space_raises(bad):
     env = make_env(n_vehicles=2)
     env.reset(seed=0)
@@ -143,9 +144,17 @@ def test_missing_and_unknown_agents_raise():
 
 
 def test_numpy_integer_actions_are_accepted():
-    env = make_env(n_vehicles=2)
-    env.reset(seed=0)
+    # np.int8(2) must act as action 2 (ahead-right: heading 4 -> 5, which is down-left on the grid for a
+    # vehicle heading down) and np.int64(1) as ahead; breaks if numpy integers are rejected or mapped
+    # to another action.
+    env = make_env(n_vehicles=2, map_period_s=1e6)
+    env.reset(seed=0, options={"start_poses": [(2, 3, 4), (2, 7, 4)]})
     env.step({"usv_0": np.int64(1), "usv_1": np.int8(2)})
+    m = env.unwrapped.mission
+    ahead = m.moves.apply(2, 3, 4, 1)
+    right = m.moves.apply(2, 7, 4, 2)
+    assert (int(m.dest_r[0]), int(m.dest_c[0]), int(m.h[0])) == ahead == (3, 3, 4)
+    assert (int(m.dest_r[1]), int(m.dest_c[1]), int(m.h[1])) == right == (3, 6, 5)
 
 
 def test_unknown_config_key_and_bad_values_raise():
@@ -183,7 +192,7 @@ def test_timeout_is_a_truncation_exactly_at_the_limit():
         total += rew["usv_0"]
     assert all(trunc.values()) and not any(term.values())
     assert infos["usv_0"]["mission_time_s"] == 100.0
-    assert infos["usv_0"]["found"] is False and infos["usv_0"]["channel"].shape == (0, 2)
+    assert infos["usv_0"]["found"] is False and env.unwrapped.channel.shape == (0, 2)
     assert total == pytest.approx(-100.0 / 1000.0)
 
 
@@ -202,7 +211,7 @@ def test_channel_found_terminates_with_bonus_and_valid_info():
     # the next map epoch, at 120 s, finds the channel.
     assert t == pytest.approx(120.0)
     assert total == pytest.approx(10.0 - t / 1000.0)
-    assert env.unwrapped.bathymetry.is_valid_channel(info["channel"])
+    assert env.unwrapped.bathymetry.is_valid_channel(env.unwrapped.channel)
     assert info["distance_m"] == pytest.approx(2.4 * 120.0)
 
 
@@ -221,18 +230,72 @@ def test_false_channel_gets_the_penalty(monkeypatch):
 
 
 def test_actuation_noise_follows_the_paper_probabilities():
-    bathy = straight_map(rows=6, cols=7, channel=(3,))
-    env = make_env(bathy, n_vehicles=1, actuation_noise=True, map_period_s=1e6)
-    counts = np.zeros(3)
-    for seed in range(600):
-        env.reset(seed=seed, options={"start_poses": [(2, 3, 4)]})
-        env.step({"usv_0": 1})
-        m = env.unwrapped.mission
-        counts[int(m.c[0]) - 2] += 1  # col 2 = heading 5 (down-left), 3 = ahead, 4 = down-right
-    p = counts / counts.sum()
-    np.testing.assert_allclose(p, [0.091, 0.818, 0.091], atol=0.04)
+    # The realised move of each intended action follows ACTUATION_PROBS within 4 binomial standard
+    # errors: 20,000 draws per action from the mission's own noise (+-0.008 on 0.091), then a noisy
+    # mission through env.step (about 1,000 moves per action at poses with all three moves legal).
+    # A swapped row, a missing renormalisation or noise applied to the wrong action breaks it.
+    from channel_env.kinematics import ACTUATION_PROBS
+
+    bathy = channel_env.Bathymetry(np.full((14, 14), 12.0), 20.0)
+    env = make_env(bathy, n_vehicles=1, actuation_noise=True, map_period_s=1e6, max_time_s=70_000.0,
+                   node_reports=False)
+    obs, _ = env.reset(seed=11, options={"start_poses": [(7, 7, 4)]})
+    m = env.unwrapped.mission
+
+    def check(counts):
+        n = counts.sum(axis=1, keepdims=True)
+        p = counts / n
+        se = np.sqrt(ACTUATION_PROBS * (1 - ACTUATION_PROBS) / n)
+        assert (np.abs(p - ACTUATION_PROBS) < 4 * se).all(), (p, ACTUATION_PROBS)
+
+    direct = np.zeros((3, 3))
+    for a in range(3):
+        direct[a] = np.bincount([m._perturb(7, 7, 4, a) for _ in range(20_000)], minlength=3)
+    check(direct)
+    env.reset(seed=11, options={"start_poses": [(7, 7, 4)]})
+    m = env.unwrapped.mission
+    rng = np.random.default_rng(0)
+    counts = np.zeros((3, 3))
+    while env.agents:
+        h = int(m.h[0])
+        full = obs["usv_0"]["action_mask"].all()
+        a = int(rng.integers(3)) if full else int(np.flatnonzero(obs["usv_0"]["action_mask"])[0])
+        obs, *_ = env.step({"usv_0": a})
+        if full:
+            counts[a, (int(m.h[0]) - h + 1) % 8] += 1
+    assert counts.sum(axis=1).min() > 900
+    check(counts)
 
 
+def test_config_is_read_only_and_configure_validates():
+    # Breaks if env.config can be edited behind the env's back, or configure() lets anything through.
+    env = make_env(n_vehicles=2)
+    with pytest.raises(TypeError, match="read-only.*configure"):
+        env.unwrapped.config["illegal_action"] = "raise"
+    with pytest.raises(TypeError):
+        env.unwrapped.config["estimator_options"]["x"] = 1
+    with pytest.raises(AttributeError):
+        env.unwrapped.config = {}
+    poses = {"start_poses": [(0, 0, 0), (0, 5, 4)]}  # usv_0 faces the top edge: a forced turn, mask [0, 1, 0]
+    env.reset(seed=0, options=poses)
+    env.unwrapped.configure(illegal_action="raise")
+    assert env.unwrapped.config["illegal_action"] == "raise"
+    with pytest.raises(ValueError, match="masked out"):
+        env.step({"usv_0": 0, "usv_1": 1})
+    env.unwrapped.configure(illegal_action="fallback")
+    env.reset(seed=0, options=poses)
+    _, _, _, _, infos = env.step({"usv_0": 0, "usv_1": 1})
+    assert infos["usv_0"]["illegal_action"] and not infos["usv_1"]["illegal_action"]
+    with pytest.raises(ValueError, match="fixed once the env is built"):
+        env.unwrapped.configure(max_time_s=10.0)
+    with pytest.raises(ValueError, match="illegal_action"):
+        env.unwrapped.configure(illegal_action="ignore")
+    with pytest.raises(ValueError, match="render_vehicle"):
+        env.unwrapped.configure(render_vehicle=2)
+    assert env.unwrapped.config["illegal_action"] == "fallback"  # a refused change changes nothing
+    plain = env.unwrapped.config.to_dict()
+    plain["max_time_s"] = 1.0  # a copy: the env's config is untouched
+    assert env.unwrapped.config["max_time_s"] == 8000.0
 def test_wake_at_ends_a_step_early():
     env = make_env(n_vehicles=2, map_period_s=1e6)
     env.reset(seed=0)
@@ -257,3 +320,35 @@ def test_random_map_changes_with_the_reset_seed():
     c = env.unwrapped.bathymetry
     assert a.shape != b.shape or not np.array_equal(a.depth_ft, b.depth_ft, equal_nan=True)
     np.testing.assert_array_equal(a.depth_ft, c.depth_ft)
+
+
+def test_dt_s_is_each_steps_mission_seconds():
+    # Breaks if dt_s is not the step's own duration (e.g. the cumulative time, or missing after reset).
+    env = make_env(n_vehicles=2, max_time_s=400.0)
+    obs, infos = env.reset(seed=3)
+    assert all(infos[a]["dt_s"] == 0.0 for a in env.agents)
+    rng = np.random.default_rng(0)
+    t_prev, seen = 0.0, set()
+    while env.agents:
+        obs, _, _, _, infos = env.step(random_actions(env, obs, rng))
+        for a, d in infos.items():
+            assert d["dt_s"] == pytest.approx(d["mission_time_s"] - t_prev, abs=1e-9)
+            assert d["dt_s"] > 0.0
+        t_prev = next(iter(infos.values()))["mission_time_s"]
+        seen.update(round(d["dt_s"], 2) for d in infos.values())
+    assert t_prev == pytest.approx(400.0)
+    cell_s = 20.0 / env.config["speed_mps"]
+    assert round(cell_s, 2) in seen or round(cell_s * 2 ** 0.5, 2) in seen  # a whole straight or diagonal move
+
+
+def test_info_keys_and_types_are_the_same_on_every_step():
+    # Breaks TorchRL's PettingZooWrapper (it builds its info spec from the reset infos) if a key
+    # appears only at the end or a value changes shape.
+    env = make_env(n_vehicles=2, max_time_s=200.0)
+    obs, infos = env.reset(seed=1)
+    keys = {k: type(v) for k, v in infos["usv_0"].items()}
+    rng = np.random.default_rng(1)
+    while env.agents:
+        obs, _, _, _, infos = env.step(random_actions(env, obs, rng))
+        for d in infos.values():
+            assert {k: type(v) for k, v in d.items()} == keys

@@ -53,7 +53,7 @@ def test_none_then_single_subset_exact(small):
 
 def test_thinning_keeps_earliest_near_frozen_centre(small):
     _, g = small
-    est = FastGPR(g)
+    est = FastGPR(g, thin_radius_m=5.0)
     c = g.centers_xy[0]
     est.add([0.0, 1.0, 2.0, 3.0], np.array([c + [1, 0], c + [0, 2], c, c + [8, 0]]), [1, 2, 3, 4])
     est.frozen[0] = True
@@ -75,15 +75,14 @@ def _run(b, g, seed=1, **options):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "authors' settings: freezing at combined var <= 0.015 = (1/K^2) sum over K=25 subsets means a mean "
-    "subset variance <= 0.375, so cells freeze while their subset means are still shrunk toward the zero "
-    "prior (by up to ~40%); measured on test-straight (seed 1, estimate every 40 s): 96% of interior deep "
-    "cells >= threshold (1 below) and the channel test gives no valid channel; "
-    "paper-1: 1% (every 40 s) and 3% (every 10 s); estimating more often freezes earlier and is worse "
-    "(test-straight every 2 s: 12%); 4 vehicles (lanes split) fused by MDKC: 85%, no valid path"))
-def test_full_pass_deep_cells(small):
+    "the authors' literal thinning radius of 5 m (on 20 m cells): freezing at combined var <= 0.015 = "
+    "(1/K^2) sum over K=25 subsets means a mean subset variance <= 0.375, so cells freeze while their subset "
+    "means are still shrunk toward the zero prior (by up to ~40%); measured on test-straight (seed 1, estimate "
+    "every 40 s): 96% of interior deep cells >= threshold (1 below) and the channel test gives no valid "
+    "channel; paper-1: 1% and no channel; with the default half-cell radius: 96% / 94% and a valid channel"))
+def test_full_pass_deep_cells_with_the_literal_5_m_thinning(small):
     b, g = small
-    est, (mean, var) = _run(b, g)
+    est, (mean, var) = _run(b, g, thin_radius_m=5.0)
     assert est.frozen.any()
     m2 = mean.reshape(g.shape)
     deep = b.depth_ft > g.threshold_ft + 1
@@ -91,6 +90,21 @@ def test_full_pass_deep_cells(small):
     interior[0, :] = interior[-1, :] = False
     path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
     assert (m2[interior] >= g.threshold_ft).all()
+    assert path is not None and b.is_valid_channel(path)
+
+
+def test_full_pass_finds_the_channel_with_the_default_half_cell_thinning(small):
+    # With thin_radius_m = 5 m on these 20 m cells no valid channel is found (the strict xfail above);
+    # the default half-cell radius (the field code's proportion) keeps N small enough that cells freeze
+    # close to their depth.
+    b, g = small
+    est, (mean, var) = _run(b, g)
+    m2 = mean.reshape(g.shape)
+    deep = b.depth_ft > g.threshold_ft + 1
+    interior = deep.copy()
+    interior[0, :] = interior[-1, :] = False
+    assert np.mean(m2[interior] >= g.threshold_ft) >= 0.9          # measured 96 %
+    path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
     assert path is not None and b.is_valid_channel(path)
 
 

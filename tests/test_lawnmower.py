@@ -7,16 +7,14 @@ import pytest
 
 import channel_env
 from agents import policy_class, run_episode
-from agents.lawnmower import LawnmowerPolicy, strip_bounds
+from agents.lawnmower import LawnmowerPolicy
 from agents.team import make_team
-from tests.conftest import no_channel_map, straight_map
+from channel_env.coverage import lawnmower_strips
+from tests.conftest import no_channel_map
 
 
 def straight_scenario():
-    try:
-        return channel_env.make_scenario("test-straight")
-    except Exception:  # noqa: BLE001 - the scenario may not be registered yet
-        return straight_map()
+    return channel_env.make_scenario("test-straight")
 
 
 # ----------------------------------------------------------------- decentralization proxy
@@ -24,8 +22,9 @@ class Forbidden(AssertionError):
     pass
 
 
-_VIEW_OK = {"name", "geometry", "mean", "var", "version", "t_updated", "sample_count", "n_samples", "channel",
-            "stats", "pose", "cell", "teammates"}
+# unmeasured_var: the vehicle's own estimator's variance scale (the MDPs' var_scale="auto")
+_VIEW_OK = {"name", "geometry", "mean", "var", "version", "t_updated", "sample_count", "sounded", "n_samples", "channel",
+            "stats", "pose", "cell", "teammates", "unmeasured_var"}
 _RADIO_OK = {"name", "send", "receive", "wake_at", "now", "send_node_report", "node_reports", "heard_version",
              "counts"}
 
@@ -99,7 +98,7 @@ class DecentralizedEnv:
 def run_decentralized(env, policy, *, seed=0, max_steps=None, **options):
     """Like run_episode, but the team is built through :class:`DecentralizedEnv`; returns the mission."""
     u = env.unwrapped
-    u.config["illegal_action"] = "raise"
+    assert u.config["illegal_action"] == "raise", "build the env with illegal_action='raise'"
     obs, infos = env.reset(seed=seed)
     team = make_team(DecentralizedEnv(env), policy_class(policy), np.random.SeedSequence([seed, 1]), **options)
     for name, p in team.policies.items():
@@ -133,7 +132,7 @@ def test_proxy_blocks_ground_truth_and_others():
 
 def test_lawnmower_through_proxy():
     env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
-                                   max_time_s=4000.0)
+                                   max_time_s=4000.0, illegal_action="raise")
     m = run_decentralized(env, "lawnmower", seed=1)
     assert m.channel is not None and m.valid()
 
@@ -142,7 +141,7 @@ def test_lawnmower_through_proxy():
 @pytest.mark.parametrize("cols", [1, 3, 5, 8, 10, 25, 26])
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 16])
 def test_strips_partition_columns(cols, n):
-    bounds = [strip_bounds(cols, n, i) for i in range(n)]
+    bounds = lawnmower_strips(cols, n)
     if n > cols:
         assert all(hi - lo == 1 for lo, hi in bounds)
         assert {lo for lo, _ in bounds} == set(range(cols))
@@ -161,9 +160,9 @@ def test_strip_of_each_vehicle_in_policy():
     env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman")
     env.reset(seed=0)
     team = make_team(env, LawnmowerPolicy, np.random.SeedSequence(0))
-    strips = [(p.lo, p.hi) for p in team.policies.values()]
+    strips = [(p.plan.lo, p.plan.hi) for p in team.policies.values()]
     assert strips == [(0, 3), (3, 6), (6, 10)]
-    lanes = team.policies["usv_0"].lanes
+    lanes = team.policies["usv_0"].plan.lanes
     assert [h for _, h in lanes] == [4, 0, 4]  # boustrophedon: down, up, down
     assert [seg[0][1] for segs, _ in lanes for seg in segs] == [0, 1, 2]
 
@@ -196,12 +195,24 @@ def test_lawnmower_no_channel_covers_everything(n):
 
 
 def test_lawnmower_tilted_and_noisy():
-    """Actuation noise makes the pose deviate: the plan is redone from there, never an illegal move."""
-    env = channel_env.parallel_env(scenario=straight_map(rotation_deg=20.0), n_vehicles=2, estimator="cell_kalman",
-                                   max_time_s=1500.0, actuation_noise=True)
-    r = run_episode(env, "lawnmower", seed=3)
-    assert r.decisions > 50
-    assert not r.found or r.valid
+    """Actuation noise makes the pose deviate: the plan is redone from there, never an illegal move, and
+    each vehicle still covers its own strip. Breaks if deviations are not replanned (the vehicle would
+    play a stale action list) or the strips are not followed: a random policy covers at most 83 % of
+    a strip in this time (seeds 0-7), the lawnmower 88-100 %."""
+    base = no_channel_map()
+    bathy = channel_env.Bathymetry(base.depth_ft, 20.0, rotation_deg=20.0)
+    t_limit = 2.0 * channel_env.lawnmower_time_s(bathy, 2)
+    env = channel_env.parallel_env(scenario=bathy, n_vehicles=2, estimator="cell_kalman", max_time_s=t_limit,
+                                   actuation_noise=True, illegal_action="raise")
+    obs, infos = env.reset(seed=3)
+    team = make_team(env, LawnmowerPolicy, np.random.SeedSequence(3))
+    while env.agents:
+        obs, _, _, _, infos = env.step(team.actions(obs, infos, env.unwrapped.mission_time_s))
+    m = env.unwrapped.mission
+    for i, (name, p) in enumerate(team.policies.items()):
+        assert p.driver.deviations > 5  # the noise did move it off its plan
+        strip = set(p.plan.cells)
+        assert len(strip & set(map(tuple, m.track[i]))) >= 0.9 * len(strip)
 
 
 def test_lawnmower_sweeps_back_after_last_lane():

@@ -75,7 +75,9 @@ def test_value_iteration_hand_tree():
     assert math.isclose(u[0], 0.9 * 16.089)
     assert sweeps == 4  # 3 to converge on a depth-2 tree, one more to see no change
     u1, s1 = value_iteration(reward, children, probs, max_sweeps=1)
-    np.testing.assert_allclose(u1, reward) and s1 == 1
+    # one sweep from U = 0 gives U = R (and says it stopped after one)
+    np.testing.assert_allclose(u1, reward)
+    assert s1 == 1
     # marking state 2 a leaf cuts the look-ahead
     u3, _ = value_iteration(reward, children, probs, terminal=[0, 0, 1, 0, 0])
     assert math.isclose(u3[0], 0.9 * 7.5)
@@ -174,17 +176,25 @@ def test_policy_finds_straight_channel(policy, n):
                                             ("mvi", {"form": "textbook", "choose": "utility", "n_samples": 10}),
                                             ("ucb", {"var_scale": 1.0, "delta": 0.5})])
 def test_policy_options(policy, options):
-    env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
-                                   max_time_s=8000.0, actuation_noise=True)
-    r = run_episode(env, policy, seed=1, **options)
-    assert r.decisions > 0 and (not r.found or r.valid)
-    with pytest.raises(TypeError):
-        run_episode(env, policy, seed=1, unknown_option=1)
+    # Under actuation noise, with these options, the policy finds the channel fast: mean over seeds 1-3
+    # 640-680 s here, while a random policy takes 1213 s (2120, 920, 600). The options must reach the
+    # planner: the tracks differ from the defaults' on the same seed.
+    def run(seed, **opts):
+        env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
+                                       max_time_s=8000.0, actuation_noise=True)
+        return run_episode(env, policy, seed=seed, **opts)
+
+    runs = [run(seed, **options) for seed in (1, 2, 3)]
+    assert all(r.found and r.valid for r in runs)
+    assert np.mean([r.mission_time_s for r in runs]) < 900.0
+    assert run(1).tracks != runs[0].tracks
+    with pytest.raises(TypeError, match="unknown_option"):
+        run(1, unknown_option=1)
 
 
 @pytest.mark.parametrize("policy", ["ucb", "mvi"])
 def test_policy_through_proxy(policy):
     env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
-                                   max_time_s=8000.0)
+                                   max_time_s=8000.0, illegal_action="raise")
     m = run_decentralized(env, policy, seed=2)
     assert m.channel is not None and m.valid()

@@ -12,24 +12,19 @@ from agents import pbacs_paths as pp
 from agents.pbacs import PBACSPolicy
 from channel_env.onboard import MapGeometry
 
-try:
-    channel_env.make_scenario("test-straight")
-    STRAIGHT = "test-straight"
-except Exception:  # pragma: no cover - before the scenario lands
-    from tests.conftest import straight_map
-
-    STRAIGHT = straight_map()
+STRAIGHT = "test-straight"
 
 
 def make_env(scenario=STRAIGHT, n=3, **cfg):
     cfg.setdefault("estimator", "cell_kalman")
+    cfg.setdefault("illegal_action", "raise")  # a scripted policy that picks a masked move is a bug
     return channel_env.parallel_env(scenario=scenario, n_vehicles=n, **cfg)
 
 
 def run_team(env, seed=0, **options):
     """A manual mission loop: the team, and each step's held paths (vehicle -> flat cells or None)."""
     u = env.unwrapped
-    u.config["illegal_action"] = "raise"
+    assert u.config["illegal_action"] == "raise", "build the env with illegal_action='raise'"
     obs, infos = env.reset(seed=seed)
     team = make_team(env, POLICIES["pbacs"], np.random.SeedSequence([seed, 0x5EED]), **options)
     held = []
@@ -90,8 +85,12 @@ def test_links_cut_each_vehicle_finishes_alone():
 def test_random_maps_no_crash_no_illegal_move(seed):
     for n in (1, 3):
         env = make_env(f"random:{seed}", n=n, max_time_s=400.0)
-        team, _ = run_team(env, seed=seed)
-        assert env.unwrapped.mission.done
+        team, held = run_team(env, seed=seed)
+        # the mission ran to its end (a channel, or exactly the 400 s limit), every step recorded, every
+        # move legal (the env was built with illegal_action="raise") and no policy-side fix needed
+        m = env.unwrapped.mission
+        assert m.channel is not None or m.t == pytest.approx(400.0)
+        assert len(held) > 10
         assert all(p.illegal_fixes == 0 for p in team.policies.values())
 
 

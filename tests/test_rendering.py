@@ -199,3 +199,23 @@ def test_gif_example_end_to_end(tmp_path, capsys):
         assert im.format == "GIF"
         assert im.n_frames == 5
         assert im.size[0] > 100 and im.size[1] > 100
+
+
+def test_human_mode_draws_a_pyplot_figure_at_the_env_frame_rate(monkeypatch):
+    # "human" (Gymnasium's convention): reset() and step() draw into a pyplot figure (a window on a GUI
+    # backend; Agg here), pausing 1 / render_fps s per frame; render() returns None; close() closes the
+    # figure. Breaks if human mode returns frames, never draws, ignores render_fps or leaks the figure.
+    import matplotlib.pyplot as plt
+
+    pauses = []
+    monkeypatch.setattr(plt, "pause", lambda s: pauses.append(s))
+    env = _env(_map(), render_mode="human")
+    before = set(plt.get_fignums())
+    env.reset(seed=0)
+    fig = env.unwrapped._renderer.fig
+    assert fig.number in set(plt.get_fignums()) - before
+    env.step(dict.fromkeys(env.agents, 1))
+    assert env.render() is None and env.unwrapped._renderer.fig is fig  # the same window, updated
+    assert pauses == [pytest.approx(1 / env.metadata["render_fps"])] * 3  # reset, step, render
+    env.close()
+    assert fig.number not in plt.get_fignums()

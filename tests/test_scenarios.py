@@ -264,3 +264,23 @@ def test_test_straight():
     path = b.true_channel()
     assert len(path) == 15 and len({c for _, c in path}) == 1 and path[0][1] in (7, 8)
     assert b.deep_mask().sum() == 30
+
+
+def test_truth_and_onboard_geometry_share_one_placement():
+    # Bathymetry (truth) and MapGeometry (onboard) place cells through the same GridPlacement; breaks if
+    # either drifts (rotation sign, origin, the v = -row convention).
+    from channel_env.onboard import MapGeometry
+
+    b = channel_env.Bathymetry(np.full((5, 7), 25.0), 12.0, origin_xy_m=(30.0, -40.0), rotation_deg=33.0)
+    g = MapGeometry.from_bathymetry(b)
+    np.testing.assert_allclose(g.centers_xy, b.cell_centers_xy)
+    flat = np.arange(35)
+    x, y = b.cell_centers_xy.T
+    np.testing.assert_array_equal(g.xy_to_flat(x, y), flat)
+    assert [g.point_to_flat(float(a), float(c)) for a, c in zip(x, y)] == flat.tolist()
+    r, c = b.xy_to_cell(x, y)
+    np.testing.assert_array_equal(r * 7 + c, flat)
+    assert g.point_to_flat(-1e6, 0.0) == -1 and b.xy_to_cell(-1e6, 0.0) == (-1, -1)
+    # cell (0, 0)'s outer corner is the origin; grid-right is rotated 33 degrees counter-clockwise
+    np.testing.assert_allclose(b.grid_to_local([[0.0, 0.0], [12.0, 0.0]]),
+                               [[30.0, -40.0], [30.0 + 12 * np.cos(np.radians(33)), -40.0 + 12 * np.sin(np.radians(33))]])

@@ -220,12 +220,12 @@ def test_node_reports_fill_the_teammate_channel():
     obs, _ = env.reset(seed=0, options={"start_poses": [(0, 1, 4), (0, 4, 4)]})
     view0 = env.unwrapped.onboard("usv_0")
     assert set(view0.teammates) == {"usv_1"}
-    split = channel_env.observation.split_observation(obs["usv_0"]["observation"])
+    split = channel_env.observation.split_observation(obs["usv_0"]["observation"], env.unwrapped.config)
     assert split["window"][6, 5, 8] == 1.0 and split["window"][6].sum() == 1.0
     env = make_env(n_vehicles=2, comms_range_m=10.0)
     obs, _ = env.reset(seed=0, options={"start_poses": [(0, 1, 4), (0, 4, 4)]})
     assert env.unwrapped.onboard("usv_0").teammates == {}
-    assert channel_env.observation.split_observation(obs["usv_0"]["observation"])["window"][6].sum() == 0
+    assert channel_env.observation.split_observation(obs["usv_0"]["observation"], env.unwrapped.config)["window"][6].sum() == 0
 
 
 def test_onboard_package_imports_nothing_from_the_simulator():

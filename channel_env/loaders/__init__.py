@@ -7,6 +7,9 @@ Sources
   see :mod:`channel_env.loaders.arrays`; :func:`save_npz` writes one);
 * ``.csv`` / ``.xyz`` / ``.txt`` scattered soundings ``x y z``, gridded by the mean per cell, empty cells
   no-data; ``cell_size_m`` required (:mod:`channel_env.loaders.soundings`);
+* the same extensions holding a grid of depths, one grid row per line (row 0 = top edge): read as a
+  grid when the file has no header and every line the same number (>= 4) of values, or with
+  ``fmt="grid"`` (:mod:`channel_env.loaders.arrays`);
 * ``.tif`` / ``.tiff`` (GeoTIFF), ``.bag`` (BAG), ``.nc`` (NetCDF) through rasterio and pyproj, the
   optional ``geo`` extra (:mod:`channel_env.loaders.raster`).
 
@@ -29,14 +32,15 @@ Arguments
 * ``origin_xy_m``: local (x, y) of the outer corner of cell (0, 0); ``rotation_deg``: grid tilt
   (counter-clockwise); ``shape``: (rows, cols) to fix the gridded extent.
 * ``band`` / ``variable``: raster band (1-based) / NetCDF variable.
-* ``fmt``: force a format (``"array"``, ``"npy"``, ``"npz"``, ``"soundings"``, ``"raster"``) instead of
-  the extension.
+* ``fmt``: force a format (``"array"``, ``"npy"``, ``"npz"``, ``"soundings"``, ``"grid"``, ``"raster"``)
+  instead of the extension.
 
 Errors: :class:`~channel_env.BathymetryError` (a ``ValueError``) naming the file or argument and the
 problem; ``FileNotFoundError`` for a missing file; ``ValueError`` for an unknown ``units`` /
 ``positive`` / ``resample``; ``ImportError`` with the install hint when the ``geo`` extra is missing.
 
 Version history
+* v1: text grids in .csv / .txt / .xyz (``fmt="grid"``, detected for >= 4 equal columns).
 * v0: first release.
 """
 
@@ -50,7 +54,14 @@ import numpy as np
 
 from channel_env.bathymetry import Bathymetry, BathymetryError
 from channel_env.loaders import _common
-from channel_env.loaders.arrays import from_array, load_npy, load_npz, save_npz
+from channel_env.loaders.arrays import (
+    from_array,
+    load_npy,
+    load_npz,
+    load_text_grid,
+    read_text_grid,
+    save_npz,
+)
 from channel_env.loaders.raster import EXTENSIONS as RASTER_EXTENSIONS
 from channel_env.loaders.raster import load_raster
 from channel_env.loaders.soundings import EXTENSIONS as SOUNDING_EXTENSIONS
@@ -61,7 +72,8 @@ __all__ = ["load_bathymetry", "save_npz", "FORMATS"]
 #: Extension -> loader kind.
 FORMATS = {".npy": "npy", ".npz": "npz", **{e: "soundings" for e in SOUNDING_EXTENSIONS},
            **{e: "raster" for e in RASTER_EXTENSIONS}}
-_LOADERS = {"npy": load_npy, "npz": load_npz, "soundings": load_soundings, "raster": load_raster}
+_LOADERS = {"npy": load_npy, "npz": load_npz, "soundings": load_soundings, "grid": load_text_grid,
+            "raster": load_raster}
 
 
 def load_bathymetry(source, *, cell_size_m: float | None = None, units: str = "ft", positive: str = "down",
@@ -83,7 +95,12 @@ def load_bathymetry(source, *, cell_size_m: float | None = None, units: str = "f
             raise TypeError("source is already a Bathymetry; use its .replace(...) to change it")
         if isinstance(source, (bytes, dict)) or source is None:
             raise TypeError(f"source must be an array-like or a file path, got {type(source).__name__}")
-        return from_array(np.asarray(source) if not isinstance(source, np.ndarray) else source,
+        if not isinstance(source, np.ndarray):
+            try:
+                source = np.asarray(source)
+            except ValueError as e:  # ragged nested lists
+                raise BathymetryError(f"array argument: depth grid is not a rectangular array ({e})") from None
+        return from_array(source,
                           label="array argument", name=name or "array",
                           description=description or "loaded from an array", **kw)
     path = Path(source)
@@ -97,6 +114,8 @@ def load_bathymetry(source, *, cell_size_m: float | None = None, units: str = "f
         known = ", ".join(sorted(FORMATS))
         raise BathymetryError(f"file '{path}': unknown format {ext or '(no extension)'!r}; "
                               f"known extensions: {known} (or pass fmt=)")
+    if kind == "soundings" and fmt is None and read_text_grid(path) is not None:
+        kind = "grid"  # one grid row per line, >= 4 equal columns, no header
     if kind not in ("npz",):
         name = name or path.stem  # an .npz may carry its own name
     return _LOADERS[kind](path, label=f"file '{path}'", name=name,

@@ -42,7 +42,7 @@ import numpy as np
 
 from channel_env.bathymetry import DEFAULT_DATUM, Bathymetry, BathymetryError
 from channel_env.geodesy import latlon_to_local
-from channel_env.loaders import _common as C
+from channel_env.loaders import _common as common
 
 EXTENSIONS = {".tif": "GeoTIFF", ".tiff": "GeoTIFF", ".gtiff": "GeoTIFF", ".bag": "BAG", ".nc": "NetCDF",
               ".nc4": "NetCDF", ".cdf": "NetCDF"}
@@ -109,7 +109,7 @@ def _source_crs(pyproj, ds, crs, label: str):
                 return pyproj.CRS.from_epsg(4326)
             return None
         crs = ds.crs.to_wkt()
-    return C.parse_crs(pyproj, crs, label)
+    return common.parse_crs(pyproj, crs, label)
 
 
 def _to_local(rows, cols, ds_transform, transformer, datum):
@@ -143,7 +143,7 @@ def load_raster(path, *, label: str, cell_size_m, units, positive, nodata, datum
             transform = ds.transform
             src_crs = _source_crs(pyproj, ds, crs, label)
     values = np.asarray(data.data, dtype=np.float64)
-    mask = C.nodata_mask(values, C.nodata_list(nodata), label, given=np.ma.getmaskarray(data))
+    mask = common.nodata_mask(values, common.nodata_list(nodata), label, given=np.ma.getmaskarray(data))
     rows, cols = np.nonzero(~mask)
     if len(rows) == 0:
         raise BathymetryError(f"{label}: every pixel is no-data")
@@ -166,19 +166,19 @@ def load_raster(path, *, label: str, cell_size_m, units, positive, nodata, datum
     du = np.array([px[1] - px[0], py[1] - py[0]])
     dv = np.array([px[2] - px[0], py[2] - py[0]])
     if cell_size_m is None:
-        cell_size_m = C.round_sig(max(float(np.hypot(*du)), float(np.hypot(*dv))), 2)
-    cs = C.check_cell_size(cell_size_m, label, "a raster")
+        cell_size_m = common.round_sig(max(float(np.hypot(*du)), float(np.hypot(*dv))), 2)
+    cs = common.check_cell_size(cell_size_m, label, "a raster")
     if rotation_deg is None:
         t = math.degrees(math.atan2(du[1], du[0]))
         t = (t + 45.0) % 90.0 - 45.0  # the raster axis nearest to grid-up = north
         rotation_deg = 0.0 if abs(t) < 1e-9 else t
     # The raster's own corner: half a pixel beyond the outermost pixel centres, along the grid axes.
-    axes = C.rotation_matrix(rotation_deg)
+    axes = common.rotation_matrix(rotation_deg)
     half = (np.abs(du @ axes) + np.abs(dv @ axes)) / 2
-    depth = C.to_depth_ft(values[rows, cols], units, positive)
-    grid, origin = C.grid_points(x, y, depth, cell_size_m=cs, rotation_deg=rotation_deg,
+    depth = common.to_depth_ft(values[rows, cols], units, positive)
+    grid, origin = common.grid_points(x, y, depth, cell_size_m=cs, rotation_deg=rotation_deg,
                                  origin_xy_m=origin_xy_m, shape=shape, resample=resample, label=label,
                                  margin_uv=(float(half[0]), float(half[1])))
-    return C.build(C.land_to_nan(grid), label=label, cell_size_m=cs, start_cells=start_cells,
+    return common.build(common.land_to_nan(grid), label=label, cell_size_m=cs, start_cells=start_cells,
                    goal_cells=goal_cells, datum=datum, origin_xy_m=origin, rotation_deg=rotation_deg,
                    threshold_ft=threshold_ft, name=name, description=description)

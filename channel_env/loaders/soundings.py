@@ -1,6 +1,8 @@
 """Scattered soundings in text files (``.csv``, ``.xyz``, ``.txt``) gridded into the mission frame.
 
-One sounding a line: ``x y z`` separated by commas, semicolons or whitespace. Blank lines and lines
+One sounding a line: ``x y z`` separated by commas, semicolons or whitespace. (A file of one grid row
+per line is a text grid, :mod:`channel_env.loaders.arrays`: detected when it has no header and >= 4
+equal columns, or forced with ``fmt="grid"``.) Blank lines and lines
 starting with ``#`` are skipped; the first remaining line may be a header. A header that names the
 columns (``x``/``lon``/``longitude``/``easting``, ``y``/``lat``/``latitude``/``northing``,
 ``z``/``depth``/``elevation``/``sounding``/...) picks them; otherwise the first three columns are
@@ -23,6 +25,7 @@ Soundings equal to a ``nodata`` value are dropped. A field that is not a number,
 an infinite value is an error naming the line.
 
 Version history
+* v1: a degenerate grid says how to load a text grid.
 * v0: first release.
 """
 
@@ -34,7 +37,7 @@ import numpy as np
 
 from channel_env.bathymetry import DEFAULT_DATUM, Bathymetry, BathymetryError
 from channel_env.geodesy import latlon_to_local
-from channel_env.loaders import _common as C
+from channel_env.loaders import _common as common
 
 EXTENSIONS = (".csv", ".xyz", ".txt")
 _X = {"x", "lon", "long", "longitude", "easting", "east", "e"}
@@ -43,7 +46,22 @@ _Z = {"z", "depth", "elevation", "elev", "height", "value", "sounding", "soundin
 _GEOGRAPHIC = {"EPSG:4326", "WGS84", "WGS 84", "OGC:CRS84", "CRS84", "LONLAT"}
 
 
-def _split(line: str) -> list[str]:
+def text_records(path, what: str) -> list[tuple[int, str, list[str]]]:
+    """``(line number, stripped line, fields)`` of each data line (blank lines and ``#`` comments skipped).
+
+    Raises ``BathymetryError`` naming ``what`` the file should be when it is not UTF-8 text.
+    """
+    try:
+        with open(path, encoding="utf-8-sig", errors="strict") as f:
+            lines = f.read().splitlines()
+    except UnicodeDecodeError as e:
+        raise BathymetryError(f"file '{path}' is not {what} (corrupt or binary?): {e}") from e
+    return [(k, s, split_fields(s)) for k, s in ((k, ln.strip()) for k, ln in enumerate(lines, start=1))
+            if s and not s.startswith("#")]
+
+
+def split_fields(line: str) -> list[str]:
+    """Fields of one line: comma-, semicolon- or whitespace-separated."""
     for sep in (",", ";"):
         if sep in line:
             return [f.strip() for f in line.split(sep)]
@@ -65,18 +83,8 @@ def _header_columns(fields: list[str], path):
 def read_points(path) -> tuple[np.ndarray, bool]:
     """Parse ``path`` into an ``(n, 3)`` array of x, y, z (NaN kept) and whether the header says lon/lat."""
     cols, geographic, rows = (0, 1, 2), False, []
-    try:
-        with open(path, encoding="utf-8-sig", errors="strict") as f:
-            lines = f.read().splitlines()
-    except UnicodeDecodeError as e:
-        raise BathymetryError(
-            f"file '{path}' is not a text file of soundings (corrupt or binary?): {e}") from e
     first = True
-    for lineno, line in enumerate(lines, start=1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        fields = _split(s)
+    for lineno, s, fields in text_records(path, "a text file of soundings"):
         try:
             vals = [float(fields[i]) for i in cols]
         except ValueError:
@@ -115,8 +123,8 @@ def to_local(x, y, crs, datum, label: str):
     if isinstance(crs, str) and crs.strip().upper() in _GEOGRAPHIC:
         lon, lat = np.asarray(x, float), np.asarray(y, float)
     else:
-        pyproj = C.import_pyproj(label, f"crs={crs!r}")
-        src = C.parse_crs(pyproj, crs, label)
+        pyproj = common.import_pyproj(label, f"crs={crs!r}")
+        src = common.parse_crs(pyproj, crs, label)
         tr = pyproj.Transformer.from_crs(src, "EPSG:4326", always_xy=True)
         lon, lat = tr.transform(np.asarray(x, float), np.asarray(y, float))
         lon, lat = np.asarray(lon), np.asarray(lat)
@@ -133,15 +141,15 @@ def to_local(x, y, crs, datum, label: str):
 def load_soundings(path, *, label: str, cell_size_m, units, positive, nodata, datum, start_cells, goal_cells,
                    threshold_ft, name, resample, crs, origin_xy_m, rotation_deg, shape, description,
                    **_ignored) -> Bathymetry:
-    cs = C.check_cell_size(cell_size_m, label, "soundings (scattered points)")
+    cs = common.check_cell_size(cell_size_m, label, "soundings (scattered points)")
     pts, geographic = read_points(path)
     if geographic and crs is None:
         raise BathymetryError(f"{label}: the header names longitude / latitude columns; pass crs='EPSG:4326' "
                               "(or crs='local' if they are local metres)")
     z = pts[:, 2]
-    nod = C.nodata_list(nodata)
+    nod = common.nodata_list(nodata)
     try:
-        drop = C.nodata_mask(z, nod, label)
+        drop = common.nodata_mask(z, nod, label)
     except BathymetryError as e:
         declared = np.zeros(len(z), dtype=bool)
         for v in nod:
@@ -152,9 +160,15 @@ def load_soundings(path, *, label: str, cell_size_m, units, positive, nodata, da
     if len(pts) == 0:
         raise BathymetryError(f"{label}: every sounding is no-data")
     x, y, datum = to_local(pts[:, 0], pts[:, 1], crs, datum, label)
-    depth = C.to_depth_ft(pts[:, 2], units, positive)
-    grid, origin = C.grid_points(x, y, depth, cell_size_m=cs, rotation_deg=rotation_deg or 0.0,
+    depth = common.to_depth_ft(pts[:, 2], units, positive)
+    grid, origin = common.grid_points(x, y, depth, cell_size_m=cs, rotation_deg=rotation_deg or 0.0,
                                  origin_xy_m=origin_xy_m, shape=shape, resample=resample, label=label)
-    return C.build(C.land_to_nan(grid), label=label, cell_size_m=cs, start_cells=start_cells,
-                   goal_cells=goal_cells, datum=datum, origin_xy_m=origin, rotation_deg=rotation_deg,
-                   threshold_ft=threshold_ft, name=name, description=description)
+    try:
+        return common.build(common.land_to_nan(grid), label=label, cell_size_m=cs, start_cells=start_cells,
+                            goal_cells=goal_cells, datum=datum, origin_xy_m=origin, rotation_deg=rotation_deg,
+                            threshold_ft=threshold_ft, name=name, description=description)
+    except BathymetryError as e:
+        if "single cell" not in str(e):
+            raise
+        raise BathymetryError(f"{e}. The file was read as x y z soundings (the format of .csv / .xyz / .txt); "
+                              "if it is a grid of depths, one grid row per line, load it with fmt='grid'") from None

@@ -4,6 +4,10 @@ Names
 -----
 ``paper-1`` ... ``paper-10``
     The paper's ten simulated fields (:mod:`channel_env.maps.paper`).
+``paper-1-aligned``, ``paper-3-aligned``, ``paper-4-aligned``, ``paper-7-aligned``, ``paper-9-aligned``
+    Aligned variants (:func:`aligned_scenarios`): the field with its valid straight channels along a grid
+    column, so a lawnmower lane runs down them (the lawnmower's lucky case; ``docs/scenarios.md``).
+    Accepted by :func:`make_scenario`; not listed by :func:`scenarios`.
 ``charles``
     A field-like map of the Charles River field area (:mod:`channel_env.maps.charles`).
 ``test-straight``
@@ -25,11 +29,19 @@ tiling : str
     :mod:`channel_env.maps.tilted`. ``"mixed"`` lets the random generator pick (25 % bbox);
     for the fixed maps it means ``"aligned"``.
     ``charles`` and ``test-straight`` are untilted, so both tilings give the same grid.
+floor_margin_ft : float, optional
+    Deepen every cell deeper than the map's threshold to at least ``threshold + floor_margin_ft``
+    (channels keep their cells and shape; banks and flats are unchanged). The paper maps' floors lie
+    in 21-26 ft (median ~22.4 ft), so 1 ft changes nothing there and 6 ft makes every channel cell
+    26 ft. For studying how an estimator's bias interacts with the channel's depth margin
+    (``docs/estimators.md``). The map's name gains ``+margin<M>``.
 
 Fixed maps are cached (a :class:`~channel_env.Bathymetry` is immutable): repeated calls return the
 same object.
 
 Version history
+* v1: aligned variants ``paper-K-aligned``.
+* v1: ``floor_margin_ft``.
 * v0: first release.
 """
 
@@ -49,6 +61,14 @@ __all__ = ["scenarios", "make_scenario", "is_random", "TILINGS"]
 TILINGS = ("aligned", "bbox", "mixed")
 
 _FIXED = (*_paper.NAMES, "charles", "test-straight")
+#: The aligned variants (``paper-K-aligned``): accepted by :func:`make_scenario`, listed apart from
+#: :func:`scenarios` (they are not the paper protocol's maps; ``channel-bench --aligned`` adds them).
+ALIGNED = _paper.ALIGNED_NAMES
+
+
+def aligned_scenarios() -> list[str]:
+    """Names of the aligned variants ``paper-K-aligned`` (``docs/scenarios.md``)."""
+    return list(ALIGNED)
 
 
 def scenarios() -> list[str]:
@@ -79,8 +99,9 @@ def _fixed(name: str, tiling: str) -> Bathymetry:
 
         b = random_bathymetry(np.random.default_rng(seed), tiling=tiling)
         return b.replace(name=name)
-    if name in _paper.NAMES:
-        return _paper.paper_scenario(int(name.split("-")[1]), "aligned" if tiling == "mixed" else tiling)
+    if name in _paper.NAMES or name in ALIGNED:
+        return _paper.paper_scenario(int(name.split("-")[1]), "aligned" if tiling == "mixed" else tiling,
+                                     aligned=name.endswith("-aligned"))
     if name == "charles":
         from channel_env.maps.charles import charles
 
@@ -90,8 +111,14 @@ def _fixed(name: str, tiling: str) -> Bathymetry:
     return test_straight()
 
 
-def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: str = "aligned") -> Bathymetry:
+def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: str = "aligned",
+                  floor_margin_ft: float | None = None) -> Bathymetry:
     """Build the scenario ``name``; see the module docstring."""
+    if floor_margin_ft is not None:
+        m = floor_margin_ft
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not np.isfinite(m) or m < 0:
+            raise ValueError(f"floor_margin_ft must be a number of feet >= 0, got {floor_margin_ft!r}")
+        return with_floor_margin(make_scenario(name, rng=rng, tiling=tiling), float(m))
     if not isinstance(name, str):
         raise TypeError(f"scenario name must be a str, got {type(name).__name__}")
     name = name.strip()
@@ -106,9 +133,19 @@ def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: 
         from channel_env.maps.random_maps import random_bathymetry
 
         return random_bathymetry(rng, tiling=tiling)
-    if name in _FIXED or _seed_of(name) is not None:
+    if name in _FIXED or name in ALIGNED or _seed_of(name) is not None:
         return _fixed(name, tiling)
     valid = scenarios()
     close = difflib.get_close_matches(name, [*valid, "random:SEED"], n=3, cutoff=0.5)
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     raise ValueError(f"unknown scenario {name!r}.{hint} Valid names: {', '.join(valid)}, random:SEED.")
+
+
+def with_floor_margin(b: Bathymetry, margin_ft: float) -> Bathymetry:
+    """``b`` with every cell deeper than its threshold deepened to at least ``threshold + margin_ft``."""
+    d = np.array(b.depth_ft, float)
+    thr = b.threshold_ft
+    deep = np.isfinite(d) & (d > thr)
+    d[deep] = np.maximum(d[deep], thr + margin_ft)
+    return b.replace(depth_ft=d, name=f"{b.name}+margin{margin_ft:g}",
+                     description=(b.description + f" Channel floors deepened to >= {thr + margin_ft:g} ft.").strip())

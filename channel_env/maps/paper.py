@@ -31,7 +31,16 @@ Every field: 25 x 38 cells of 20 m (500 m x 760 m; 750 m is not a whole number o
 
 Maps are smooth deterministic functions (no randomness), so they are pinned.
 
+Aligned variants: ``paper-K-aligned`` for K in :data:`ALIGNED` (1, 3, 4, 7, 9: the fields whose
+valid channels are straight) is ``paper-K`` with every valid straight channel turned parallel to the
+field's long axis and centred on a grid column (the column nearest to its mean position), so one
+lawnmower lane runs down it from edge to edge: the paper's "lawnmower is fastest when it happens to
+run down the channel" case, which the fields above design out. Flats, banks, widths, floors and
+decoys are unchanged (the dead end of paper-4 too); the first constraint list holds but the
+"slightly oblique" one.
+
 Version history
+* v1: aligned variants ``paper-K-aligned``.
 * v0: first release.
 """
 
@@ -105,12 +114,30 @@ LAYOUT: dict[int, tuple[int, bool]] = {i: (i, False) for i in range(1, 7)}
 LAYOUT.update({7: (1, True), 8: (2, True), 9: (4, True), 10: (6, True)})
 
 NAMES = tuple(f"paper-{i}" for i in LAYOUT)
+#: Fields with an aligned variant ``paper-K-aligned`` (their valid channels are straight).
+ALIGNED = (1, 3, 4, 7, 9)
+ALIGNED_NAMES = tuple(f"paper-{i}-aligned" for i in ALIGNED)
 
 
-def channels(number: int) -> tuple[_Channel, ...]:
-    """The documented channels of ``paper-<number>`` (metres across / along its rectangle)."""
+def _aligned(chans) -> tuple[_Channel, ...]:
+    """Valid straight channels made parallel to the long axis, centred on the nearest column centre."""
+    import dataclasses
+
+    out = []
+    for c in chans:
+        if c.role == "valid" and len(c.points) == 2:
+            x = float(np.mean([p[0] for p in c.points]))
+            x = (np.floor(x / CELL_M) + 0.5) * CELL_M
+            c = dataclasses.replace(c, points=((x, c.points[0][1]), (x, c.points[1][1])))
+        out.append(c)
+    return tuple(out)
+
+
+def channels(number: int, aligned: bool = False) -> tuple[_Channel, ...]:
+    """The documented channels of ``paper-<number>`` (``-aligned``: its aligned variant), metres
+    across / along its rectangle."""
     shape, mirror = LAYOUT[number]
-    chans = SHAPES[shape][2]
+    chans = _aligned(SHAPES[shape][2]) if aligned else SHAPES[shape][2]
     return tuple(c.mirrored(WIDTH_M) for c in chans) if mirror else chans
 
 
@@ -124,23 +151,30 @@ def description(number: int) -> str:
     return text[0].upper() + text[1:] + "."
 
 
-def _depth_fn(shape: int, mirror: bool):
+def _depth_fn(shape: int, mirror: bool, aligned: bool = False):
     _, _, chans, phase, sym = SHAPES[shape]
+    chans = _aligned(chans) if aligned else chans
     f = depth_function(chans, _flats(phase, sym), WIDTH_M, LENGTH_M)
     if mirror:
         return lambda s, t: f(1.0 - np.asarray(s, float), t)
     return f
 
 
-def paper_scenario(number: int, tiling: str = "aligned") -> Bathymetry:
-    """Build ``paper-<number>`` (1-10)."""
+def paper_scenario(number: int, tiling: str = "aligned", aligned: bool = False) -> Bathymetry:
+    """Build ``paper-<number>`` (1-10); ``aligned``: its aligned variant ``paper-<number>-aligned``."""
     if number not in LAYOUT:
         raise ValueError(f"paper scenarios are numbered 1-{len(LAYOUT)}, got {number}")
+    if aligned and number not in ALIGNED:
+        raise ValueError(f"paper-{number} has no aligned variant; those are {', '.join(ALIGNED_NAMES)}")
     shape, mirror = LAYOUT[number]
-    name = f"paper-{number}"
+    name = f"paper-{number}" + ("-aligned" if aligned else "")
+    desc = description(number)
+    if aligned:
+        desc = (f"Aligned variant of paper-{number}: its valid straight channels run along a grid column "
+                f"(a lawnmower lane runs down them). {desc}")
     kw = dict(width_m=WIDTH_M, length_m=LENGTH_M, cell_size_m=CELL_M, tilt_deg=TILT_DEG, tiling=tiling,
-              name=name, description=description(number), threshold_ft=THRESHOLD_FT)
+              name=name, description=desc, threshold_ft=THRESHOLD_FT)
     if mirror and tiling == "aligned":
-        base = tilted_bathymetry(_depth_fn(shape, False), **kw)
+        base = tilted_bathymetry(_depth_fn(shape, False, aligned), **kw)
         return base.mirrored(name=name)
-    return tilted_bathymetry(_depth_fn(shape, mirror), **kw)
+    return tilted_bathymetry(_depth_fn(shape, mirror, aligned), **kw)

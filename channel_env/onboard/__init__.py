@@ -1,4 +1,4 @@
-"""Onboard autonomy: what runs on each vehicle, in simulation and behind the hardware bridge.
+"""Onboard autonomy: what runs on each vehicle, in simulation (and, unchanged, on a vehicle computer).
 
 Imports nothing from the simulator or PettingZoo. Pieces:
 

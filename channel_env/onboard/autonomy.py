@@ -1,10 +1,11 @@
 """One vehicle's onboard autonomy: sonar intake, estimator, map fusion, belief, channel test.
 
-This is the part the hardware bridge runs unchanged. It depends only on soundings
+This is the part meant to run unchanged on a vehicle computer (behind a hardware bridge, which
+this package does not contain yet). It depends only on soundings
 (``t, x_m, y_m, depth_ft, confidence``), the map geometry, and a radio
 (:class:`~channel_env.onboard.radio.Radio`); nothing from the simulator or PettingZoo.
 
-Usage (simulator or bridge)::
+Usage::
 
     auto = OnboardAutonomy("usv_0", geometry, radio, estimator="cell_kalman", n_vehicles=3, rng=rng)
     auto.add_soundings(t, x, y, depth_ft, confidence)     # as readings arrive
@@ -13,14 +14,38 @@ Usage (simulator or bridge)::
     auto.belief.mean, auto.belief.var, auto.belief.version, auto.channel
 
 Intake: a reading is accepted when ``confidence > min_confidence`` (default 99 %), it lies on the
-grid, and at least the estimator's ``min_interval_s`` has passed since the last accepted one.
+grid, and at least the estimator's ``min_interval_s`` has passed since the last accepted one; then
+the outlier gate (:mod:`channel_env.onboard.outlier_gate`, ``outlier_gate_k``, default 5; None = off)
+drops readings far from the median of their cell's other readings (this batch and the vehicle's
+recent ones; counted in ``stats["outliers_rejected"]``).
 
 Belief: per-cell mean (ft) and variance (ft^2) as ``(rows, cols)`` arrays, a version number that
 advances on each map epoch, the epoch's time, the vehicle's own sample count per cell. The channel
-test (the paper's: any start cell to any goal cell through navigable cells whose mean >= threshold,
-variance ignored) runs on each new epoch; :attr:`OnboardAutonomy.channel` holds its result.
+test runs on each new epoch; :attr:`OnboardAutonomy.channel` holds its result. It looks for a path
+from any start cell to any goal cell through navigable cells that pass a per-cell rule
+(``channel_test``):
+
+* ``"mean"`` (default, the paper's): the belief mean >= threshold, variance ignored;
+* ``"confident"``: the posterior probability that the cell is deeper than the threshold,
+  ``Phi((mean - threshold) / sqrt(var))``, is at least ``channel_confidence`` (default 0.95), i.e.
+  ``mean >= threshold + z_p sqrt(var)`` (``z_0.95 = 1.645``). It is only as good as the variance is
+  calibrated: with the exact GP's authors' settings (signal 1 ft^2, noise 0.1 ft^2) a cell measured a
+  few times has ``sqrt(var)`` of 0.05-0.3 ft, so the margin is small; ``calibrated=True`` widens it.
+
+and, with ``channel_sounded`` (default True), every cell of the channel has been *sounded*: it holds at
+least one accepted reading, this vehicle's or a teammate's as the fusion's messages tell
+(:attr:`BeliefView.sounded`). A single-beam sonar sees only the cell beneath it, so a cell nobody
+sounded is a guess of the estimator's. On the paper's 20 m cells the GP's mean at an unsounded cell
+stays far below any threshold (neighbour correlation 0.14), so the rule changes nothing there; on 5 m
+cells (0.88) the GP carries deep readings into unsounded shallow cells, and without the rule every
+method declared false channels (``random:1000``: PBACS and pursuit, with the mean and the confident
+test, MDKC or shared soundings, the authors' or calibrated kernel). ``channel_sounded=False`` is the
+paper's rule, belief only.
 
 Version history
+* v3: ``channel_sounded`` (default True); :attr:`BeliefView.sounded`.
+* v2: ``channel_test`` (``"mean"`` | ``"confident"``) and ``channel_confidence``.
+* v1: the outlier gate (``outlier_gate_k``), ``BeliefView.stats["outliers_rejected"]``.
 * v0: first release.
 """
 
@@ -31,6 +56,7 @@ import numpy as np
 from channel_env import grid
 from channel_env.onboard.estimators import make_estimator
 from channel_env.onboard.fusion import fusion_class
+from channel_env.onboard.outlier_gate import OutlierGate
 
 
 class BeliefView:
@@ -66,8 +92,21 @@ class BeliefView:
         return self._a.t_updated
 
     @property
+    def unmeasured_var(self) -> float:
+        """The variance the own estimator gives a cell no data reaches (``Estimator.unmeasured_var_ft2``):
+        1 for the GPs, 1/K for Fast GPR's ``combine="mean"``, ``prior_var_ft2`` for ``cell_kalman``."""
+        return self._a.estimator.unmeasured_var_ft2
+
+    @property
     def sample_count(self) -> np.ndarray:
         return self._a._count2d
+
+    @property
+    def sounded(self) -> np.ndarray:
+        """``(rows, cols)`` bool, read-only: cells known to hold at least one accepted sounding, own or
+        a teammate's (as its messages tell; :mod:`~channel_env.onboard.fusion.base`). Live: own
+        readings mark their cells at once, teammates' when their messages are fused."""
+        return self._a._sounded2d
 
     @property
     def n_samples(self) -> int:
@@ -80,7 +119,8 @@ class BeliefView:
 
     @property
     def stats(self) -> dict:
-        return dict(self._a.fusion.stats)
+        gate = self._a.gate
+        return {**self._a.fusion.stats, "outliers_rejected": 0 if gate is None else gate.rejected}
 
     @property
     def pose(self) -> tuple[float, float, float, int]:
@@ -101,6 +141,39 @@ class BeliefView:
         return f"BeliefView({self.name!r}, version={self.version}, t_updated={self.t_updated:g})"
 
 
+CHANNEL_TESTS = ("mean", "confident")
+
+
+def check_channel_test(rule, confidence, sounded=True) -> None:
+    """Raise ``ValueError`` naming the problem for an unknown rule, a confidence outside (0.5, 1) or a
+    ``channel_sounded`` that is not a bool."""
+    if not isinstance(sounded, (bool, np.bool_)):
+        raise ValueError(f"channel_sounded must be True or False, got {sounded!r}")
+    if rule not in CHANNEL_TESTS:
+        raise ValueError(f"channel_test must be one of {CHANNEL_TESTS}, got {rule!r}")
+    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.5 < float(confidence) < 1.0:
+        raise ValueError(f"channel_confidence must be a number in (0.5, 1), got {confidence!r}")
+
+
+def passable_cells(mean, var, navigable, threshold_ft: float, rule: str = "mean",
+                   confidence: float = 0.95, sounded=None) -> np.ndarray:
+    """The cells a channel may use: navigable and ``mean >= threshold`` (``"mean"``) or also
+    ``mean >= threshold + z sqrt(var)`` with ``z = Phi^-1(confidence)`` (``"confident"``); and, when
+    ``sounded`` (bool, the shape of ``mean``) is given, sounded."""
+    mean = np.asarray(mean, dtype=float)
+    ok = np.asarray(navigable, dtype=bool) & (mean >= threshold_ft)
+    if sounded is not None:
+        ok &= np.asarray(sounded, dtype=bool)
+    if rule == "confident":
+        from scipy.special import ndtri
+
+        z = float(ndtri(float(confidence)))
+        ok &= (mean - threshold_ft) >= z * np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
+    elif rule != "mean":
+        raise ValueError(f"channel_test must be one of {CHANNEL_TESTS}, got {rule!r}")
+    return ok
+
+
 def _ro(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
@@ -114,12 +187,20 @@ class OnboardAutonomy:
                  estimator_options: dict | None = None, fusion: str | None = None,
                  fusion_options: dict | None = None, n_vehicles: int = 1,
                  noise_var_ft2: float = 1.0, min_confidence: float = 99.0,
-                 rng: np.random.Generator | None = None):
+                 outlier_gate_k: float | None = 5.0, rng: np.random.Generator | None = None,
+                 channel_test: str = "mean", channel_confidence: float = 0.95, channel_sounded: bool = True):
         self.name = name
+        check_channel_test(channel_test, channel_confidence, channel_sounded)
+        self.channel_sounded = bool(channel_sounded)
+        self.channel_rule = str(channel_test)
+        self.channel_confidence = float(channel_confidence)
         self.geometry = geometry
         self.radio = radio
         self.rng = rng if rng is not None else np.random.default_rng()
         self.min_confidence = float(min_confidence)
+        if outlier_gate_k is not None and not (np.isfinite(outlier_gate_k) and outlier_gate_k > 0):
+            raise ValueError(f"outlier_gate_k must be None (off) or a finite number > 0, got {outlier_gate_k!r}")
+        self.gate = None if outlier_gate_k is None else OutlierGate(float(np.sqrt(noise_var_ft2)), outlier_gate_k)
         self.estimator = make_estimator(estimator, geometry, noise_var_ft2=noise_var_ft2, rng=self.rng,
                                         **(estimator_options or {}))
         fname = fusion or self.estimator.default_fusion
@@ -138,6 +219,7 @@ class OnboardAutonomy:
         self.pose_cell: tuple[int, int] = (-1, -1)
         self._teammate_flat: dict[str, int] = {}
         self._heard_version = None
+        self._sounded2d = _ro(self.fusion.sounded.reshape(geometry.shape))
         self._publish()
         self.view = BeliefView(self)
 
@@ -195,6 +277,10 @@ class OnboardAutonomy:
             ok = keep
         if not ok.all():
             t, x, y, d, idx = t[ok], x[ok], y[ok], d[ok], idx[ok]
+        if self.gate is not None and t.size:
+            good = self.gate(idx, d)
+            if not good.all():
+                t, x, y, d, idx = t[good], x[good], y[good], d[good], idx[good]
         n = int(t.size)
         if n == 0:
             return 0
@@ -205,6 +291,7 @@ class OnboardAutonomy:
             self.estimator.add_cells(idx, d)
         else:
             self.estimator.add(t, xy, d)
+        self.fusion.mark_sounded(idx)
         self.fusion.on_own_soundings(t, xy, d, idx)
         return n
 
@@ -234,10 +321,12 @@ class OnboardAutonomy:
 
     # ----------------------------------------------------------------- channel test
     def channel_test(self, threshold_ft: float | None = None) -> list[tuple[int, int]] | None:
-        """Shortest path of believed-deep cells from a start to a goal cell, or None."""
+        """Shortest path from a start to a goal cell through cells passing the channel rule, or None."""
         thr = self.geometry.threshold_ft if threshold_ft is None else float(threshold_ft)
-        passable = self.geometry.navigable & (self._mean >= thr)
-        return grid.shortest_path(passable, self.geometry.start_mask, self.geometry.goal_mask)
+        return grid.shortest_path(passable_cells(self._mean, self._var, self.geometry.navigable, thr,
+                                                 self.channel_rule, self.channel_confidence,
+                                                 self._sounded2d if self.channel_sounded else None),
+                                  self.geometry.start_mask, self.geometry.goal_mask)
 
     @property
     def belief(self) -> BeliefView:
@@ -246,7 +335,7 @@ class OnboardAutonomy:
     # Read-only views share memory with their arrays; pickle would copy them apart, so rebuild.
     def __getstate__(self):
         s = dict(self.__dict__)
-        for k in ("_count2d", "_mean2d", "_var2d"):
+        for k in ("_count2d", "_mean2d", "_var2d", "_sounded2d"):
             s.pop(k, None)
         return s
 
@@ -255,3 +344,4 @@ class OnboardAutonomy:
         self._count2d = _ro(self._count.reshape(self.geometry.shape))
         self._mean2d = _ro(self._mean)
         self._var2d = _ro(self._var)
+        self._sounded2d = _ro(self.fusion.sounded.reshape(self.geometry.shape))

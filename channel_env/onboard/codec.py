@@ -1,4 +1,4 @@
-"""The radio codec: one wire format for the simulator and the MOOS hardware bridge.
+"""The radio codec: one wire format for the simulator and a MOOS hardware link.
 
 A logical message (source, destination, topic, payload bytes) is cut into text-safe chunks of at
 most ``chunk_chars`` characters (default 1000, uFldNodeComms' ``max_msg_length``), each of which

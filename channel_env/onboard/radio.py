@@ -1,7 +1,7 @@
 """The radio interface onboard code and policies talk through.
 
 The simulator gives each vehicle a :class:`Radio` (``env.unwrapped.radio(agent)``); the hardware
-bridge gives the same interface over MOOS NODE_MESSAGEs. Payloads are bytes; the
+bridge (``bridge.node_messages.MOOSRadio``) gives the same interface over MOOS NODE_MESSAGEs. Payloads are bytes; the
 :mod:`~channel_env.onboard.codec` cuts them into wire chunks, and the bytes counted are the chunks'.
 
 * ``send(payload, topic, dest=None) -> bool``: queue one logical message (``dest=None`` broadcasts);
@@ -15,20 +15,41 @@ bridge gives the same interface over MOOS NODE_MESSAGEs. Payloads are bytes; the
 * ``node_reports() -> dict``: the last report heard from each teammate, name -> (t, x_m, y_m, heading).
 
 Version history
+* v1: ``take`` and ``finite_time``, shared by the simulator's and the bridge's radios.
 * v0: first release.
 """
 
 from __future__ import annotations
 
 import abc
+import math
 
 from channel_env.onboard.codec import Message
 
 
 class Radio(abc.ABC):
-    """Abstract per-vehicle radio."""
+    """Abstract per-vehicle radio. Implementations keep arrived messages in ``self.ready`` (topic ->
+    list, oldest first) and may use :meth:`take` and :meth:`finite_time`."""
 
     name: str
+    ready: dict
+
+    def take(self, topic: str) -> list[Message]:
+        """Every arrived message on ``topic``, oldest first, each returned once."""
+        q = self.ready.get(topic)
+        if not q:
+            return []
+        out = list(q)
+        q.clear()
+        return out
+
+    @staticmethod
+    def finite_time(t) -> float:
+        """``t`` as a float; a clear error for NaN or infinity (``wake_at``)."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"wake_at needs a finite time, got {t}")
+        return t
 
     @abc.abstractmethod
     def send(self, payload: bytes, topic: str, dest: str | None = None) -> bool: ...

@@ -7,11 +7,22 @@ way, in time order (all vehicles' ``send_phase`` at an event time, then their ``
 channel test runs on each new map epoch and a success ends the mission at that instant.
 
 Vehicles move from cell centre to cell centre at ``speed_mps`` without stopping; a straight move
-takes ``cell_size / speed``, a diagonal sqrt(2) times that. Sonar readings of a move are drawn when it
+takes ``cell_size / speed``, a diagonal sqrt(2) times that. A waypoint vehicle (config ``move_model``)
+first turns in place (``turn_s`` of :class:`~channel_env.kinematics.WaypointMoveTable`, sounding the
+cell it is on) and then runs the leg. Sonar readings of a move are drawn when it
 starts and handed to the vehicle's onboard autonomy as time passes: all readings taken strictly
 before an onboard event reach it before that event; the rest on arrival at the next cell.
 
+Faults (:mod:`channel_env.sim.faults`, all off by default): a vehicle that fails stops where it is
+(its move cut short), loses its readings not yet handed over, and falls silent (its radio neither
+sends nor receives, its onboard events stop); :attr:`Mission.failed_now` lists the vehicles that failed
+during the last :meth:`advance`, and when every vehicle has failed the mission ends
+(:attr:`Mission.all_failed`). Link blackouts and a range schedule act in the radio; sonar bias and
+navigation jitter on each move's readings.
+
 Version history
+* v2: per-vehicle move models (``move_model``): waypoint moves with an in-place turn.
+* v1: fault injection (vehicle failures, link blackouts, range schedule, sonar bias, navigation jitter).
 * v0: first release.
 """
 
@@ -23,8 +34,9 @@ import math
 import numpy as np
 
 from channel_env import grid
-from channel_env.kinematics import MoveTable
+from channel_env.kinematics import MoveTable, default_start_poses, moves_for_config, outcome_probs
 from channel_env.onboard import MapGeometry, OnboardAutonomy
+from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
 
@@ -36,6 +48,18 @@ def move_table(bathy) -> MoveTable:
     return MoveTable(bathy.navigable)
 
 
+def check_map(bathy, cfg) -> None:
+    """The config must make sense on this map: a ``threshold_ft`` deeper than the deepest navigable cell
+    leaves no channel to find (an error naming the valid range)."""
+    thr = cfg["threshold_ft"]
+    if thr is None:
+        return
+    deepest = float(np.nanmax(np.where(bathy.navigable, bathy.depth_ft, np.nan)))
+    if float(thr) > deepest:
+        raise ValueError(f"config 'threshold_ft' {thr} is deeper than this map's deepest navigable cell "
+                         f"({deepest:.2f} ft): no channel can exist; choose 0 < threshold_ft <= {deepest:.2f}")
+
+
 class Mission:
     """One mission on one map; see the module docstring."""
 
@@ -45,9 +69,11 @@ class Mission:
         self.cfg = cfg
         self.names = list(names)
         n = self.n = len(names)
+        check_map(bathy, cfg)
         thr = bathy.threshold_ft if cfg["threshold_ft"] is None else float(cfg["threshold_ft"])
         self.threshold_ft = thr
         self.moves = move_table(bathy)
+        self.vehicle_moves = moves_for_config(bathy.navigable, cfg, bathy.cell_size_m)  # one table per vehicle
         geo = MapGeometry.from_bathymetry(bathy)
         if thr != geo.threshold_ft:
             geo = MapGeometry(geo.shape, geo.cell_size_m, geo.navigable, geo.start_mask, geo.goal_mask,
@@ -59,17 +85,24 @@ class Mission:
         s_sonar, s_radio, s_act, *s_onboard = seed_seq.spawn(3 + n)
         self.rng_sonar = np.random.default_rng(s_sonar)
         self.rng_act = np.random.default_rng(s_act)
+        (s_faults,) = seed_seq.spawn(1)  # spawned after the others: their streams are unchanged
+        self.rng_faults = np.random.default_rng(s_faults)
+        self.faults = FaultPlan(cfg, self.names, self.rng_faults)
+        self.failed_now: list[int] = []
+        self.all_failed = False
         self.sonar = Sonar(rate_hz=cfg["sonar_rate_hz"], noise_std_ft=cfg["sonar_noise_std_ft"],
                            dropout_prob=cfg["sonar_dropout_prob"], outlier_prob=cfg["sonar_outlier_prob"],
-                           outlier_std_ft=cfg["sonar_outlier_std_ft"])
+                           outlier_std_ft=cfg["sonar_outlier_std_ft"], outlier_ft=cfg["sonar_outlier_ft"])
         self.t = 0.0
         self.step_s = bathy.cell_size_m / cfg["speed_mps"]
         poses = self.default_poses() if start_poses is None else self._check_poses(start_poses)
         self.r = np.array([p[0] for p in poses], dtype=np.int64)
         self.c = np.array([p[1] for p in poses], dtype=np.int64)
         self.h = np.array([p[2] for p in poses], dtype=np.int64)
-        self.tr, self.tc = self.r.copy(), self.c.copy()
-        self.t_dep = np.zeros(n)
+        # cell each vehicle's current move ends on (its own cell while it decides)
+        self.dest_r, self.dest_c = self.r.copy(), self.c.copy()
+        self.t_dep = np.zeros(n)  # when the current move's leg starts (after a waypoint vehicle's turn)
+        self.t_turn = np.zeros(n)  # seconds of in-place turn before it
         self.t_arr = np.zeros(n)
         self.deciding = np.ones(n, dtype=bool)
         self.alive = np.ones(n, dtype=bool)
@@ -83,7 +116,8 @@ class Mission:
                                   comms_range_m=cfg["comms_range_m"], drop_prob=cfg["drop_prob"],
                                   latency_s=cfg["latency_s"], max_message_bytes=cfg["max_message_bytes"],
                                   chunk_chars=cfg["chunk_chars"],
-                                  max_separation_m=float(np.hypot(*bathy.shape)) * bathy.cell_size_m)
+                                  max_separation_m=float(np.hypot(*bathy.shape)) * bathy.cell_size_m,
+                                  faults=self.faults if self.faults.has_link_faults else None)
         fusion_options = dict(cfg["fusion_options"])
         if cfg["estimator"] == "cell_kalman" and (cfg["fusion"] in (None, "share_soundings")):
             fusion_options.setdefault("map_period_s", cfg["map_period_s"])
@@ -92,7 +126,9 @@ class Mission:
                             estimator_options=cfg["estimator_options"], fusion=cfg["fusion"],
                             fusion_options=fusion_options, n_vehicles=n,
                             noise_var_ft2=max(cfg["sonar_noise_std_ft"], 1e-3) ** 2,
-                            min_confidence=cfg["min_confidence"], rng=np.random.default_rng(s_onboard[i]))
+                            min_confidence=cfg["min_confidence"], outlier_gate_k=cfg["outlier_gate_k"],
+                            rng=np.random.default_rng(s_onboard[i]), channel_test=cfg["channel_test"],
+                            channel_confidence=cfg["channel_confidence"], channel_sounded=cfg["channel_sounded"])
             for i, name in enumerate(self.names)]
         self.found_by: int | None = None
         self.channel: list[tuple[int, int]] | None = None
@@ -104,15 +140,12 @@ class Mission:
 
     # ----------------------------------------------------------------- poses
     def default_poses(self) -> list[tuple[int, int, int]]:
-        """Evenly spaced along the start edge, heading down (4), with all three moves legal."""
-        starts = self.bathy.start_cells
-        mask = self.moves.mask
-        good = [tuple(map(int, s)) for s in starts if mask[s[0], s[1], 4].all()]
-        if not good:
-            good = [tuple(map(int, s)) for s in starts if mask[s[0], s[1], 4].any()] or \
-                [tuple(map(int, s)) for s in starts]
-        k = len(good)
-        return [(*good[min(k - 1, int((i + 0.5) * k / self.n))], 4) for i in range(self.n)]
+        """Evenly spaced along the start edge, heading down (4): :func:`~channel_env.kinematics.default_start_poses`."""
+        k = len(np.asarray(self.bathy.start_cells).reshape(-1, 2))
+        if self.n > k:
+            raise ValueError(f"{self.n} vehicles but this map has only {k} start cell(s): use at most {k} "
+                             "vehicles, or place them with reset(options={'start_poses': [(row, col, heading), ...]})")
+        return default_start_poses(self.bathy.start_cells, self.moves, self.n)
 
     def _check_poses(self, poses) -> list[tuple[int, int, int]]:
         poses = list(poses)
@@ -151,7 +184,7 @@ class Mission:
 
     def _positions(self, t: float) -> np.ndarray:
         a = self.centers[self.r * self.cols + self.c]
-        b = self.centers[self.tr * self.cols + self.tc]
+        b = self.centers[self.dest_r * self.cols + self.dest_c]
         dur = self.t_arr - self.t_dep
         f = np.where(dur > 0, np.clip((t - self.t_dep) / np.where(dur > 0, dur, 1.0), 0.0, 1.0), 0.0)
         return a + (b - a) * f[:, None]
@@ -161,28 +194,32 @@ class Mission:
 
     # ----------------------------------------------------------------- decisions
     def action_mask(self, i: int) -> np.ndarray:
+        mv = self.vehicle_moves[i]
         if not self.deciding[i]:
-            return np.array([0, 1, 0], dtype=np.int8)
-        return self.moves.mask[self.r[i], self.c[i], self.h[i]].copy()
+            return mv.idle_mask(self.h[i])
+        return mv.mask[self.r[i], self.c[i], self.h[i]].copy()
 
     def apply(self, i: int, action: int, *, illegal: str = "fallback") -> bool:
         """Start vehicle ``i``'s next move; returns True when the action was illegal and replaced."""
         r, c, h = int(self.r[i]), int(self.c[i]), int(self.h[i])
-        m = self.moves.mask[r, c, h]
+        mv = self.vehicle_moves[i]
+        m = mv.mask[r, c, h]
         was_illegal = not m[action]
         if was_illegal:
             if illegal == "raise":
                 raise ValueError(f"{self.names[i]}: action {action} is masked out at cell ({r}, {c}) heading "
                                  f"{h} (mask {m.tolist()}); legal actions are {np.flatnonzero(m).tolist()}")
-            action = self.moves.nearest_legal(r, c, h, action)
-        if self.cfg["actuation_noise"] and not self.moves.forced[r, c, h]:
+            action = mv.nearest_legal(r, c, h, action)
+        if self.cfg["actuation_noise"] and mv.model == "heading" and not mv.forced[r, c, h]:
             action = self._perturb(r, c, h, action)
-        nh = int(self.moves.next_heading[r, c, h, action])
+        nh = int(mv.next_heading[r, c, h, action])
         dr, dc = grid.HEADING_OFFSETS[nh]
         self.h[i] = nh
-        self.tr[i], self.tc[i] = r + dr, c + dc
-        dur = self.step_s * grid.HEADING_STEP[nh]
-        self.t_dep[i] = self.t
+        self.dest_r[i], self.dest_c[i] = r + dr, c + dc
+        turn = float(mv.turn_s[h, action])
+        dur = turn + self.step_s * grid.HEADING_STEP[nh]
+        self.t_turn[i] = turn
+        self.t_dep[i] = self.t + turn
         self.t_arr[i] = self.t + dur
         self.deciding[i] = False
         self._moves_version += 1
@@ -190,23 +227,24 @@ class Mission:
         return was_illegal
 
     def _perturb(self, r, c, h, action) -> int:
-        """The MDP's wind-and-waves model (algorithms.md), renormalised over legal children."""
-        if action == 1:
-            p = np.array([0.091, 0.818, 0.091])
-        else:
-            p = np.array([0.7, 0.2, 0.1]) if action == 0 else np.array([0.1, 0.2, 0.7])
-        p = p * self.moves.mask[r, c, h]
-        return int(self.rng_act.choice(3, p=p / p.sum()))
+        """The actuation noise of :mod:`channel_env.kinematics` (renormalised over the legal moves)."""
+        return int(self.rng_act.choice(3, p=outcome_probs(self.moves.mask[r, c, h])[action]))
 
     def _start_readings(self, i: int, dur: float) -> None:
         ts = self.sonar.sample_times(self.t, self.t + dur)
         a = self._flat(i)
-        b = int(self.tr[i] * self.cols + self.tc[i])
-        frac = (ts - self.t) / dur
+        b = int(self.dest_r[i] * self.cols + self.dest_c[i])
+        turn = float(self.t_turn[i])
+        frac = np.clip((ts - self.t - turn) / (dur - turn), 0.0, 1.0)  # 0 while turning in place
         cells = np.where(frac < 0.5, a, b)
         depth, conf = self.sonar.read(ts, self.depth_flat[cells], self.rng_sonar)
+        if self.faults.bias_ft[i]:
+            depth = np.where(conf > 0, depth + self.faults.bias_ft[i], depth)
         pa, pb = self.centers[a], self.centers[b]
         xy = pa + (pb - pa) * frac[:, None]
+        if self.faults.jitter_m > 0:  # navigation error: the sounding is filed where the vehicle thinks it is
+            xy = self.faults.attributed_xy(xy, self.rng_faults)
+            cells = self.geometry.xy_to_flat(xy[:, 0], xy[:, 1])
         self._pending[i] = (ts, xy, depth, conf, cells, 0)
 
     def flush(self, i: int, t: float | None = None) -> None:
@@ -226,14 +264,16 @@ class Mission:
         """Run to the next decision point; returns the vehicles that must decide now."""
         if self.done:
             return []
+        self.failed_now = []
         live = np.flatnonzero(self.alive)
         t_end = float(self.cfg["max_time_s"])
+        t_end_or_fail = min(t_end, self.faults.next_failure())
         while True:
             moving = live[~self.deciding[live]]
             t_dec = float(self.t_arr[moving].min()) if len(moving) else math.inf
             if not len(moving) and self.deciding[live].any():
                 return [int(i) for i in live if self.deciding[i]]
-            t_stop = min(t_dec, self.medium.next_wake(), t_end)
+            t_stop = min(t_dec, self.medium.next_wake(), t_end_or_fail)
             t_ev = min(self.onboard[i].next_event_time() for i in live)
             if t_ev <= t_stop + TIME_EPS:
                 if self._run_events(t_ev, live):
@@ -245,6 +285,12 @@ class Mission:
         for i in arriving:
             self._arrive(i)
         self.medium.pop_wakes(t_stop)
+        if t_stop >= self.faults.next_failure() - TIME_EPS:
+            self._fail(self.faults.due(t_stop))
+            arriving = [i for i in arriving if self.alive[i]]
+            if not self.alive.any():
+                self.done = self.all_failed = True
+                return []
         if t_stop >= t_end - TIME_EPS:
             self.t = t_end
             self.done = True
@@ -252,14 +298,35 @@ class Mission:
             return []
         return arriving
 
+    def _fail(self, idx: list[int]) -> None:
+        """Vehicles ``idx`` fail now: they stop where they are and fall silent."""
+        for i in idx:
+            self.flush(i, self.t)      # readings taken before the failure were handed over
+            self._pending[i] = None
+            if not self.deciding[i] and self.t_arr[i] > self.t_dep[i]:
+                frac = min(1.0, max(0.0, (self.t - self.t_dep[i]) / (self.t_arr[i] - self.t_dep[i])))
+                self.distance_m[i] += frac * self.cfg["speed_mps"] * (self.t_arr[i] - self.t_dep[i])
+                if frac >= 0.5:        # stopped past the cell boundary: it stays in the next cell
+                    self.r[i], self.c[i] = self.dest_r[i], self.dest_c[i]
+                    self.track[i].append((int(self.r[i]), int(self.c[i])))
+            self.dest_r[i], self.dest_c[i] = self.r[i], self.c[i]
+            self.t_dep[i] = self.t_arr[i] = self.t
+            self.deciding[i] = False
+            self.alive[i] = False
+            self.medium.alive[i] = False
+            self.medium.radios[i].inbox.clear()
+            self.failed_now.append(int(i))
+        self._moves_version += 1
+
     def _arrive(self, i: int) -> None:
         self.flush(i)
         self.distance_m[i] += self.step_s * self.cfg["speed_mps"] * grid.HEADING_STEP[self.h[i]]
         half = 0.5 * (self.t_arr[i] - self.t_dep[i])
-        self.time_in_cell[i, self._flat(i)] += half
-        self.time_in_cell[i, int(self.tr[i] * self.cols + self.tc[i])] += half
-        self.r[i], self.c[i] = self.tr[i], self.tc[i]
+        self.time_in_cell[i, self._flat(i)] += half + self.t_turn[i]
+        self.time_in_cell[i, int(self.dest_r[i] * self.cols + self.dest_c[i])] += half
+        self.r[i], self.c[i] = self.dest_r[i], self.dest_c[i]
         self.t_dep[i] = self.t_arr[i] = self.t
+        self.t_turn[i] = 0.0
         self.deciding[i] = True
         self._moves_version += 1
         self.track[i].append((int(self.r[i]), int(self.c[i])))
@@ -293,10 +360,10 @@ class Mission:
         for i in range(self.n):
             if self.deciding[i] or self.t_arr[i] <= self.t_dep[i]:
                 continue
-            el = self.t - self.t_dep[i]
+            el = self.t - self.t_dep[i] + self.t_turn[i]  # since the decision (turn included)
             half = 0.5 * (self.t_arr[i] - self.t_dep[i])
-            out[i, self._flat(i)] += min(el, half)
-            out[i, int(self.tr[i] * self.cols + self.tc[i])] += max(0.0, el - half)
+            out[i, self._flat(i)] += min(el, half + self.t_turn[i])
+            out[i, int(self.dest_r[i] * self.cols + self.dest_c[i])] += max(0.0, el - half - self.t_turn[i])
         return out
 
     def distance_now(self) -> np.ndarray:

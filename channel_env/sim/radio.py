@@ -5,14 +5,23 @@ A logical message sent at time ``t`` by vehicle ``s`` reaches vehicle ``r`` iff 
 per-message drop probability ``drop_prob``, and its encoded size is <= ``max_message_bytes``
 (larger ones are dropped and counted). It arrives ``latency_s`` later as the codec's wire chunks
 (``chunk_chars`` each at most), which the receiver reassembles; a garbled chunk is counted and
-dropped. Counters per vehicle: messages and bytes sent, received, dropped (range, random, size).
+dropped. Counters per vehicle: messages and bytes sent, received, dropped (range, random, size,
+blackout), garbled.
+
+The drop is per *logical* message and receiver: a message sent as several wire chunks reaches a
+receiver whole or not at all (never a partial reassembly). Faults (``faults``, a
+:class:`~channel_env.sim.faults.FaultPlan`, or None): the range follows its schedule
+(``comms_range_schedule``: the range at the send time decides), and a message or node report sent
+while its link is blacked out (``link_blackouts``) is lost and counted as ``dropped_blackout``.
 
 Arguments of :class:`RadioMedium`: ``names``, ``positions`` (callable ``t -> (n, 2)`` metres),
 ``rng`` (``np.random.Generator``), ``comms_range_m`` (default 5000, the paper's field setting),
 ``drop_prob`` (0), ``latency_s`` (0), ``max_message_bytes`` (None = unlimited),
-``chunk_chars`` (1000).
+``chunk_chars`` (1000), ``faults`` (None).
 
 Version history
+* v1: ``faults`` (range schedule, blackouts), ``dropped_blackout``; the size limit counts per
+  logical message.
 * v0: first release.
 """
 
@@ -28,7 +37,7 @@ from channel_env.onboard import codec
 from channel_env.onboard.radio import Radio
 
 _COUNTERS = ("messages_sent", "bytes_sent", "messages_received", "bytes_received", "dropped_range",
-             "dropped_random", "dropped_size", "garbled", "node_reports_sent", "node_report_bytes")
+             "dropped_random", "dropped_size", "dropped_blackout", "garbled", "node_reports_sent", "node_report_bytes")
 
 
 class SimRadio(Radio):
@@ -50,17 +59,10 @@ class SimRadio(Radio):
 
     def receive(self, topic: str) -> list[codec.Message]:
         self.medium.deliver(self.index)
-        q = self.ready.get(topic)
-        if not q:
-            return []
-        out = list(q)
-        q.clear()
-        return out
+        return self.take(topic)
 
     def wake_at(self, t: float) -> None:
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"wake_at needs a finite time, got {t}")
+        t = self.finite_time(t)
         if t > self.medium.now() + 1e-12:
             heapq.heappush(self.medium.wakes, (t, self.index))
 
@@ -83,7 +85,7 @@ class RadioMedium:
 
     def __init__(self, names, positions, rng: np.random.Generator, *, clock, comms_range_m=5000.0,
                  drop_prob=0.0, latency_s=0.0, max_message_bytes=None, chunk_chars=1000,
-                 max_separation_m: float | None = None):
+                 max_separation_m: float | None = None, faults=None):
         self.names = list(names)
         self._positions = positions
         self._clock = clock
@@ -100,18 +102,32 @@ class RadioMedium:
         self.wakes: list[tuple[float, int]] = []
         # Vehicles never leave the grid: when the range covers its diagonal, every pair is linked
         # (an exact shortcut that skips the distance computation).
-        self.always_linked = max_separation_m is not None and self.comms_range_m >= float(max_separation_m)
+        self.max_separation_m = max_separation_m
+        self.faults = faults
+        self.always_linked = self._covers(self.comms_range_m) and (faults is None or faults.range_times.size == 0)
+
+    def _covers(self, range_m: float) -> bool:
+        return self.max_separation_m is not None and range_m >= float(self.max_separation_m)
+
+    def range_at(self, t: float) -> float:
+        """The link range at time ``t`` (``comms_range_m`` unless a schedule changes it)."""
+        return self.comms_range_m if self.faults is None else self.faults.range_at(t)
+
+    def _cut(self, t: float):
+        return None if self.faults is None else self.faults.cut(t)
 
     def now(self) -> float:
         return float(self._clock())
 
     def in_range(self, t: float | None = None) -> np.ndarray:
         """Boolean (n, n) link matrix at time ``t`` (diagonal False; removed vehicles unlinked)."""
-        if self.always_linked:
+        t = self.now() if t is None else t
+        rng_m = self.range_at(t)
+        if self.always_linked or self._covers(rng_m):
             g = np.ones((len(self.names), len(self.names)), dtype=bool)
         else:
-            p = np.asarray(self._positions(self.now() if t is None else t), dtype=float)
-            g = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= self.comms_range_m ** 2
+            p = np.asarray(self._positions(t), dtype=float)
+            g = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= rng_m ** 2
         np.fill_diagonal(g, False)
         g &= self.alive[:, None] & self.alive[None, :]
         return g
@@ -133,9 +149,13 @@ class RadioMedium:
         src.counts["bytes_sent"] += nbytes
         t = self.now()
         links = self.in_range(t)[i]
+        cut = self._cut(t)
         targets = range(len(self.names)) if dest is None else [self._index[dest]]
         for j in targets:
             if j == i:
+                continue
+            if cut is not None and cut[i, j] and self.alive[j]:
+                src.counts["dropped_blackout"] += 1
                 continue
             if not links[j]:
                 src.counts["dropped_range"] += 1
@@ -164,14 +184,16 @@ class RadioMedium:
         report = f"NAME={self.names[i]},X={x:.2f},Y={y:.2f},HDG={hdg:.1f},SPD=0,TIME={t:.2f}"
         src.counts["node_reports_sent"] += 1
         src.counts["node_report_bytes"] += len(report)
-        if self.always_linked:
+        rng_m = self.range_at(t)
+        if self.always_linked or self._covers(rng_m):
             near = range(len(self.names))
         else:
             p = self._positions(t)
-            near = np.flatnonzero(((p - p[i]) ** 2).sum(axis=1) <= self.comms_range_m ** 2)
+            near = np.flatnonzero(((p - p[i]) ** 2).sum(axis=1) <= rng_m ** 2)
+        cut = self._cut(t)
         rep = (t + self.latency_s, x, y, heading)
         for j in near:
-            if j == i or not self.alive[j]:
+            if j == i or not self.alive[j] or (cut is not None and cut[i, j]):
                 continue
             if self.drop_prob > 0 and self.rng.random() < self.drop_prob:
                 continue

@@ -54,3 +54,8 @@ class Estimator(abc.ABC):
         return np.zeros(m), np.full(m, self.prior_var_ft2)
 
     prior_var_ft2: float = 1.0
+
+    @property
+    def unmeasured_var_ft2(self) -> float:
+        """The variance this estimator reports for a cell no data reaches (its variance scale)."""
+        return float(self.prior_var_ft2)

@@ -30,10 +30,38 @@ floating point (30x slower); the change is below 1e-150 per entry. Memory ``8 m^
 Recomputation: :meth:`estimate` updates only when soundings arrived since the last call (otherwise
 it returns the cached posterior).
 
-Arguments: ``ks`` (m^-2, default 0.005) or ``length_m``, ``noise_var`` (0.1), ``fold_cols`` (64),
-``max_cells`` (6000).
+Arguments: ``ks`` (m^-2; default the authors' 0.005 m^-2 scaled to the grid, below) or ``length_m``, ``noise_var`` (0.1, or ``"sonar"``: the
+sonar's noise variance, 1 ft^2 by default), ``signal_var_ft2`` (1.0), ``prior_mean_ft`` (0.0, or
+``"data"``: the mean of every reading so far), ``calibrated`` (False), ``fold_cols`` (64),
+``max_cells`` (6000). The defaults are the authors' settings.
+
+Kernel on other grids (``ks=None``, default): ``0.005 (20 / cell_size_m)^2`` m^-2, the authors' kernel
+in cells (``ks h^2 = 2``: a neighbour's correlation is 0.135 on every grid; exactly 0.005 on their 20 m
+cells). Their kernel in metres (``ks=0.005``) on 5 m cells correlates neighbours at 0.88: the posterior
+carries deep readings into shallow cells a few metres away, whether or not they were sounded (on
+``random:1000``, 5 m cells, sounded cells of 18.9 ft came out at 20.1 ft, and PBACS and pursuit
+declared false channels under every channel test and fusion tried), and MDKC's kernel correlation is
+then numerically singular (the nugget rule of :mod:`~channel_env.onboard.fusion.mdkc`). Scaled, both
+found valid channels there (pursuit 286 s, PBACS 486 s) and the fusion needs no nugget. Give ``ks`` or
+``length_m`` for a kernel in metres (a seabed's known correlation length).
+
+Calibration (``calibrated=True``): ``noise_var="sonar"`` and ``signal_var_ft2=25``
+(``((26 - 6)/4)^2``: a quarter of the paper fields' documented depth range as one standard deviation;
+set ``signal_var_ft2`` for your water), keeping the zero prior mean (an unmeasured cell is never
+"deep"). With the authors' noise 0.1 ft^2 (the sonar's is 1 ft^2) and signal variance 1 ft^2 (depths
+span 20 ft) the posterior is over-confident: after a lawnmower pass of ``paper-1`` 44 % of cells hold
+their truth within 2 sigma, 95 % calibrated (``benchmarks/bench_estimation.py --quick``).
+``prior_mean_ft="data"`` (the mean of the readings so far) is exact too (the posterior is linear in
+the prior mean: ``mean = mean_0 + m0 (1 - h)``, ``h`` the posterior of all-ones data, updated with the
+same gains), but unsafe with the mean-only channel test: unmeasured cells sit at the data's mean
+depth, and a lone vehicle whose first soundings are deep declares a channel through cells it never
+measured (measured: 15 of 50 one-vehicle PBACS missions ended with a false channel,
+``docs/results/paper-exact_gp-dataprior-pbacs/``); it is not part of ``calibrated``.
 
 Version history
+* v3: the default ``ks`` is the authors' kernel scaled to the grid (:func:`grid_relative_ks`; unchanged
+  on 20 m cells).
+* v2: ``noise_var="sonar"``, ``signal_var_ft2``, ``prior_mean_ft`` (number or ``"data"``), ``calibrated``.
 * v1: incremental exact Kalman updates of the lattice posterior (was: one dense solve per estimate).
 * v0: first release.
 """
@@ -46,6 +74,18 @@ import scipy.linalg as sla
 from channel_env.onboard.estimators.base import Estimator
 
 _TINY = 1e-150      # below this a value is set to 0: keeps products out of (very slow) subnormals
+#: ``calibrated=True``'s signal variance: ((26 - 6) / 4)^2 ft^2, the paper fields' documented depth range.
+CALIBRATED_SIGNAL_VAR_FT2 = 25.0
+
+
+#: The authors' kernel, ``ks`` in m^-2, on their 20 m cells: ``ks h^2 = 2``, neighbour correlation exp(-2).
+AUTHORS_KS, AUTHORS_CELL_M = 0.005, 20.0
+
+
+def grid_relative_ks(cell_size_m: float) -> float:
+    """The default ``ks``: the authors' kernel measured in cells, ``0.005 (20 / cell_size_m)^2`` m^-2
+    (0.005 on 20 m cells, 0.08 on 5 m cells)."""
+    return AUTHORS_KS * (AUTHORS_CELL_M / float(cell_size_m)) ** 2
 
 
 def kernel_matrix(xy: np.ndarray, ks: float) -> np.ndarray:
@@ -78,14 +118,34 @@ class ExactGP(Estimator):
     prior_var_ft2 = 1.0
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
-                 length_m: float | None = None, noise_var: float = 0.1, fold_cols: int = 64,
-                 max_cells: int = 6000, **options):
+                 length_m: float | None = None, noise_var: float | str = 0.1, fold_cols: int = 64,
+                 max_cells: int = 6000, signal_var_ft2: float = 1.0, prior_mean_ft: float | str = 0.0,
+                 calibrated: bool = False, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
+        if not isinstance(calibrated, bool):
+            raise ValueError(f"calibrated must be True or False, got {calibrated!r}")
+        if calibrated:
+            noise_var = "sonar"
+            signal_var_ft2 = CALIBRATED_SIGNAL_VAR_FT2 if signal_var_ft2 == 1.0 else signal_var_ft2
+        self.calibrated = calibrated
+        if noise_var == "sonar":
+            noise_var = self.noise_var_ft2
+        elif isinstance(noise_var, str) or isinstance(noise_var, bool):
+            raise ValueError(f"noise_var must be a number of ft^2 or 'sonar', got {noise_var!r}")
+        if isinstance(signal_var_ft2, bool) or not (isinstance(signal_var_ft2, (int, float)) and
+                                                    np.isfinite(signal_var_ft2) and signal_var_ft2 > 0):
+            raise ValueError(f"signal_var_ft2 must be a number > 0, got {signal_var_ft2!r}")
+        if prior_mean_ft != "data" and (isinstance(prior_mean_ft, (bool, str)) or
+                                        not (isinstance(prior_mean_ft, (int, float)) and np.isfinite(prior_mean_ft))):
+            raise ValueError(f"prior_mean_ft must be a number of feet or 'data', got {prior_mean_ft!r}")
+        self.signal_var_ft2 = float(signal_var_ft2)
+        self.prior_var_ft2 = self.signal_var_ft2
+        self.prior_mean_ft = prior_mean_ft if prior_mean_ft == "data" else float(prior_mean_ft)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")
         if length_m is not None:
             ks = 1.0 / (2.0 * float(length_m) ** 2)
-        self.ks = 0.005 if ks is None else float(ks)
+        self.ks = grid_relative_ks(geometry.cell_size_m) if ks is None else float(ks)
         if not self.ks > 0 or not noise_var > 0:
             raise ValueError("ks and noise_var must be > 0")
         m = geometry.n_cells
@@ -103,8 +163,9 @@ class ExactGP(Estimator):
         self._sigma0 = None                      # lazily: kernel matrix, then folded posterior cov
         self._U = None
         self._k = 0
-        self._mean = np.zeros(m)
-        self._var = np.ones(m)
+        self._mean = np.zeros(m)                 # posterior mean for a zero prior mean
+        self._ones = np.zeros(m)                 # the same posterior for data all 1 (prior-mean weight)
+        self._var = np.full(m, self.signal_var_ft2)
         self.n_updates = 0
 
     def add(self, t, xy, depth_ft) -> None:
@@ -138,7 +199,20 @@ class ExactGP(Estimator):
             self._update()
         if not self.count.any():
             return None
-        return self._mean.copy(), self._var.copy()
+        return self.posterior_mean(), self._var.copy()
+
+    def current_prior_mean(self) -> float:
+        """The prior mean in use: ``prior_mean_ft``, or with ``"data"`` the mean of every reading so far."""
+        if self.prior_mean_ft != "data":
+            return self.prior_mean_ft
+        n = self.count.sum()
+        return float(self.total.sum() / n) if n else 0.0
+
+    def posterior_mean(self) -> np.ndarray:
+        """Posterior mean at every cell: ``m0 + k^T (K + R)^-1 (y - m0) = mean_0 + m0 (1 - h)``, with
+        ``mean_0`` the posterior for a zero prior mean and ``h`` that for data all ones (both exact)."""
+        m0 = self.current_prior_mean()
+        return self._mean + m0 * (1.0 - self._ones) if m0 else self._mean.copy()
 
     # ------------------------------------------------------------------ the Kalman update
     def _update(self) -> None:
@@ -149,6 +223,8 @@ class ExactGP(Estimator):
         m = self.geometry.n_cells
         if self._sigma0 is None:
             self._sigma0 = lattice_kernel(self.geometry, self.ks)
+            if self.signal_var_ft2 != 1.0:
+                self._sigma0 *= self.signal_var_ft2
             self._U = np.empty((m, self.fold_cols))
         y = self._ps[S] / self._pn[S]
         R = self.noise_var / self._pn[S]
@@ -163,8 +239,10 @@ class ExactGP(Estimator):
         L = sla.cholesky(A, lower=True, check_finite=False)
         G = sla.solve_triangular(L, sig_s.T, lower=True, check_finite=False).T   # (m, r)
         G[np.abs(G) < _TINY] = 0.0
-        a = sla.solve_triangular(L, y - self._mean[S], lower=True, check_finite=False)
-        self._mean += G @ a
+        a = sla.solve_triangular(L, np.stack([y - self._mean[S], 1.0 - self._ones[S]], axis=1), lower=True,
+                                 check_finite=False)
+        self._mean += G @ a[:, 0]
+        self._ones += G @ a[:, 1]
         self._var -= np.einsum("ij,ij->i", G, G)
         np.maximum(self._var, 1e-12, out=self._var)
         r = S.size
@@ -182,6 +260,6 @@ class ExactGP(Estimator):
         if self._dirty:
             self._update()
         if self._sigma0 is None:
-            return lattice_kernel(self.geometry, self.ks)
+            return self.signal_var_ft2 * lattice_kernel(self.geometry, self.ks)
         k = self._k
         return self._sigma0 - self._U[:, :k] @ self._U[:, :k].T

@@ -6,14 +6,18 @@ diagonal, prior mean zero and not subtracted (an unmeasured cell regresses to 0 
 Bagging: with ``N`` eligible samples, ``N <= 5``: no estimate (None); ``N <= 20``: one subset of all
 ``N``; otherwise ``K = 25`` subsets of ``Ns = min(N, floor(5 N^(1 / ln ln N)))`` samples, each drawn
 uniformly without replacement (``self.rng``). Thinning, exactly: when subsets are drawn, of the
-samples within 5 m of a frozen cell's centre only the earliest is eligible. Per subset one Cholesky,
+samples within ``thin_radius_m`` (half a cell) of a frozen cell's centre only the earliest is eligible. Per subset one Cholesky,
 then mean and variance at every non-frozen cell centre, combined over the subsets (``combine``). A
 cell whose combined variance is <= ``freeze_var`` (0.015) is frozen: kept, never recomputed.
 
 Options (keyword arguments)
 * ``ks`` (m^-2, default 0.005, the implementation's), or ``length_m`` (the paper's l = 28.8 ft =
   8.78 m gives ks = 1/(2 l^2)); ``noise_var`` (0.1); ``n_subsets`` (25); ``freeze_var`` (0.015);
-  ``thin_radius_m`` (5).
+  ``thin_radius_m`` (None = half a cell: the field code's 5 m on its 10 m cells, 79 % of a cell's
+  area; 10 m on the paper maps' 20 m cells. ``thin_radius_m=5`` is the literal 5 m, which covers only
+  20 % of a 20 m cell and, with the mean-of-means combination, finds no channel there:
+  ``docs/estimators.md``); ``schedule``
+  (``"round"`` | ``"field"``), ``subset_period_s`` (1), ``min_subset_fraction`` (0).
 * ``solver``: ``"banded"`` (default) or ``"dense"`` (the exact dense posterior per subset, no
   truncation: reference and fallback). ``eps`` (1e-12): the banded path's truncation.
 * ``combine``: ``"mean"`` (default, the authors': mean of the subset means, ``(1/K^2) sum`` of the
@@ -43,11 +47,25 @@ the same (``mean``). Measured against the dense path: max |d mean| 6e-12 ft, max
 random clustered clouds; the tests assert <= 1e-6 ft and <= 1e-9 (paper maps) and <= 1e-8 / 1e-9
 (random clouds). ``eps`` is also the speed knob: 1e-9 is ~10 % faster (error ~1e-8 ft).
 
-Schedule (simulated time): one full estimate (all ``K`` subsets) each time :meth:`estimate` is called;
-MDKC calls it once per consensus round (every 40 s). The field ran about one subset per second (a
-full estimate every ~25 s); one per round is the same data at a slightly lower refresh rate.
+Schedule (simulated time), ``schedule``:
+
+* ``"round"`` (default): one full estimate (all ``K`` subsets) each time :meth:`estimate` is called;
+  MDKC calls it once per consensus round (every 40 s).
+* ``"field"``: the field code's schedule: one subset every ``subset_period_s`` (1 s), drawn from the
+  samples taken by then (and eligible under the freezing at that time); every ``n_subsets`` subsets
+  are combined into a new estimate (every ~25 s), which is what :meth:`estimate` returns until the
+  next. Each subset therefore sees a different, older slice of the data, and cells freeze about
+  1.6 times as often. Costs ~1.6x the round schedule.
+
+Subset size: ``Ns = min(N, max(floor(5 N^(1/ln ln N)), ceil(min_subset_fraction * N)))``; the default
+``min_subset_fraction = 0`` is the paper's rule, whose fraction falls from 60 % at N = 200 to 3 % at
+N = 10,000 (late cells then see about one sample per subset or none).
 
 Version history
+* v3: thinning radius half a cell by default (was 5 m: the field code's value on its 10 m cells, which
+  on 20 m cells leaves so many samples eligible that late cells freeze shrunk toward the zero prior);
+  ``schedule="field"``, ``subset_period_s``, ``min_subset_fraction``; cells on grids finer than the
+  kernel's reach (1 m) no longer crash the reach computation.
 * v2: banded solver v1 (``_fast_gpr_banded``: grid frame, chunked selected inverse, separable cell
   kernels): late paper-1 estimate 148 -> 40 ms, same results to rounding.
 * v1: ``solver`` (banded default, dense kept), ``eps``, ``combine`` (``mean`` | ``bcm`` | ``rbcm``);
@@ -68,6 +86,9 @@ from channel_env.onboard.estimators.base import Estimator
 PAPER_LENGTH_M = 28.8 * 0.3048
 SOLVERS = ("banded", "dense")
 COMBINES = ("mean", "bcm", "rbcm")
+SCHEDULES = ("round", "field")
+#: Default thinning radius in cells: the field code's 5 m on its 10 m cells (``thin_radius_m=None``).
+THIN_RADIUS_CELLS = 0.5
 TINY_VAR = 1e-9
 
 
@@ -86,8 +107,9 @@ class FastGPR(Estimator):
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
                  length_m: float | None = None, noise_var: float = 0.1, n_subsets: int = 25,
-                 freeze_var: float = 0.015, thin_radius_m: float = 5.0, solver: str = "banded",
-                 combine: str = "mean", eps: float = 1e-12, **options):
+                 freeze_var: float = 0.015, thin_radius_m: float | None = None, solver: str = "banded",
+                 combine: str = "mean", eps: float = 1e-12, schedule: str = "round",
+                 subset_period_s: float = 1.0, min_subset_fraction: float = 0.0, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")
@@ -101,7 +123,6 @@ class FastGPR(Estimator):
         self.noise_var = float(noise_var)
         self.n_subsets = int(n_subsets)
         self.freeze_var = float(freeze_var)
-        self.thin_radius_m = float(thin_radius_m)
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         if combine not in COMBINES:
@@ -109,6 +130,23 @@ class FastGPR(Estimator):
         if not 0 < eps < 1e-6:
             raise ValueError(f"eps must be in (0, 1e-6), got {eps}")
         self.solver, self.combine, self.eps = solver, combine, float(eps)
+        if schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
+        if not (isinstance(subset_period_s, (int, float)) and math.isfinite(subset_period_s) and subset_period_s > 0):
+            raise ValueError(f"subset_period_s must be a positive number of seconds, got {subset_period_s!r}")
+        if not (isinstance(min_subset_fraction, (int, float)) and 0.0 <= min_subset_fraction <= 1.0):
+            raise ValueError(f"min_subset_fraction must be in [0, 1], got {min_subset_fraction!r}")
+        if thin_radius_m is None:
+            thin_radius_m = THIN_RADIUS_CELLS * float(geometry.cell_size_m)
+        if isinstance(thin_radius_m, bool) or not (isinstance(thin_radius_m, (int, float)) and
+                                                   math.isfinite(thin_radius_m) and thin_radius_m >= 0):
+            raise ValueError(f"thin_radius_m must be a number of metres >= 0 or None, got {thin_radius_m!r}")
+        self.thin_radius_m = float(thin_radius_m)
+        self.schedule, self.subset_period_s = schedule, float(subset_period_s)
+        self.min_subset_fraction = float(min_subset_fraction)
+        self._next_subset_t = self.subset_period_s     # field schedule: time of the next subset
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self._have_estimate = False
         self.reach_m = math.sqrt(-math.log(self.eps) / self.ks)
         self._frame = GridFrame(geometry)
         m = geometry.n_cells
@@ -156,23 +194,31 @@ class FastGPR(Estimator):
     def n_samples(self) -> int:
         return self._n
 
-    def eligible(self) -> np.ndarray:
-        """Indices of the samples eligible now (thinning around frozen cells: earliest only)."""
+    def eligible(self, upto_t: float | None = None) -> np.ndarray:
+        """Indices of the samples eligible now (thinning around frozen cells: earliest only); with
+        ``upto_t``, among the samples taken by then."""
         n = self._n
+        taken = np.ones(n, dtype=bool) if upto_t is None else self._t[:n] <= upto_t + 1e-9
         cell = self._cell[:n]
-        thin = cell >= 0
+        thin = taken & (cell >= 0)
         thin[thin] = self.frozen[cell[thin]]
         if not thin.any():
-            return np.arange(n)
+            return np.flatnonzero(taken)
         idx = np.flatnonzero(thin)
         order = idx[np.lexsort((idx, self._t[idx]))]          # by time, then arrival
         _, first = np.unique(cell[order], return_index=True)
-        keep = ~thin
+        keep = taken & ~thin
         keep[order[first]] = True
         return np.flatnonzero(keep)
 
     # ------------------------------------------------------------------ estimate
+    def subset_size(self, n: int) -> int:
+        """Samples per subset for ``n`` eligible: the paper's rule, raised to ``min_subset_fraction * n``."""
+        return min(n, max(subset_size(n), math.ceil(self.min_subset_fraction * n)))
+
     def estimate(self, t):
+        if self.schedule == "field":
+            return self._estimate_field(float(t))
         el = self.eligible()
         N = len(el)
         if N <= 5:
@@ -181,31 +227,81 @@ class FastGPR(Estimator):
             K, ns = 1, N
             subsets = el[None, :]
         else:
-            K, ns = self.n_subsets, subset_size(N)
+            K, ns = self.n_subsets, self.subset_size(N)
             subsets = np.stack([self.rng.choice(el, size=ns, replace=False) for _ in range(K)])
         cells = self._cells_to_compute(el)
-        mk = np.zeros((K, len(cells)))
-        vk = np.ones((K, len(cells)))
-        if len(cells):
-            X = self._xy[subsets]                                        # (K, ns, 2)
-            y = self._d[subsets]                                         # (K, ns)
-            cxy = self.geometry.centers_xy[cells]
-            if self.solver == "dense":
-                mk, vk = _dense_predictions(X, y, cxy, self.ks, self.noise_var)
-            else:
-                f = self._frame
-                mk, vk = subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
-                                            f.pos_v, self.ks, self.noise_var, self.eps)
+        mk, vk = self._predict(subsets, cells)
+        self._publish(*self._combine_at(mk, vk, cells, K), N=N, K=K, ns=ns, cells=len(cells))
+        return self._mean.copy(), self._var.copy()
+
+    def _estimate_field(self, t: float):
+        """The field's schedule: one subset every ``subset_period_s`` from the samples taken by then;
+        every ``n_subsets`` subsets (or one, while ``N <= 20``) combine into a new estimate."""
+        while self._next_subset_t <= t + 1e-9:
+            ts = self._next_subset_t
+            self._next_subset_t += self.subset_period_s
+            el = self.eligible(upto_t=ts)
+            N = len(el)
+            if N <= 5:
+                continue
+            cells = self._cells_to_compute(el)
+            if N <= 20:
+                mk, vk = self._predict(el[None, :], cells)
+                self._pending.clear()
+                self._publish(*self._combine_at(mk, vk, cells, 1), N=N, K=1, ns=N, cells=len(cells))
+                continue
+            ns = self.subset_size(N)
+            sub = self.rng.choice(el, size=ns, replace=False)[None, :]
+            mk, vk = self._predict(sub, cells)
+            m = self.geometry.n_cells
+            full_m, full_v = np.zeros(m), np.ones(m)
+            full_m[cells], full_v[cells] = mk[0], vk[0]
+            self._pending.append((full_m, full_v))
+            if len(self._pending) >= self.n_subsets:
+                live = np.flatnonzero(~self.frozen)
+                mk = np.stack([p[0][live] for p in self._pending])
+                vk = np.stack([p[1][live] for p in self._pending])
+                K = len(self._pending)
+                self._pending.clear()
+                self._publish(*self._combine_at(mk, vk, live, K), N=N, K=K, ns=ns, cells=len(live))
+        if not self._have_estimate:
+            return None
+        return self._mean.copy(), self._var.copy()
+
+    def _predict(self, subsets: np.ndarray, cells: np.ndarray):
+        """Per-subset ``(mean, var)`` at ``cells``, each ``(K, len(cells))``."""
+        K = len(subsets)
+        if not len(cells):
+            return np.zeros((K, 0)), np.ones((K, 0))
+        X = self._xy[subsets]                                        # (K, ns, 2)
+        y = self._d[subsets]                                         # (K, ns)
+        if self.solver == "dense":
+            return _dense_predictions(X, y, self.geometry.centers_xy[cells], self.ks, self.noise_var)
+        f = self._frame
+        return subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
+                                  f.pos_v, self.ks, self.noise_var, self.eps)
+
+    def _combine_at(self, mk, vk, cells, K):
         mean = np.zeros(self.geometry.n_cells)
         var = np.full(self.geometry.n_cells, self._uncomputed_var(K))
         mean[cells], var[cells] = self._combine(mk, vk)
+        return mean, var
+
+    def _publish(self, mean, var, **info):
+        """Keep frozen cells, freeze the newly confident ones, store the estimate."""
         mean[self.frozen] = self._mean[self.frozen]
         var[self.frozen] = self._var[self.frozen]
         newly = ~self.frozen & (var <= self.freeze_var)
         self.frozen |= newly
         self._mean, self._var = mean, var
-        self.last_info = {"N": N, "K": K, "Ns": ns, "cells": len(cells), "newly_frozen": int(newly.sum())}
-        return mean.copy(), var.copy()
+        self._have_estimate = True
+        self.last_info = {"N": info["N"], "K": info["K"], "Ns": info["ns"], "cells": info["cells"],
+                          "newly_frozen": int(newly.sum())}
+
+    @property
+    def unmeasured_var_ft2(self) -> float:
+        """An unmeasured cell's combined variance with every subset: ``1/K`` for ``combine="mean"``."""
+        return float(self._uncomputed_var(self.n_subsets))
 
     def _uncomputed_var(self, K: int) -> float:
         """Combined variance of a cell no subset reaches (every subset: mean 0, variance 1)."""
@@ -237,8 +333,8 @@ class FastGPR(Estimator):
         h2 = hit.reshape(g.shape)
         grown = np.zeros_like(h2)
         rows, cols = g.shape
-        for dr in range(-r, r + 1):
-            for dc in range(-r, r + 1):
+        for dr in range(-min(r, rows - 1), min(r, rows - 1) + 1):        # offsets beyond the map reach nothing
+            for dc in range(-min(r, cols - 1), min(r, cols - 1) + 1):
                 if (max(abs(dr) - 1, 0) ** 2 + max(abs(dc) - 1, 0) ** 2) * g.cell_size_m ** 2 > self.reach_m ** 2:
                     continue
                 src = h2[max(0, -dr):rows - max(0, dr), max(0, -dc):cols - max(0, dc)]

@@ -1,13 +1,18 @@
 """The map-fusion interface: a vehicle's local estimates plus radio traffic -> map epochs.
 
 A fusion belongs to one vehicle and owns the map that vehicle acts on (``mean``, ``var``: flat
-arrays over all cells). The simulator (or the bridge) calls, at each time ``t`` the fusion asked for
+arrays over all cells). The simulator (or any other host) calls, at each time ``t`` the fusion asked for
 through :meth:`next_event_time`, first :meth:`send_phase` on every vehicle, then
 :meth:`receive_phase` on every vehicle; ``receive_phase`` returns True when it published a new map
 epoch (the belief version advances and the channel test runs). With zero latency this ordering makes
 a message sent at ``t`` available to every receiver at ``t``.
 
+``sounded`` (bool per cell): the cells this vehicle knows to hold at least one accepted sounding, its
+own (:meth:`mark_sounded`, called by the autonomy) or a teammate's as its messages tell (each fusion
+says how); the channel test's ``channel_sounded`` rule and the policies read it.
+
 Version history
+* v1: ``sounded`` and :meth:`mark_sounded`.
 * v0: first release.
 """
 
@@ -36,6 +41,11 @@ class Fusion(abc.ABC):
         self.mean = mean
         self.var = var
         self.stats = {"epochs": 0, "messages_used": 0}
+        self.sounded = np.zeros(geometry.n_cells, dtype=bool)
+
+    def mark_sounded(self, cells: np.ndarray) -> None:
+        """These flat cells hold accepted soundings (own, or a teammate's)."""
+        self.sounded[np.asarray(cells, dtype=np.int64)] = True
 
     def on_own_soundings(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray,
                          cells: np.ndarray | None = None) -> None:

@@ -15,7 +15,10 @@ the receiver uses the sender's cell, so a reading on a cell boundary counts in t
 Arguments: ``share_period_s`` (float > 0, default ``map_period_s``), ``map_period_s`` (float > 0,
 default 40).
 
+A received sounding's cell counts as sounded (``sounded``, :mod:`~channel_env.onboard.fusion.base`).
+
 Version history
+* v1: received soundings mark their cells ``sounded``.
 * v0: first release.
 """
 
@@ -117,4 +120,5 @@ class ShareSoundings(Fusion):
                 self.estimator.add(t[new].astype(float), np.stack([x[new], y[new]], 1).astype(float),
                                    d[new].astype(float))
             self.stats["soundings_received"] += int(new.sum())
+            self.mark_sounded(cell[new])
         self.stats["messages_used"] += 1

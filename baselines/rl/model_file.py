@@ -1,0 +1,168 @@
+"""The model file of ``channel-train``: the Stable-Baselines3 zip plus ``channel_env.json`` inside it.
+
+``channel_env.json`` records what the model was trained with and is read without torch:
+
+| key | meaning |
+|---|---|
+| ``format`` | ``1`` |
+| ``algorithm`` | ``"ppo"`` or ``"maskable_ppo"`` |
+| ``env_config`` | the env config of training (:func:`channel_env.config.make_config`), less :data:`PER_RUN_KEYS` |
+| ``observation_size`` | length of ``obs["observation"]`` |
+| ``train`` | the training run: command, seed, vehicles, maps, timesteps done, versions |
+
+:func:`env_options_for` gives the env options a benchmark must run a model with: the recorded
+config where the user said nothing, and a :class:`ConfigMismatch` naming every key where the user's
+``--env`` (or another model) contradicts it. Keys that never change what a vehicle observes or how
+the mission runs (:data:`PER_RUN_KEYS`) are not compared.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+
+META_NAME = "channel_env.json"
+FORMAT = 1
+KINDS = ("ppo", "maskable_ppo")
+#: Config keys set per run (map, team size) or only for rendering / error handling: not compared.
+PER_RUN_KEYS = ("scenario", "n_vehicles", "render_vehicle", "illegal_action")
+
+
+class ConfigMismatch(ValueError):
+    """A model would run under an env config other than the one it was trained with."""
+
+
+#: Config keys renamed since a model could have been saved: old name -> new name (applied on read).
+RENAMED_KEYS = {"summary": "summary_cells"}
+#: Config keys added since a model could have been saved, with the value a model saved before them was
+#: trained under (filled in on read when missing): the fault keys (issue 13) at their defaults, which
+#: are the behaviour before they existed (no faults); ``outlier_gate_k`` at its default 5.0: the gate
+#: it enables changed no result on outlier-free missions (docs/faults.md), so an older model runs
+#: under the default config as before; ``channel_test`` / ``channel_confidence`` at their defaults, the
+#: paper's mean-only test, the only one before they existed; ``channel_sounded`` at its default True: on
+#: cells of 20 m and more (the shipped model's ``--min-cell-m 20``) an unsounded cell's GP mean stays far
+#: below any threshold, so the rule changed no result there (the 16 quick-protocol missions are identical).
+ADDED_KEYS = {"sonar_outlier_ft": None, "sonar_bias_ft": {}, "nav_jitter_std_m": 0.0, "outlier_gate_k": 5.0,
+              "comms_range_schedule": None, "link_blackouts": [], "vehicle_failures": {},
+              "failure_rate_per_h": 0.0, "channel_test": "mean", "channel_confidence": 0.95,
+              "channel_sounded": True}
+
+
+def recorded_config(config) -> dict:
+    """``config`` (a dict or the env's read-only ``EnvConfig``) less :data:`PER_RUN_KEYS`, as JSON values."""
+    if hasattr(config, "to_dict"):
+        config = config.to_dict()
+    return json.loads(json.dumps({k: v for k, v in config.items() if k not in PER_RUN_KEYS}))
+
+
+def write_meta(path, meta: dict) -> None:
+    """Add (or replace) ``channel_env.json`` in the saved SB3 zip at ``path``."""
+    path = os.fspath(path)
+    with zipfile.ZipFile(path) as z:
+        items = [(i, z.read(i.filename)) for i in z.infolist() if i.filename != META_NAME]
+    tmp = path + ".tmp"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in items:
+            z.writestr(info, data)
+        z.writestr(META_NAME, json.dumps({"format": FORMAT, **meta}, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def read_meta(path) -> dict:
+    """The ``channel_env.json`` of a model file; ``ValueError`` naming the problem otherwise."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"model file {path!r} does not exist")
+    try:
+        with zipfile.ZipFile(path) as z:
+            if META_NAME not in z.namelist():
+                raise ValueError(f"{path!r} has no {META_NAME}: not a channel-train model (train one with "
+                                 "channel-train, or add the env config with baselines.rl.model_file.write_meta)")
+            meta = json.loads(z.read(META_NAME))
+    except zipfile.BadZipFile:
+        raise ValueError(f"{path!r} is not a model zip file") from None
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{path!r}: {META_NAME} format {meta.get('format')!r}, this version reads {FORMAT}")
+    cfg = meta.get("env_config", {})
+    for old, new in RENAMED_KEYS.items():
+        if old in cfg and new not in cfg:
+            cfg[new] = cfg.pop(old)
+    if cfg:
+        for k, v in ADDED_KEYS.items():
+            cfg.setdefault(k, v)
+    return meta
+
+
+def parse_spec(spec: str) -> tuple[str, str]:
+    """``"ppo:PATH"`` -> ``("ppo", PATH)``; ``ValueError`` for another kind or no path."""
+    kind, sep, path = str(spec).partition(":")
+    if not sep or not path:
+        raise ValueError(f"learned policy {spec!r} must be KIND:PATH with KIND one of {list(KINDS)}")
+    if kind not in KINDS:
+        raise ValueError(f"learned policy {spec!r}: unknown kind {kind!r}; choose one of {list(KINDS)}")
+    return kind, path
+
+
+def check_kind(spec: str) -> dict:
+    """Parse ``spec``, read its model's metadata and check the kind matches the algorithm trained."""
+    kind, path = parse_spec(spec)
+    meta = read_meta(path)
+    if meta.get("algorithm") != kind:
+        raise ValueError(f"{spec!r}: the model was trained with {meta.get('algorithm')!r}; "
+                         f"use {meta.get('algorithm')}:{path}")
+    return meta
+
+
+def mismatches(trained: dict, config: dict) -> list[str]:
+    """``"key: trained V, here W"`` for every compared key where ``config`` differs from ``trained``.
+
+    A key the model's record lacks (added to the env after it was trained, e.g. ``move_model``) counts as
+    its default: the env's defaults keep the behaviour the model was trained with."""
+    from channel_env.config import default_config
+
+    here = recorded_config(config)
+    defaults = recorded_config(default_config())
+    out = []
+    for k in sorted(set(trained) | set(here)):
+        if k in PER_RUN_KEYS:
+            continue
+        if k not in trained and k in defaults and here.get(k) == defaults[k]:
+            continue
+        if trained.get(k) != here.get(k):
+            out.append(f"{k}: trained {trained.get(k)!r}, here {here.get(k)!r}")
+    return out
+
+
+def env_options_for(metas: dict, explicit: dict, base: dict | None = None) -> dict:
+    """Env options for running the models ``metas`` (``{spec: meta}``) with the user's ``explicit`` options.
+
+    Returns ``base`` (the protocol's options) + ``explicit`` + every recorded key that differs from the
+    env's default; raises :class:`ConfigMismatch` when ``explicit`` or two models disagree.
+    """
+    from channel_env.config import default_config, make_config
+
+    defaults = recorded_config(default_config())
+    out = {**(base or {}), **explicit}
+    chosen = recorded_config(make_config(out))
+    owner = {}
+    for spec, meta in metas.items():
+        for k, v in meta["env_config"].items():
+            if k in PER_RUN_KEYS:
+                continue
+            if k in explicit:
+                if recorded_config({k: explicit[k]})[k] != v:
+                    raise ConfigMismatch(f"{spec} was trained with {k}={v!r}, but --env sets {k}={explicit[k]!r}; "
+                                         "a learned policy runs only under its training config")
+                continue
+            if k in owner and owner[k][1] != v:
+                raise ConfigMismatch(f"{owner[k][0]} was trained with {k}={owner[k][1]!r} and {spec} with "
+                                     f"{k}={v!r}; benchmark them in separate runs")
+            owner[k] = (spec, v)
+            if v != defaults.get(k) or chosen.get(k) != v:
+                out[k] = v
+    make_config(out)
+    return out

@@ -1,0 +1,322 @@
+"""The training run behind ``channel-train`` (:func:`train`): PPO / MaskablePPO with parameter sharing.
+
+Every vehicle of every env copy is one sub-environment of a :class:`~baselines.rl.vec_env.ParallelVecEnv`
+(one copy runs in the training process; with ``envs > 1`` each copy runs in its own worker process),
+wrapped in SB3's ``VecMonitor``. The maps come from a :class:`~baselines.rl.map_pool.MapPool`. The
+policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`.
+
+Files in the output folder
+--------------------------
+``model.zip``
+    The model with ``channel_env.json`` (:mod:`baselines.rl.model_file`); written after a warm start
+    and rewritten at every checkpoint, so a run cut off early still leaves the latest usable model.
+``checkpoints/model_<steps>.zip``
+    Every ``checkpoint_every`` agent-steps.
+``eval.csv``
+    Evaluation on the ``eval_maps`` (maps not trained on) at the start, every ``eval_every``
+    agent-steps and at the end: one deterministic episode per map and seed, columns ``timesteps, wall_s, map, seed, mission_time_s, timed_out, found, valid``.
+``train_episodes.csv``
+    Every finished training episode (one row per env copy's mission): ``timesteps, wall_s,
+    mission_time_s, team_return, timed_out, valid``.
+``learning_curve.png``
+    :func:`plot_learning_curve` of the two csv files.
+``bc.json``
+    With a behaviour-cloning warm start (:mod:`baselines.rl.imitation`): the demonstrations and the
+    fit per epoch.
+``tb/``
+    TensorBoard logs (``tensorboard --logdir OUT/tb``), with ``eval/*`` and ``mission/*`` scalars.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from baselines import provenance
+from baselines.rl import require
+
+#: The packages a model file names.
+_RL_PACKAGES = ("channel-env", "numpy", "gymnasium", "pettingzoo", "torch", "stable_baselines3", "sb3_contrib")
+
+HYPERPARAMETERS = {"n_steps": 512, "batch_size": 256, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.995,
+                   "gae_lambda": 0.95, "ent_coef": 0.01, "clip_range": 0.2}
+
+
+def _append_csv(path, row: dict) -> None:
+    new = not os.path.exists(path)
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def _limit_blas_threads() -> None:
+    """One BLAS thread in this process: numpy may be loaded before ``OMP_NUM_THREADS`` could act, and
+    OpenBLAS's spinning threads make a loaded machine many times slower for these small matrices."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return
+    threadpool_limits(1)
+
+
+def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,)) -> list[dict]:
+    """One deterministic episode per map and seed with ``model`` acting for every vehicle."""
+    import channel_env
+    from agents.runner import run_episode
+    from baselines.rl.policy import LearnedPolicy
+
+    rows = []
+    for name in maps:
+        env = channel_env.parallel_env(scenario=name, n_vehicles=n_vehicles, **env_options)
+        try:
+            for s in seeds:
+                r = run_episode(env, LearnedPolicy, seed=int(s), model=model)
+                rows.append({"map": name, "seed": int(s), "mission_time_s": r.mission_time_s,
+                             "timed_out": r.timed_out, "found": r.found, "valid": r.valid})
+        finally:
+            env.close()
+    return rows
+
+
+def plot_learning_curve(out, path=None, title: str = "") -> str:
+    """``learning_curve.png`` from ``eval.csv`` and ``train_episodes.csv`` of the run folder ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = path or os.path.join(out, "learning_curve.png")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    tp = os.path.join(out, "train_episodes.csv")
+    if os.path.exists(tp):
+        with open(tp) as f:
+            rows = list(csv.DictReader(f))
+        if rows:
+            x = np.array([float(r["timesteps"]) for r in rows])
+            y = np.array([float(r["mission_time_s"]) for r in rows])
+            a1.plot(x, y, ".", alpha=0.3, label="episode")
+            k = max(1, min(20, len(y) // 5))
+            if len(y) >= k:
+                a1.plot(x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), "-", label=f"mean of {k}")
+            a1.legend()
+    a1.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
+    ep = os.path.join(out, "eval.csv")
+    if os.path.exists(ep):
+        with open(ep) as f:
+            rows = list(csv.DictReader(f))
+        if rows:
+            steps = sorted({int(r["timesteps"]) for r in rows})
+            mean = [np.mean([float(r["mission_time_s"]) for r in rows if int(r["timesteps"]) == s]) for s in steps]
+            tout = [sum(r["timed_out"] == "True" for r in rows if int(r["timesteps"]) == s) for s in steps]
+            a2.plot(steps, mean, "o-", label="mean mission time")
+            for s, m, t in zip(steps, mean, tout):
+                if t:
+                    a2.annotate(f"{t} t/o", (s, m), fontsize=7)
+            a2.legend()
+    a2.set(xlabel="agent-steps", ylabel="mission time (s)", title="evaluation on held-out maps")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _callback(cfg: dict, out: str, meta: dict, t_start: float):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from baselines.rl.model_file import write_meta
+
+    class Run(BaseCallback):
+        """Checkpoints, evaluation, episode log, progress bar and the wall-clock budget."""
+
+        def _on_training_start(self):
+            self.next_ckpt = cfg["checkpoint_every"]
+            self.next_eval = cfg["eval_every"]
+            self.bar = None
+            if cfg["progress"]:
+                try:
+                    from tqdm import tqdm
+
+                    self.bar = tqdm(total=cfg["timesteps"], unit="step", smoothing=0.05)
+                except ImportError:
+                    self.bar = None
+            self.last_print = 0
+            self.returns = np.zeros(self.training_env.num_envs)
+            self.last_eval = None
+            self.evaluate()
+
+        def save(self):
+            os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
+            path = os.path.join(out, "checkpoints", f"model_{self.num_timesteps}.zip")
+            self.model.save(path)
+            m = dict(meta)
+            m["train"] = {**meta["train"], "timesteps_done": int(self.num_timesteps),
+                          "wall_s": time.time() - t_start}
+            write_meta(path, m)
+            tmp = os.path.join(out, "model.zip.tmp")
+            with open(path, "rb") as src, open(tmp, "wb") as dst:
+                dst.write(src.read())
+            os.replace(tmp, os.path.join(out, "model.zip"))
+
+        def evaluate(self):
+            self.last_eval = self.num_timesteps
+            if not cfg["eval_maps"]:
+                return
+            rows = evaluate(self.model, cfg["eval_maps"], cfg["vehicles"], cfg["env_options"], cfg["eval_seeds"])
+            for r in rows:
+                _append_csv(os.path.join(out, "eval.csv"), {"timesteps": self.num_timesteps,
+                                                            "wall_s": round(time.time() - t_start, 1), **r})
+            times = [r["mission_time_s"] for r in rows]
+            self.logger.record("eval/mission_time_s", float(np.mean(times)))
+            self.logger.record("eval/timeouts", int(sum(r["timed_out"] for r in rows)))
+            self.logger.record("eval/valid", float(np.mean([r["valid"] for r in rows])))
+
+        def _on_step(self) -> bool:
+            rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+            self.returns += rewards
+            venv = self.training_env.unwrapped
+            for j, a in enumerate(venv.offsets):
+                if dones[a]:
+                    info = infos[a]
+                    row = {"timesteps": self.num_timesteps, "wall_s": round(time.time() - t_start, 1),
+                           "mission_time_s": info.get("mission_time_s"), "team_return": float(self.returns[a]),
+                           "timed_out": bool(info.get("TimeLimit.truncated")), "valid": bool(info.get("valid"))}
+                    _append_csv(os.path.join(out, "train_episodes.csv"), row)
+                    self.logger.record_mean("mission/time_s", float(row["mission_time_s"]))
+                    self.logger.record_mean("mission/valid", float(row["valid"]))
+            self.returns[dones] = 0.0
+            if self.bar is not None:
+                self.bar.update(self.num_timesteps - self.bar.n)
+            elif self.num_timesteps - self.last_print >= 10_000:
+                print(f"{self.num_timesteps} agent-steps, {time.time() - t_start:.0f} s", flush=True)
+                self.last_print = self.num_timesteps
+            if self.num_timesteps >= self.next_ckpt:
+                self.save()
+                self.next_ckpt += cfg["checkpoint_every"]
+            if self.num_timesteps >= self.next_eval:
+                self.evaluate()
+                self.next_eval += cfg["eval_every"]
+            if cfg["max_wall_s"] is not None and time.time() - t_start > cfg["max_wall_s"]:
+                print(f"wall-clock budget {cfg['max_wall_s']:.0f} s reached at {self.num_timesteps} agent-steps",
+                      flush=True)
+                return False
+            return True
+
+        def _on_training_end(self):
+            if self.bar is not None:
+                self.bar.close()
+
+    return Run()
+
+
+def make_venv(cfg: dict):
+    """The training ``ParallelVecEnv`` (wrapped in ``VecMonitor``) of a :func:`train` config."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from baselines.rl.map_pool import MapPool
+    from baselines.rl.vec_env import ParallelVecEnv
+
+    fn = functools.partial(MapPool, cfg["maps"], min_cell_m=cfg["min_cell_m"], n_vehicles=cfg["vehicles"],
+                           **cfg["env_options"])
+    venv = ParallelVecEnv([fn] * cfg["envs"], processes=cfg["envs"] > 1)
+    return VecMonitor(venv)
+
+
+def build_model(cfg: dict, venv):
+    """A fresh PPO / MaskablePPO on ``venv`` with :class:`ChannelFeatures` and :data:`HYPERPARAMETERS`."""
+    from baselines.rl.features import ChannelFeatures
+
+    if cfg["algorithm"] == "maskable_ppo":
+        require("sb3_contrib")
+        from sb3_contrib import MaskablePPO as Algo
+    else:
+        from stable_baselines3 import PPO as Algo
+    from channel_env.config import make_config
+
+    env_cfg = make_config(cfg["env_options"])
+    hp = {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})}
+    hp["batch_size"] = min(hp["batch_size"], hp["n_steps"] * venv.num_envs)
+    policy_kwargs = {"features_extractor_class": ChannelFeatures,
+                     "features_extractor_kwargs": {"window": env_cfg["window"], "summary": env_cfg["summary_cells"]},
+                     "net_arch": {"pi": [64], "vf": [64]}}
+    tb = os.path.join(cfg["out"], "tb") if cfg["tensorboard"] else None
+    return Algo("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, seed=cfg["seed"], device="cpu",
+                tensorboard_log=tb, verbose=0, **hp)
+
+
+def train(cfg: dict) -> str:
+    """Run one training; returns the path of ``model.zip``. ``cfg``: see :func:`baselines.train.main`."""
+    require("torch", "stable_baselines3")
+    import torch
+
+    from baselines.rl.model_file import recorded_config, write_meta
+    from channel_env.config import make_config
+
+    torch.set_num_threads(cfg.get("torch_threads", 1))
+    _limit_blas_threads()
+    out = cfg["out"]
+    os.makedirs(out, exist_ok=True)
+    env_cfg = make_config({**cfg["env_options"], "n_vehicles": cfg["vehicles"]})
+    t_start = time.time()
+    venv = make_venv(cfg)
+    try:
+        model = build_model(cfg, venv)
+        meta = {"algorithm": cfg["algorithm"], "env_config": recorded_config(env_cfg),
+                "observation_size": int(venv.observation_space["observation"].shape[0]),
+                "train": {"command": cfg.get("command"), "seed": cfg["seed"], "vehicles": cfg["vehicles"],
+                          "maps": [str(m) for m in cfg["maps"]], "min_cell_m": cfg["min_cell_m"],
+                          "envs": cfg["envs"], "timesteps": cfg["timesteps"], "eval_maps": cfg["eval_maps"],
+                          "hyperparameters": {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})},
+                          "python": sys.version.split()[0], "versions": provenance.versions(_RL_PACKAGES)}}
+        if cfg.get("bc_policy"):
+            from baselines.rl.imitation import collect, pretrain
+
+            t0 = time.time()
+            data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
+                           env_options=cfg["env_options"], episodes=cfg["bc_episodes"], seed=cfg["seed"],
+                           gamma=model.gamma)
+            print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
+                  f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
+            history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
+            meta["train"]["bc"] = {"policy": cfg["bc_policy"], "episodes": data["episodes"],
+                                   "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
+                                   "demo_mean_mission_time_s": data["mean_mission_time_s"],
+                                   "final": history[-1] if history else None, "wall_s": time.time() - t0}
+            with open(os.path.join(out, "bc.json"), "w") as f:
+                json.dump(meta["train"]["bc"] | {"history": history}, f, indent=2)
+            del data
+            # the warm-started model is usable on its own: save it before PPO (a run cut off later keeps it)
+            model.save(os.path.join(out, "model.zip"))
+            write_meta(os.path.join(out, "model.zip"), {**meta, "train": {**meta["train"], "timesteps_done": 0,
+                                                                         "wall_s": time.time() - t_start}})
+        with open(os.path.join(out, "train_config.json"), "w") as f:
+            json.dump({k: v for k, v in cfg.items()}, f, indent=2, default=str)
+        cb = _callback(cfg, out, meta, t_start)
+        try:
+            model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
+        except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
+            print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
+        cb.save()
+        if cb.last_eval != model.num_timesteps:
+            cb.evaluate()  # the curve's last point is the final model
+    finally:
+        venv.close()
+    path = os.path.join(out, "model.zip")
+    m = dict(meta)
+    m["train"] = {**meta["train"], "timesteps_done": int(model.num_timesteps), "wall_s": time.time() - t_start}
+    write_meta(path, m)
+    plot_learning_curve(out, title=f"{cfg['algorithm']}, {cfg['vehicles']} vehicles, seed {cfg['seed']}, "
+                                   f"estimator {env_cfg['estimator']}")
+    return path

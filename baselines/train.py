@@ -1,0 +1,140 @@
+"""The training command line: ``channel-train`` / ``python -m baselines.train`` (``pip install "channel-env[rl]"``).
+
+Examples
+--------
+``python -m baselines.train --algo maskable_ppo --vehicles 3 --timesteps 200000 --out runs/train``
+    MaskablePPO with parameter sharing on the random map generator (a new map every episode).
+``python -m baselines.train --maps random --min-cell-m 20 --max-wall-s 3000 --out runs/ship``
+    Random maps with cells of 20 m or more only (the paper's maps have 20 m cells), stopped
+    cleanly after 50 minutes.
+``python -m baselines.train --algo ppo --maps paper-2 paper-4 --eval-maps paper-1 --timesteps 5000``
+    Plain PPO on a fixed list of maps, evaluated on another.
+``python -m baselines.train --bc-policy pbacs --bc-episodes 40 --learning-rate 1e-4 ...``
+    Warm start: clone PBACS's decisions (each vehicle's own observation -> its move), then PPO.
+``python -m baselines.train --env comms_range_m=500 ...``
+    An env option (as ``channel-bench --env``); the model records it and the benchmark runs the
+    model under it.
+
+The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``train_episodes.csv``,
+``learning_curve.png`` and TensorBoard logs (:mod:`baselines.rl.training`). ``channel-bench
+--policies maskable_ppo:OUT/model.zip`` benchmarks the result.
+
+Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+#: Env workers start with one BLAS thread; this process limits its own at run time
+#: (:func:`baselines.rl.training.train`), since ``import baselines`` has loaded numpy already.
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+DEFAULT_EVAL_MAPS = ("random:100", "random:105", "random:109", "random:141")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="channel-train", description="Train a PPO / MaskablePPO policy shared by "
+                                "every vehicle of channel_search_v0 (Stable-Baselines3).")
+    p.add_argument("--algo", choices=("ppo", "maskable_ppo"), default="maskable_ppo",
+                   help="maskable_ppo (sb3-contrib; never samples a masked move; default) or ppo")
+    p.add_argument("--vehicles", type=int, default=3, help="vehicles per env copy (default 3)")
+    p.add_argument("--maps", nargs="+", default=["random"], metavar="NAME",
+                   help="training maps: 'random' (a new random map every episode; default) and/or scenario "
+                        "names (paper-2, random:7, ...), one drawn per episode")
+    p.add_argument("--min-cell-m", type=float, default=None, metavar="M",
+                   help="keep only random maps with cells of at least M metres (default: all)")
+    p.add_argument("--eval-maps", nargs="*", default=list(DEFAULT_EVAL_MAPS), metavar="NAME",
+                   help=f"maps for the periodic evaluation, not trained on (default {' '.join(DEFAULT_EVAL_MAPS)}; "
+                        "none: no evaluation)")
+    p.add_argument("--eval-every", type=int, default=20_000, metavar="STEPS", help="agent-steps between evaluations")
+    p.add_argument("--checkpoint-every", type=int, default=10_000, metavar="STEPS",
+                   help="agent-steps between checkpoints (model.zip is rewritten at each)")
+    p.add_argument("--estimator", default=None, help="the env's estimator (default: the env's, exact_gp)")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="an env option (repeatable)")
+    p.add_argument("--timesteps", type=int, default=200_000, help="agent-steps to train (default 200000)")
+    p.add_argument("--max-wall-s", type=float, default=None, metavar="S",
+                   help="stop cleanly after S seconds of wall time (a final model is saved)")
+    p.add_argument("--envs", type=int, default=1,
+                   help="env copies; 1 runs in this process, more run one worker process each (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the model, the maps and the missions (default 0)")
+    p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per sub-environment (default 512)")
+    p.add_argument("--learning-rate", type=float, default=None, help="PPO learning rate (default 3e-4)")
+    p.add_argument("--bc-policy", default=None, metavar="NAME",
+                   help="warm start: clone this scripted policy's decisions (e.g. pbacs) before PPO "
+                        "(baselines.rl.imitation); default none")
+    p.add_argument("--bc-episodes", type=int, default=40, help="missions of --bc-policy recorded (default 40)")
+    p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the behaviour-cloning fit (default 10)")
+    p.add_argument("--out", default=None, help="output folder (default runs/train-YYYYmmdd-HHMMSS)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
+    return p
+
+
+def main(argv=None) -> int:
+    import time
+
+    p = _parser()
+    args = p.parse_args(argv)
+    from baselines.protocol import parse_env_options
+
+    try:
+        env = parse_env_options(args.env)
+        if args.estimator is not None:
+            env = {**env, **parse_env_options([f"estimator={args.estimator}"])}
+    except ValueError as e:
+        p.error(f"--env: {e}")
+    if args.vehicles < 1 or args.vehicles > 16:
+        p.error("--vehicles must be between 1 and 16")
+    for name, v in (("--timesteps", args.timesteps), ("--envs", args.envs), ("--eval-every", args.eval_every),
+                    ("--checkpoint-every", args.checkpoint_every)):
+        if v < 1:
+            p.error(f"{name} must be >= 1")
+    from channel_env.maps import make_scenario
+
+    for name in [*args.maps, *args.eval_maps]:
+        if name.strip() != "random":
+            try:
+                make_scenario(name)
+            except (ValueError, TypeError) as e:
+                p.error(str(e))
+    if args.bc_policy is not None:
+        import agents
+
+        if args.bc_policy not in agents.POLICIES:
+            p.error(f"--bc-policy {args.bc_policy!r} is not one of {sorted(agents.POLICIES)}")
+        if args.bc_episodes < 1 or args.bc_epochs < 1:
+            p.error("--bc-episodes and --bc-epochs must be >= 1")
+    if "random" in args.eval_maps:
+        p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
+    try:
+        from baselines.rl.training import train
+    except ImportError as e:
+        p.error(str(e))
+    cfg = {"algorithm": args.algo, "vehicles": args.vehicles, "maps": args.maps, "min_cell_m": args.min_cell_m,
+           "eval_maps": args.eval_maps, "eval_seeds": [0], "eval_every": args.eval_every,
+           "checkpoint_every": args.checkpoint_every, "env_options": env, "timesteps": args.timesteps,
+           "max_wall_s": args.max_wall_s, "envs": args.envs, "seed": args.seed,
+           "out": args.out or os.path.join("runs", time.strftime("train-%Y%m%d-%H%M%S")),
+           "progress": not args.no_progress, "tensorboard": not args.no_tensorboard,
+           "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate))
+                               if v is not None},
+           "bc_policy": args.bc_policy, "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
+           "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
+    try:
+        path = train(cfg)
+    except ImportError as e:
+        print(f"channel-train: error: {e}", file=sys.stderr)
+        return 2
+    print(f"model: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,153 @@
+"""``channel-bridge``: run, check, simulate or replay a bridge mission.
+
+::
+
+    channel-bridge --mission mission.toml --vehicle abe     # on abe's backseat computer
+    channel-bridge --check mission.toml                     # validate, connect to nothing
+    channel-bridge --simulate mission.toml [--warp 20]      # simulated Herons + bridges, one machine
+    channel-bridge --replay mission.toml LOG... --out f.png # logs -> the env's renderer
+
+Exit status: 0 done (or valid), 2 a bad mission file or argument, 3 the MOOSDB refused the name,
+1 anything else. ``python -m bridge`` is the same program.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="channel-bridge", description="Drive MOOS-IvP vehicles (Heron USVs) with "
+                                "the channel-env onboard autonomy and policies.")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--mission", metavar="TOML", help="run the bridge of --vehicle with this mission file")
+    g.add_argument("--check", metavar="TOML", help="validate a mission file without connecting")
+    g.add_argument("--simulate", metavar="TOML", help="run the whole fleet closed loop against simulated "
+                   "Herons and stand-in MOOSDBs on this machine")
+    g.add_argument("--replay", metavar="TOML", help="replay the LOG files of this mission into the renderer")
+    p.add_argument("--vehicle", help="this vehicle's name (one of fleet.names)")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even when the vehicle's log exists")
+    p.add_argument("--warp", type=float, help="--simulate: MOOSTimeWarp (default: the mission's moos.time_warp)")
+    p.add_argument("--budget", type=float, default=600.0, help="--simulate: wall-clock budget in seconds (600)")
+    p.add_argument("--seed", type=int, help="--simulate: override mission.seed")
+    p.add_argument("--moosdb", metavar="PATH", help="--simulate: run a real MOOSDB binary per vehicle "
+                   "(loopback) instead of the built-in stand-in")
+    p.add_argument("logs", nargs="*", help="--replay: log files (one per vehicle, fleet order)")
+    p.add_argument("--truth", help="--replay: truth bathymetry (scenario or file) for the depth panel")
+    p.add_argument("--out", default="replay.png", help="--replay: image of the last frame (.png) or an "
+                   "animation (.gif, needs pillow)")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def _check(path) -> int:
+    from bridge.mission_file import load_mission
+    from bridge.node_messages import spec_overhead
+    from bridge.policy_loader import check_spec
+
+    m = load_mission(path)
+    check_spec(m.cfg["policy"]["name"])
+    g = m.geometry
+    print(f"mission {m.cfg['mission']['name']!r}: OK")
+    print(f"  datum {m.grid.lat0:.6f}, {m.grid.lon0:.6f}; grid {g.shape[0]} x {g.shape[1]} cells of "
+          f"{g.cell_size_m:g} m, {int(g.navigable.sum())} navigable, rotation {g.rotation_deg:g} deg, "
+          f"threshold {g.threshold_ft:g} ft")
+    print(f"  policy {m.cfg['policy']['name']}, estimator {m.cfg['onboard']['estimator']}, "
+          f"speed {m.cfg['motion']['speed_mps']:g} m/s, lead {m.cfg['motion']['lead_distance_m']:g} m")
+    from channel_env.kinematics import MoveTable, default_start_poses
+
+    moves = MoveTable(g.navigable)
+    for n in m.names:
+        vc = m.vehicle(n)
+        st = vc["start"] or default_start_poses(m.bathymetry.start_cells, moves, len(m.names))[m.index(n)]
+        chunk = m.cfg["comms"]["max_msg_length"] - spec_overhead(n, m.cfg["vars"]["node_message_in"])
+        print(f"  {n}: MOOSDB {vc['host']}:{vc['port']}, start cell {st[:2]} heading {st[2]}, "
+              f"radio chunks of {chunk} characters")
+    return 0
+
+
+def _simulate(a) -> int:
+    from bridge.fleet import run_fleet
+    from bridge.mission_file import load_mission
+
+    m = load_mission(a.simulate)
+    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb)
+    row = r.as_row()
+    print(json.dumps(row, indent=1, default=str))
+    if r.errors:
+        return 1
+    return 0
+
+
+def _replay(a) -> int:
+    from bridge.mission_file import load_mission
+    from bridge.safety import replay
+
+    m = load_mission(a.replay)
+    if len(a.logs) != len(m.names):
+        raise SystemExit(f"--replay needs one log per vehicle ({list(m.names)}), got {len(a.logs)}")
+    truth = None
+    if a.truth:
+        from bridge.fleet import _truth_of
+
+        m.cfg["sim"]["truth"] = a.truth
+        truth = _truth_of(m, None)
+    frames = list(replay(dict(zip(m.names, a.logs)), m.bathymetry, m.geometry.threshold_ft, truth=truth))
+    if a.out.endswith(".gif"):
+        try:
+            from PIL import Image
+        except ImportError:
+            raise SystemExit("a .gif needs pillow: pip install 'channel-env[gif]'") from None
+        ims = [Image.fromarray(f) for _, f in frames]
+        ims[0].save(a.out, save_all=True, append_images=ims[1:], duration=250, loop=0)
+    else:
+        import matplotlib.image
+
+        matplotlib.image.imsave(a.out, frames[-1][1])
+    print(f"{len(frames)} frame(s), mission time {frames[-1][0]:.1f} s -> {a.out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    a = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from bridge.client import MOOSNameTaken
+    from bridge.mission_file import MissionError
+    from bridge.policy_loader import PolicyError
+
+    try:
+        if a.check:
+            return _check(a.check)
+        if a.simulate:
+            return _simulate(a)
+        if a.replay:
+            return _replay(a)
+        if not a.vehicle:
+            print("channel-bridge: --mission needs --vehicle NAME", file=sys.stderr)
+            return 2
+        from bridge.backseat import Backseat
+        from bridge.mission_file import load_mission
+
+        m = load_mission(a.mission)
+        b = Backseat(m, a.vehicle, resume=not a.no_resume)
+        try:
+            reason = b.run()
+        except KeyboardInterrupt:
+            reason = "interrupted"
+        finally:
+            b.close()
+        print(f"{a.vehicle}: {reason}; log {b.log_path}")
+        return 0
+    except (MissionError, PolicyError) as e:
+        print(f"channel-bridge: {e}", file=sys.stderr)
+        return 2
+    except MOOSNameTaken as e:
+        print(f"channel-bridge: {e}", file=sys.stderr)
+        return 3

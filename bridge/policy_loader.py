@@ -1,0 +1,76 @@
+"""The one place a policy spec becomes a :class:`~agents.base.VehiclePolicy` for the bridge.
+
+:func:`load_policy` takes the mission's ``policy.name``: a name from ``agents.POLICIES``
+(``pbacs``, ``ucb``, ``mvi``, ``lawnmower``, ``random``) is built with ``policy.options`` exactly as
+the env's team builds it; ``KIND:PATH`` (a learned model, e.g. ``maskable_ppo:runs/model.zip``) is
+handed to ``baselines.rl.load_vehicle_policy(kind, path, ctx, **options)`` (the RL extra), which
+returns a VehiclePolicy whose ``act(obs, t)`` reads ``obs["observation"]`` (built with the mission's
+``onboard.window`` / ``summary_cells``, which must match the model's training config) and
+``obs["action_mask"]``. A missing model file or a missing RL extra is a clear error.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+
+class PolicyError(ValueError):
+    """A policy spec that cannot be loaded; the message says why."""
+
+
+def split_spec(spec: str) -> tuple[str, str | None]:
+    """``"pbacs"`` -> ("pbacs", None); ``"ppo:models/a.zip"`` -> ("ppo", "models/a.zip")."""
+    if not isinstance(spec, str) or not spec:
+        raise PolicyError(f"policy must be a name or KIND:PATH, got {spec!r}")
+    kind, sep, path = spec.partition(":")
+    if sep and not path:
+        raise PolicyError(f"policy {spec!r}: KIND:PATH needs a path after the colon")
+    return kind, (path if sep else None)
+
+
+def check_spec(spec: str) -> None:
+    """Validate without building (``channel-bridge --check``): a known scripted name, or a learned
+    spec whose model file exists and whose loader is importable."""
+    kind, path = split_spec(spec)
+    if path is None:
+        from agents import POLICIES
+
+        if kind not in POLICIES:
+            raise PolicyError(f"unknown policy {kind!r}; choose one of {sorted(POLICIES)} or KIND:PATH")
+        return
+    import os
+
+    if not os.path.isfile(path):
+        raise PolicyError(f"policy {spec!r}: no model file at {path!r}")
+    _learned_loader(spec)
+
+
+def _learned_loader(spec: str):
+    try:
+        rl = importlib.import_module("baselines.rl")
+    except ImportError:
+        rl = None
+    fn = getattr(rl, "load_vehicle_policy", None)
+    if fn is None:
+        raise PolicyError(f"policy {spec!r}: learned policies need baselines.rl and the RL extra: "
+                          'pip install "channel-env[rl]"')
+    return fn
+
+
+def load_policy(spec: str, ctx, options: dict | None = None):
+    """Build the policy ``spec`` for the vehicle context ``ctx`` (see the module docstring)."""
+    options = dict(options or {})
+    kind, path = split_spec(spec)
+    if path is not None:
+        return _learned_loader(spec)(kind, path, ctx, **options)
+    from agents import POLICIES
+
+    if kind not in POLICIES:
+        raise PolicyError(f"unknown policy {kind!r}; choose one of {sorted(POLICIES)} or KIND:PATH")
+    try:
+        return POLICIES[kind](ctx, **options)
+    except TypeError as e:
+        raise PolicyError(f"policy {kind!r}: bad policy.options ({e})") from None

@@ -1,0 +1,236 @@
+"""Safety and the mission log: waypoint fence, stale-data watch, value checks, log, resume, replay.
+
+* :func:`inside_polygon` - the fence: the bridge never posts a waypoint outside the survey polygon
+  (it holds instead and says so).
+* :class:`Staleness` - navigation or sonar older than the configured age (MOOS seconds) means hold.
+* :func:`finite` - garbled or non-finite values are logged and ignored, never used.
+* :class:`MissionLog` - every sounding, decision, map epoch, hold and channel appended to a JSON
+  Lines file and flushed at once (decisions and epochs also fsync'd), so a crash loses nothing;
+  :func:`read_log` gives what a restarted bridge resumes from (its own soundings, its last target,
+  a found channel).
+* :func:`replay` - logs of a fleet played back as frames of the env's renderer
+  (:class:`channel_env.rendering.Renderer`).
+
+Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mission, seed, t0),
+``s`` (sounding: x, y, depth_ft, conf), ``decide`` (cell, heading, action, target [r, c, h], waypoint
+[x, y]), ``epoch`` (version, mean and var as base64 float32), ``hold`` / ``resume`` (reason),
+``ignored`` (what, why), ``channel`` (cells, by), ``end`` (reason).
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import logging
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("bridge.safety")
+
+
+def inside_polygon(xy, poly) -> np.ndarray:
+    """Even-odd point-in-polygon test; ``xy`` (n, 2) or (2,), ``poly`` (m, 2). Points on an edge count
+    as inside."""
+    p = np.atleast_2d(np.asarray(xy, float))
+    q = np.asarray(poly, float)
+    x, y = p[:, 0:1], p[:, 1:2]
+    x0, y0 = q[:, 0][None, :], q[:, 1][None, :]
+    x1, y1 = np.roll(q[:, 0], -1)[None, :], np.roll(q[:, 1], -1)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = ((y0 > y) != (y1 > y)) & (x < (x1 - x0) * (y - y0) / (y1 - y0) + x0)
+        inside = cross.sum(axis=1) % 2 == 1
+        # On an edge: collinear and within the segment's box.
+        cr = (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0)
+        seg = np.hypot(x1 - x0, y1 - y0)
+        on = (np.abs(cr) <= 1e-9 * np.maximum(seg, 1.0)) & (x >= np.minimum(x0, x1) - 1e-9) & \
+             (x <= np.maximum(x0, x1) + 1e-9) & (y >= np.minimum(y0, y1) - 1e-9) & (y <= np.maximum(y0, y1) + 1e-9)
+    return inside | on.any(axis=1)
+
+
+def finite(*values) -> bool:
+    """True when every value is a finite real number."""
+    try:
+        return all(math.isfinite(float(v)) for v in values)
+    except (TypeError, ValueError):
+        return False
+
+
+class Staleness:
+    """Last-seen MOOS times of the watched inputs; :meth:`stale` names the ones too old."""
+
+    def __init__(self, max_age: dict[str, float]):
+        self.max_age = dict(max_age)
+        self.last = dict.fromkeys(self.max_age, -math.inf)
+
+    def seen(self, what: str, t: float) -> None:
+        if t > self.last[what]:
+            self.last[what] = t
+
+    def stale(self, now: float) -> list[str]:
+        return [f"{w} {'never seen' if self.last[w] == -math.inf else f'{now - self.last[w]:.1f} s old'}"
+                for w, a in self.max_age.items() if now - self.last[w] > a]
+
+
+def _b64(a) -> str:
+    return base64.b64encode(np.asarray(a, "<f4").tobytes()).decode("ascii")
+
+
+def _unb64(s: str, shape) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(s), "<f4").astype(float).reshape(shape)
+
+
+class MissionLog:
+    """Append-only JSON Lines log, flushed on every record (see the module docstring)."""
+
+    SYNC_KINDS = ("decide", "epoch", "hold", "channel", "end", "start")
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "a", encoding="utf-8")
+
+    def write(self, kind: str, t: float, **fields) -> None:
+        rec = {"k": kind, "t": round(float(t), 6), **fields}
+        self._f.write(json.dumps(rec, separators=(",", ":"), allow_nan=False) + "\n")
+        self._f.flush()
+        if kind in self.SYNC_KINDS:
+            os.fsync(self._f.fileno())
+
+    def soundings(self, t, x, y, depth, conf) -> None:
+        for a in zip(np.atleast_1d(t), np.atleast_1d(x), np.atleast_1d(y), np.atleast_1d(depth), np.atleast_1d(conf)):
+            self.write("s", a[0], x=round(float(a[1]), 3), y=round(float(a[2]), 3), d=round(float(a[3]), 4),
+                       c=round(float(a[4]), 2))
+
+    def epoch(self, t, version, mean, var) -> None:
+        self.write("epoch", t, version=int(version), mean=_b64(mean), var=_b64(var))
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+
+def read_log(path) -> dict:
+    """What a log holds: ``records`` (all, in order; a torn last line is skipped), ``soundings``
+    (arrays t, x, y, d, c), ``last_target`` ([r, c, h] or None), ``channel`` (cells or None),
+    ``start`` (the first start record or None), ``t_last``."""
+    recs = []
+    path = Path(path)
+    if path.exists():
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                try:
+                    recs.append(json.loads(line))
+                except json.JSONDecodeError:
+                    log.warning("%s: skipped a torn log line", path)
+    s = [r for r in recs if r["k"] == "s"]
+    snd = {k: np.array([r[k] for r in s], float) for k in ("t", "x", "y", "d", "c")}
+    dec = [r for r in recs if r["k"] == "decide"]
+    ch = [r for r in recs if r["k"] == "channel"]
+    st = [r for r in recs if r["k"] == "start"]
+    return {"records": recs, "soundings": snd, "last_target": dec[-1]["target"] if dec else None,
+            "channel": [tuple(c) for c in ch[-1]["cells"]] if ch else None, "start": st[0] if st else None,
+            "t_last": recs[-1]["t"] if recs else None}
+
+
+# ----------------------------------------------------------------------------- replay
+class _View:
+    def __init__(self, name, shape):
+        self.name, self.mean, self.var = name, np.zeros(shape), np.ones(shape)
+        self.version, self.t_updated = 0, 0.0
+
+
+class _Onboard:
+    estimator = None
+
+    def __init__(self, view):
+        self.view = view
+
+
+class _Medium:
+    def __init__(self, n):
+        self.n = n
+
+    def in_range(self):
+        return np.zeros((self.n, self.n), dtype=bool)
+
+
+class ReplayMission:
+    """What the renderer reads of a mission, rebuilt from logs up to a time."""
+
+    def __init__(self, bathy, names, threshold_ft, truth=None):
+        self.bathy = truth if truth is not None else bathy
+        self.names, self.n = list(names), len(names)
+        self.threshold_ft = float(threshold_ft)
+        self.onboard = [_Onboard(_View(n, bathy.shape)) for n in names]
+        self.h = np.full(self.n, 4, dtype=np.int64)
+        self.track = [[] for _ in names]
+        self.alive = np.ones(self.n, dtype=bool)
+        self.medium = _Medium(self.n)
+        self.channel, self.done, self.truncated, self.t = None, False, False, 0.0
+        self._pos = np.full((self.n, 2), np.nan)
+        self._truth = truth
+        self._centers = bathy.cell_centers_xy
+
+    def positions(self):
+        return self._pos
+
+    def valid(self) -> bool:
+        if self.channel is None:
+            return False
+        return bool(self._truth.is_valid_channel(self.channel, self.threshold_ft)) if self._truth is not None else True
+
+    def apply(self, i: int, rec: dict) -> None:
+        self.t = max(self.t, rec["t"])
+        k = rec["k"]
+        if k == "decide":
+            r, c = rec["cell"]
+            self.track[i].append((r, c))
+            self.h[i] = rec["target"][2]
+            self._pos[i] = self._centers[r * self.bathy.shape[1] + c]
+        elif k == "epoch":
+            v = self.onboard[i].view
+            v.mean, v.var = _unb64(rec["mean"], self.bathy.shape), _unb64(rec["var"], self.bathy.shape)
+            v.version, v.t_updated = rec["version"], rec["t"]
+        elif k == "channel":
+            self.channel = [tuple(c) for c in rec["cells"]]
+            self.done = True
+        elif k == "end" and rec.get("reason") == "max_time":
+            self.done = self.truncated = True
+
+
+class _ReplayEnv:
+    metadata = {"render_fps": 4}
+
+    def __init__(self, mission, vehicle):
+        self.mission, self.possible_agents = mission, mission.names
+        self.config = {"render_vehicle": vehicle}
+
+
+def replay(logs: dict, survey_bathymetry, threshold_ft: float, *, truth=None, vehicle: int = 0,
+           every_s: float = 60.0, render_mode: str = "rgb_array"):
+    """Yield ``(t, frame)`` renderer frames of a fleet's logs (``{name: path}``), one per ``every_s``
+    mission seconds and one at the end."""
+    from channel_env.rendering import Renderer
+
+    names = list(logs)
+    m = ReplayMission(survey_bathymetry, names, threshold_ft, truth)
+    events = sorted(((r["t"], i, j, r) for i, n in enumerate(names)
+                     for j, r in enumerate(read_log(logs[n])["records"]) if r["k"] != "s"),
+                    key=lambda e: (e[0], e[1], e[2]))
+    renderer, env = Renderer(render_mode), _ReplayEnv(m, vehicle)
+    next_t = 0.0
+    try:
+        for t, i, _, r in events:
+            if t > next_t and m.t > 0:
+                yield m.t, renderer.render(env)
+                next_t = t + every_s
+            m.apply(i, r)
+        yield m.t, renderer.render(env)
+    finally:
+        renderer.close()

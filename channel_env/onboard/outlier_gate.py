@@ -1,0 +1,70 @@
+"""The onboard outlier gate: drop a sounding that disagrees with the other readings of its cell.
+
+A sonar outlier (a multipath echo) reports full confidence, so the confidence gate keeps it. This gate
+runs on every batch of accepted soundings before the estimator sees them, cell by cell. The reference
+of a cell is the readings of the batch in that cell together with the vehicle's last ``RECENT`` (8)
+accepted own readings there; with at least ``MIN_REFERENCE`` (3) of them, a reading is rejected when
+it lies more than ``k`` robust standard deviations from their median, the scale being
+``max(noise_sd, 1.4826 * MAD)`` (``noise_sd`` floored at 0.5 ft). With fewer (the first touch of a
+cell) the reading is kept: there is nothing to compare it with.
+
+Why not the belief: a gate against the posterior (|z| of the reading under the belief's mean and
+variance) rejected good readings next to a channel's steep walls, where a smooth GP's mean is off by
+more than its variance says (measured on the test maps: 12 rejections in 600 s of clean data); the
+cell's own readings carry no such bias. A scale from the readings' MAD keeps a cell whose readings
+honestly spread (a slope, a real seabed), and a reference that takes in the batch heals itself when
+the seabed under a cell truly differs from its earlier readings.
+
+``k`` is the config key ``outlier_gate_k`` (default 5; None turns the gate off). A good reading with
+Gaussian noise is rejected with probability ~6e-7 at k = 5; an outlier of 15 ft at 1 ft noise is
+rejected unless it is among the first readings of its cell. Measured effect on outlier-free
+missions: ``docs/faults.md``.
+
+Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+
+RECENT = 8
+MIN_REFERENCE = 3
+MAD_TO_SD = 1.4826
+#: the noise scale never goes below this (ft): a near noise-free sonar would otherwise gate on rounding
+MIN_SCALE_FT = 0.5
+
+
+class OutlierGate:
+    """Per-vehicle state of the gate: the recent accepted readings of each cell."""
+
+    def __init__(self, noise_sd_ft: float, k: float):
+        self.noise_sd = max(float(noise_sd_ft), MIN_SCALE_FT)
+        self.k = float(k)
+        self.recent: dict[int, collections.deque] = {}
+        self.rejected = 0
+
+    def __call__(self, idx: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Boolean keep-mask over the batch (flat cell indices ``idx``, depths in ft)."""
+        keep = np.ones(depth.size, dtype=bool)
+        if depth.size == 0:
+            return keep
+        cells, inv = np.unique(idx, return_inverse=True)
+        for g, cell in enumerate(cells):
+            sel = np.flatnonzero(inv == g)
+            d = depth[sel]
+            old = self.recent.get(int(cell))
+            ref = d if old is None else np.concatenate([np.fromiter(old, float, len(old)), d])
+            if ref.size >= MIN_REFERENCE:
+                med = float(np.median(ref))
+                scale = max(self.noise_sd, MAD_TO_SD * float(np.median(np.abs(ref - med))))
+                ok = np.abs(d - med) <= self.k * scale
+                keep[sel] = ok
+                d = d[ok]
+            if old is None:
+                old = self.recent[int(cell)] = collections.deque(maxlen=RECENT)
+            old.extend(d.tolist())
+        self.rejected += int(keep.size - keep.sum())
+        return keep

@@ -1,0 +1,213 @@
+"""Short training runs (a few hundred agent-steps), the model file, and learned policies in the benchmark.
+
+Skipped without torch / Stable-Baselines3 (``pip install "channel-env[rl]"``); the MaskablePPO and
+SuperSuit tests also need sb3-contrib / SuperSuit.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import json
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
+pytest.importorskip("stable_baselines3", reason="the rl extra (stable-baselines3) is not installed")
+
+import channel_env  # noqa: E402
+from baselines.rl.model_file import ConfigMismatch, env_options_for, read_meta  # noqa: E402
+from tests.conftest import straight_map  # noqa: E402
+
+CHEAP = {"estimator": "cell_kalman", "max_time_s": 300.0}
+
+
+def _cfg(tmp_path, algo, **kw):
+    return {"algorithm": algo, "vehicles": 2, "maps": ["test-straight"], "min_cell_m": None,
+            "eval_maps": ["test-straight"], "eval_seeds": [0], "eval_every": 128, "checkpoint_every": 128,
+            "env_options": dict(CHEAP), "timesteps": 256, "max_wall_s": None, "envs": 1, "seed": 0,
+            "out": str(tmp_path / algo), "progress": False, "tensorboard": True,
+            "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}, "command": ["test"], **kw}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One short MaskablePPO run through the adapter (shared by the tests below)."""
+    pytest.importorskip("sb3_contrib", reason="the rl extra (sb3-contrib) is not installed")
+    from baselines.rl.training import train
+
+    # with a behaviour-cloning warm start from one PBACS mission (baselines.rl.imitation)
+    path = train(_cfg(tmp_path_factory.mktemp("train"), "maskable_ppo", bc_policy="pbacs", bc_episodes=1,
+                      bc_epochs=2))
+    return path
+
+
+def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
+    out = os.path.dirname(trained)
+    meta = read_meta(trained)
+    assert meta["algorithm"] == "maskable_ppo"
+    assert meta["env_config"]["estimator"] == "cell_kalman" and meta["env_config"]["max_time_s"] == 300.0
+    assert "scenario" not in meta["env_config"] and "n_vehicles" not in meta["env_config"]
+    assert meta["train"]["timesteps_done"] >= 256 and meta["train"]["seed"] == 0
+    assert os.path.getsize(trained) < 5 * 2**20
+    ckpts = os.listdir(os.path.join(out, "checkpoints"))
+    assert len(ckpts) >= 2 and all(read_meta(os.path.join(out, "checkpoints", c)) for c in ckpts)
+    with open(os.path.join(out, "eval.csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert {int(r["timesteps"]) for r in rows} >= {0, 128}
+    assert os.path.getsize(os.path.join(out, "learning_curve.png")) > 1000
+    assert os.listdir(os.path.join(out, "tb"))
+    bc = meta["train"]["bc"]
+    assert bc["policy"] == "pbacs" and bc["episodes"] == 1 and bc["decisions"] > 10 and bc["epochs"] == 2
+    assert 0.0 <= bc["final"]["accuracy"] <= 1.0
+    with open(os.path.join(out, "bc.json")) as f:
+        assert len(json.load(f)["history"]) == 2
+
+
+def test_bc_data_are_the_scripted_teams_own_decisions():
+    # Breaks if the recorded moves are not legal under the recorded masks, or returns are not discounted sums.
+    from baselines.rl.imitation import collect
+
+    d = collect("lawnmower", ["test-straight"], min_cell_m=None, vehicles=2, env_options=dict(CHEAP), episodes=2,
+                seed=0, gamma=0.9)
+    assert d["obs"].shape[0] == d["mask"].shape[0] == d["action"].shape[0] == d["ret"].shape[0] > 0
+    assert all(d["mask"][i, a] == 1 for i, a in enumerate(d["action"]))
+    assert d["episodes"] == 2 and np.all(d["ret"] <= 10.0 + 1e-6)
+
+
+def test_plain_ppo_through_the_adapter_with_two_worker_processes(tmp_path):
+    from baselines.rl.training import train
+
+    path = train(_cfg(tmp_path, "ppo", envs=2, eval_maps=[], tensorboard=False))
+    meta = read_meta(path)
+    assert meta["algorithm"] == "ppo" and meta["train"]["envs"] == 2
+    assert meta["train"]["timesteps_done"] >= 256
+
+
+def test_ppo_seed_reproduces_the_run(tmp_path):
+    # PPO(seed=...) reaches the adapter's seed(): two runs with one seed give the same weights.
+    import torch
+
+    from baselines.rl.training import build_model, make_venv
+
+    params = []
+    for k in range(2):
+        cfg = _cfg(tmp_path / str(k), "ppo", tensorboard=False)
+        venv = make_venv(cfg)
+        try:
+            model = build_model(cfg, venv)
+            model.learn(128)
+            params.append(torch.cat([p.detach().flatten() for p in model.policy.parameters()]))
+        finally:
+            venv.close()
+    assert torch.equal(params[0], params[1])
+
+
+def test_supersuit_route_trains_plain_ppo():
+    ss = pytest.importorskip("supersuit", reason="supersuit is not installed")
+    from stable_baselines3 import PPO
+
+    env = channel_env.parallel_env(scenario=straight_map(), n_vehicles=2, **CHEAP)
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    model = PPO("MultiInputPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, device="cpu", verbose=0)
+    model.learn(256)  # breaks if the env stops fitting SuperSuit's vector wrapper (spaces, pickling, ends)
+    assert model.num_timesteps >= 256
+    venv.close()
+
+
+def test_saved_model_acts_in_the_benchmark_each_vehicle_on_its_own_observation(trained):
+    from baselines.execute import run_one
+
+    task = {"scenario": "test-straight", "policy": f"maskable_ppo:{trained}", "vehicles": 2, "run": 0,
+            "seed": 11, "env": dict(CHEAP)}
+    row, rec = run_one(task)
+    again, _ = run_one(task)
+    assert row["policy"] == f"maskable_ppo:{trained}" and row["vehicles"] == 2
+    assert row["mission_time_s"] > 0 and row["distance_m"] > 0
+    assert (row["mission_time_s"], row["distance_m"]) == (again["mission_time_s"], again["distance_m"])
+
+
+def test_learned_policy_never_picks_a_masked_move(trained):
+    from agents.runner import run_episode
+    from baselines.rl.policy import LearnedPolicy
+
+    # run_episode sets illegal_action="raise": a masked move would raise.
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
+    res = run_episode(env, LearnedPolicy, seed=2, model_path=trained, kind="maskable_ppo")
+    assert res.decisions > 0
+
+
+def test_benchmark_uses_the_models_config_and_refuses_a_mismatch(trained, tmp_path):
+    from baselines import benchmark
+
+    spec = f"maskable_ppo:{trained}"
+    meta = read_meta(trained)
+    opts = env_options_for({spec: meta}, {})
+    assert opts["estimator"] == "cell_kalman" and opts["max_time_s"] == 300.0  # taken from the model
+    with pytest.raises(ConfigMismatch, match="estimator"):
+        env_options_for({spec: meta}, {"estimator": "exact_gp"})
+    other = json.loads(json.dumps(meta))
+    other["env_config"]["window"] = 7
+    with pytest.raises(ConfigMismatch, match="window"):
+        env_options_for({spec: meta, "ppo:other.zip": other}, {})
+    with pytest.raises(SystemExit) as e:
+        benchmark.main(["--scenarios", "test-straight", "--vehicles", "1", "--runs", "1", "--policies", spec,
+                        "--env", "max_time_s=500", "--out", str(tmp_path / "b"), "--no-progress"])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit):
+        benchmark.main(["--scenarios", "test-straight", "--policies", f"ppo:{trained}", "--out", str(tmp_path / "c")])
+    code = benchmark.main(["--scenarios", "test-straight", "--vehicles", "1", "--runs", "1", "--policies", spec,
+                           "--workers", "1", "--out", str(tmp_path / "ok"), "--no-progress", "--no-profile"])
+    assert code == 0
+    with open(tmp_path / "ok" / "config.json") as f:
+        assert json.load(f)["env"]["estimator"] == "cell_kalman"
+
+
+def test_observation_size_mismatch_is_a_clear_error(trained):
+    from agents.runner import run_episode
+    from baselines.rl.policy import LearnedPolicy
+
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, window=7, **CHEAP)
+    with pytest.raises(ValueError, match="trained on"):
+        run_episode(env, LearnedPolicy, seed=0, model_path=trained, kind="maskable_ppo")
+
+
+def test_action_masks_reach_maskable_ppo():
+    pytest.importorskip("sb3_contrib", reason="the rl extra (sb3-contrib) is not installed")
+    from sb3_contrib.common.maskable.utils import get_action_masks, is_masking_supported
+
+    from baselines.rl.vec_env import ParallelVecEnv
+
+    venv = ParallelVecEnv([functools.partial(channel_env.parallel_env, scenario=straight_map(), n_vehicles=3,
+                                             **CHEAP)])
+    venv.seed(0)
+    venv.reset()
+    assert is_masking_supported(venv)
+    m = get_action_masks(venv)
+    assert m.shape == (3, 3) and np.array_equal(m, venv.action_masks())
+    venv.close()
+
+
+
+def test_shipped_model_is_small_records_the_default_config_and_acts():
+    # The model shipped with the package (docs/rl.md): <= 5 MB, trained under the env defaults (the
+    # benchmark's scripted rows use them), refused under another config, and it runs a short mission.
+    from agents.runner import run_episode
+    from baselines.rl.model_file import mismatches
+    from baselines.rl.policy import LearnedPolicy
+    from channel_env.config import default_config
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "baselines", "models",
+                        "maskable_ppo_channel.zip")
+    assert os.path.getsize(path) <= 5 * 2**20
+    meta = read_meta(path)
+    assert meta["algorithm"] == "maskable_ppo" and meta["train"]["seed"] == 0
+    assert mismatches(meta["env_config"], default_config()) == []
+    with pytest.raises(ConfigMismatch, match="max_time_s"):
+        env_options_for({f"maskable_ppo:{path}": meta}, {"max_time_s": 300.0})
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, max_time_s=300.0)
+    res = run_episode(env, LearnedPolicy, seed=0, model_path=path, kind="maskable_ppo")  # direct use
+    assert res.decisions > 0

@@ -1,0 +1,135 @@
+"""The one route search over (cell, heading) states, against a brute force over action sequences."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from channel_env.grid import HEADING_STEP
+from channel_env.kinematics import MoveTable
+from channel_env.routes import RouteGraph
+
+K = 6  # brute force: every action sequence of up to K moves (each move costs >= 1 cell)
+
+
+def small_masks():
+    rng = np.random.default_rng(7)
+    out = [np.ones((3, 4), bool), np.ones((4, 3), bool)]
+    while len(out) < 5:
+        m = rng.random((4, 5)) > 0.25
+        mt = MoveTable(m)
+        if (mt.mask[m].sum(axis=-1) > 0).all():  # every navigable pose can move
+            out.append(m)
+    return out
+
+
+def brute_force(moves, start):
+    """{state: least cost} over every action sequence of up to K moves from ``start`` (r, c, h)."""
+    rows, cols = moves.shape
+    best = {start: 0.0}
+    for n in range(1, K + 1):
+        for seq in itertools.product(range(3), repeat=n):
+            r, c, h = start
+            cost = 0.0
+            for a in seq:
+                if not moves.mask[r, c, h, a]:
+                    break
+                r, c, h = moves.apply(r, c, h, a)
+                cost += HEADING_STEP[h]
+            else:
+                if cost < best.get((r, c, h), np.inf):
+                    best[(r, c, h)] = cost
+    return best
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_search_matches_brute_force(k):
+    # Breaks if a move, its length, a forced turn or the state numbering of the graph is wrong, or if
+    # a search (forward, backward, route extraction) returns anything but the least cost.
+    nav = small_masks()[k]
+    moves = MoveTable(nav)
+    g = RouteGraph(moves)
+    rng = np.random.default_rng(k)
+    poses = [(r, c, h) for r, c in np.argwhere(nav) for h in range(8) if moves.mask[r, c, h].any()]
+    for i in rng.choice(len(poses), size=4, replace=False):
+        start = tuple(int(v) for v in poses[i])
+        want = brute_force(moves, start)
+        dist = g.distances_from([g.state(*start)])[0]
+        for s in range(g.n):
+            got = dist[s]
+            bf = want.get(g.pose(s), np.inf)
+            if got <= K - 1e-9 or bf <= K:  # within the brute force's horizon both are exact
+                assert got == pytest.approx(bf), (start, g.pose(s))
+        # cost_to_go is the same search backwards: distance from start to a goal set
+        goals = rng.choice(g.n, size=3, replace=False)
+        offsets = rng.random(3)
+        ctg = g.cost_to_go(goals, offsets)
+        bf_ctg = min(want.get(g.pose(s), np.inf) + o for s, o in zip(goals, offsets))
+        if bf_ctg <= K:
+            assert ctg[g.state(*start)] == pytest.approx(bf_ctg)
+        # route: replaying its actions reaches a goal, at the least route + extra
+        got = g.route(g.state(*start), goals, offsets)
+        bf_route = min((want.get(g.pose(s), np.inf) + o for s, o in zip(goals, offsets)
+                        if s != g.state(*start)), default=np.inf)
+        if bf_route <= K:
+            acts, cost = got
+            assert cost == pytest.approx(bf_route)
+            pose, length = start, 0.0
+            for a in acts:
+                pose = moves.apply(*pose, a)
+                length += HEADING_STEP[pose[2]]
+            end = g.state(*pose)
+            assert end in set(goals.tolist())
+            assert length + offsets[list(goals).index(end)] == pytest.approx(bf_route)
+
+
+def test_best_action_follows_cost_to_go_to_the_goal():
+    nav = np.ones((5, 5), bool)
+    moves = MoveTable(nav)
+    g = RouteGraph.for_moves(moves)
+    assert RouteGraph.for_moves(moves) is g  # shared per MoveTable
+    goal = g.cell_states((4, 4))
+    ctg = g.cost_to_go(goal)
+    pose, total = (0, 0, 4), 0.0
+    for _ in range(30):
+        if g.state(*pose) in set(goal.tolist()):
+            break
+        a, cost = g.best_action(*pose, ctg)
+        pose = moves.apply(*pose, a)
+        total += HEADING_STEP[pose[2]]
+    assert pose[:2] == (4, 4)
+    assert total == pytest.approx(ctg[g.state(0, 0, 4)])
+
+
+def test_route_edge_cases():
+    moves = MoveTable(np.ones((3, 3), bool))
+    g = RouteGraph(moves)
+    s = g.state(1, 1, 0)
+    assert g.route(s, [s]) is None  # the start is never a goal: a route has at least one move
+    with pytest.raises(ValueError, match=">= 0"):
+        g.route(s, [g.state(0, 1, 0)], [-1.0])
+    with pytest.raises(ValueError, match="not one move"):
+        g.action_to(s, g.state(2, 2, 0))
+    # first_limit too small for the goal: the search widens and stays exact
+    far = g.route(g.state(0, 0, 4), g.cell_states((2, 2)), first_limit=0.5)
+    assert far is not None and far[1] == pytest.approx(2 * np.sqrt(2))  # ahead-left to (1, 1), ahead
+    assert far[0] == [0, 1]
+
+
+def test_path_length_and_validity_share_the_step_rule():
+    from channel_env import grid
+
+    assert grid.path_length_cells([(0, 0), (1, 1), (1, 2)]) == pytest.approx(1 + np.sqrt(2))
+    assert grid.path_length_cells([(3, 3)]) == 0.0
+    for bad in ([(0, 0), (2, 0)], [(0, 0), (0, 0)], [(0, 0), (1, 1), (3, 2)]):
+        with pytest.raises(ValueError, match="not between 8-neighbouring cells"):
+            grid.path_length_cells(bad)  # it used to measure [(0, 0), (2, 0)] as 1.414
+        nav = np.ones((4, 4), bool)
+        assert not grid.is_valid_path(bad, nav, nav, nav)
+    # the diagonal rule: both end cells navigable is enough (the corner cells may be no-data)
+    nav = np.array([[1, 0], [0, 1]], bool)
+    ok = grid.neighbour_masks(nav)
+    assert ok[3][0, 0] and ok[7][1, 1] and not ok[2][0, 0] and not ok[4][0, 0]
+    assert grid.is_valid_path([(0, 0), (1, 1)], nav, nav, nav)

@@ -2,15 +2,16 @@
 seed, plus the bridge's per-message overheads and MOOS round trips.
 
 Usage: ``python benchmarks/bench_bridge.py [--mission examples/bridge/three_herons.toml]
-[--policies pbacs ucb lawnmower] [--seeds 0 1] [--warp 20] [--wire]``. For each (policy, seed) the
+[--policies pbacs ucb lawnmower] [--seeds 0 1] [--warp 20] [--lockstep] [--wire]``. For each (policy, seed) the
 env runs the mission's map (``sim.truth``), vehicle count, estimator, speed and time limit with
 ``agents.run_episode``; then the bridge runs it closed loop (``bridge.fleet.run_fleet``: stand-in
 MOOSDBs, simulated Herons, one bridge per vehicle, all over the MOOS wire protocol, at ``--warp``).
 With the simulation settings of ``examples/bridge/run_three_herons.py``: lead distance 10 m, stale
 ages 15 s. ``--wire`` adds the codec and round-trip figures. One process; the bridges and Herons
-run in threads.
+run in threads, or with ``--lockstep`` in one thread on a stepped clock (reproducible).
 
 Version history
+* v1: ``--lockstep``.
 * v0: first release.
 """
 
@@ -30,7 +31,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def compare(mission_path, policies, seeds, warp):
+def compare(mission_path, policies, seeds, warp, lockstep=False):
     import channel_env
     from agents import run_episode
     from bridge.fleet import run_fleet
@@ -39,7 +40,8 @@ def compare(mission_path, policies, seeds, warp):
     base = load_mission(mission_path)
     cfg = base.cfg
     print(f"mission {mission_path}: map {cfg['sim']['truth']}, {len(base.names)} vehicles, estimator "
-          f"{cfg['onboard']['estimator']}, speed {cfg['motion']['speed_mps']} m/s, warp {warp:g}, lead 10 m")
+          f"{cfg['onboard']['estimator']}, speed {cfg['motion']['speed_mps']} m/s, warp {warp:g}, lead 10 m"
+          + (", lockstep" if lockstep else ", real time (threads)"))
     print(f"{'policy':10s} {'seed':>4s} | {'env t_s':>8s} {'found':>5s} {'valid':>5s} {'msgs':>5s} {'kB':>6s} | "
           f"{'bridge t_s':>10s} {'found':>5s} {'valid':>5s} {'msgs':>5s} {'kB':>6s} {'same ch':>7s} "
           f"{'wall_s':>6s} {'step_ms':>7s} {'idle_s':>6s}")
@@ -55,7 +57,7 @@ def compare(mission_path, policies, seeds, warp):
             m.cfg["motion"]["lead_distance_m"] = 10.0
             m.cfg["safety"]["nav_max_age_s"] = m.cfg["safety"]["sonar_max_age_s"] = 15.0
             r = run_fleet(m, time_warp=warp, seed=seed, wall_budget_s=600.0,
-                          log_dir=tempfile.mkdtemp(prefix="bench_bridge_"))
+                          log_dir=tempfile.mkdtemp(prefix="bench_bridge_"), lockstep=lockstep)
             same = "yes" if r.channel == [tuple(c) for c in e.channel] else "no"
             print(f"{pol:10s} {seed:4d} | {e.mission_time_s:8.1f} {e.found!s:>5s} {e.valid!s:>5s} {e.messages:5d} "
                   f"{e.bytes / 1e3:6.1f} | {r.mission_time_s:10.1f} {r.found!s:>5s} {r.valid!s:>5s} {r.messages:5d} "
@@ -119,9 +121,10 @@ def main():
     p.add_argument("--policies", nargs="+", default=["pbacs", "ucb", "lawnmower"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     p.add_argument("--warp", type=float, default=20.0)
+    p.add_argument("--lockstep", action="store_true", help="one thread on a stepped clock (reproducible)")
     p.add_argument("--wire", action="store_true", help="also print codec / round-trip figures")
     a = p.parse_args()
-    compare(a.mission, a.policies, a.seeds, a.warp)
+    compare(a.mission, a.policies, a.seeds, a.warp, a.lockstep)
     if a.wire:
         wire_figures()
 

@@ -28,12 +28,14 @@ of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
 Hold is one posting, ``<vars.hold> = true`` (``STATION_KEEP`` by default: the condition of a
 BHV_StationKeep, and ``!= true`` the condition of the waypoint behaviour); resuming posts ``false``.
 Every sounding and decision is appended to the mission log (:mod:`bridge.safety`); a restarted
-bridge reads it back and resumes (own soundings, mission clock, last target, a found channel).
+bridge reads it back and resumes (own soundings, mission clock, last target, a found channel); a new
+mission renames an old log aside (:func:`bridge.safety.set_aside`).
 
 Mission clock: ``t = MOOSTime - t0`` where ``t0`` is ``mission.start_time`` or the bridge's start
 floored to ``mission.clock_align_s``, so every vehicle's fusion rounds fall at the same MOOS times.
 
 Version history
+* v1: a new mission sets an old log aside instead of appending to it.
 * v0: first release.
 """
 
@@ -183,6 +185,8 @@ class Backseat:
             s = cfg["mission"]["start_time"]
             self.t0 = float(s) if s != "auto" else math.floor(m0 / cfg["mission"]["clock_align_s"]) * \
                 cfg["mission"]["clock_align_s"]
+            if (kept := safety.set_aside(self.log_path)) is not None:     # a new mission, a new log
+                log.warning("%s: new mission log %s; the old one is kept as %s", self.name, self.log_path, kept)
         self.log = safety.MissionLog(self.log_path)
         for what in self.staleness.last:           # the ages count from the bridge's start
             self.staleness.seen(what, self.client.moos_time())
@@ -258,9 +262,6 @@ class Backseat:
         self._set_hold(reason, t)
 
     # ----------------------------------------------------------------- inputs
-    def _nav_at(self, t: float):
-        return position_at(self.nav, t)
-
     def _ignore(self, m, why: str) -> None:
         self.ignored += 1
         if self.log is not None:
@@ -307,7 +308,7 @@ class Backseat:
                 conf = self._last_conf[1]
             if conf is None:
                 conf = 0.0
-            pos = self._nav_at(t)
+            pos = position_at(self.nav, t)
             if pos is None:
                 continue
             self.staleness.seen("sonar", t)
@@ -321,7 +322,7 @@ class Backseat:
         k = 0
         while k < len(snd) and snd[k][0] < before:
             k += 1
-        if k:
+        if k:                                                  # soundings before the event time
             a = np.array(snd[:k], float)
             self.onboard.add_soundings(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
             self.log.soundings(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])

@@ -5,6 +5,7 @@
     channel-bridge --mission mission.toml --vehicle abe     # on abe's backseat computer
     channel-bridge --check mission.toml                     # validate, connect to nothing
     channel-bridge --simulate mission.toml [--warp 20]      # simulated Herons + bridges, one machine
+    channel-bridge --simulate mission.toml --lockstep       # the same, reproducible (a stepped clock)
     channel-bridge --replay mission.toml LOG... --out f.png # logs -> the env's renderer
 
 Exit status: 0 done (or valid), 2 a bad mission file or argument, 3 the MOOSDB refused the name,
@@ -36,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--warp", type=float, help="--simulate: MOOSTimeWarp (default: the mission's moos.time_warp)")
     p.add_argument("--budget", type=float, default=600.0, help="--simulate: wall-clock budget in seconds (600)")
     p.add_argument("--seed", type=int, help="--simulate: override mission.seed")
+    p.add_argument("--lockstep", action="store_true", help="--simulate: one thread on a stepped clock: the "
+                   "run repeats exactly on any machine and takes no longer than the machine needs")
     p.add_argument("--moosdb", metavar="PATH", help="--simulate: run a real MOOSDB binary per vehicle "
                    "(loopback) instead of the built-in stand-in")
     p.add_argument("logs", nargs="*", help="--replay: log files (one per vehicle, fleet order)")
@@ -77,7 +80,7 @@ def _simulate(a) -> int:
     from bridge.mission_file import load_mission
 
     m = load_mission(a.simulate)
-    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb)
+    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb, lockstep=a.lockstep)
     row = r.as_row()
     print(json.dumps(row, indent=1, default=str))
     if r.errors:

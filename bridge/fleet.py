@@ -22,7 +22,18 @@ computes. ``stalled_wall_s`` says how much wall time the clock skipped. So that 
 the bridges talk to the stand-ins through the pure-Python :class:`~bridge.client.MOOSClient` whatever
 ``moos.backend`` says; a real MOOSDB keeps its own clock (and the backend is the mission's).
 
+Lockstep (``lockstep=True``): one thread drives the whole fleet on a :class:`SteppedClock` that moves
+only between rounds: each round advances it ``1 / heron_hz`` wall seconds, steps every Heron, and
+every ``heron_hz / comms_hz`` rounds steps every bridge (in the mission's vehicle order). Every MOOS
+exchange is synchronous, so a round's mail is all delivered before the next one, and the bridges'
+computing takes no mission time (as in the env): the same mission and seed give the same run on any
+machine, however loaded, and it runs as fast as the machine allows (``wall_s``). What it cannot show is
+what real time shows: a bridge too slow for its vehicle (``capture_idle_s`` then counts only the
+posting cadence). Not with ``moosdb=`` (a real MOOSDB keeps its own clock).
+
 Version history
+* v2: ``lockstep`` (a reproducible closed loop: the real-time run, compared with the env, once landed
+  two map rounds late on a loaded CI machine with no stall at all).
 * v1: :class:`SimClock` (before, MOOS time was ``time.time() x warp``: one stall of a few seconds on a
   CI machine landed a closed-loop run two map rounds late); ``stalled_wall_s``.
 * v0: first release.
@@ -72,6 +83,31 @@ class SimClock:
             return self._t
 
 
+class SteppedClock:
+    """Wall seconds that move only when :meth:`advance` is called (lockstep; see the module docstring).
+    ``start`` is fixed (not the wall clock) so that the Herons' ping and navigation phases, and so the
+    whole run, repeat exactly."""
+
+    def __init__(self, start: float = 1.7e9):
+        if not math.isfinite(start):
+            raise ValueError(f"start must be finite, got {start!r}")
+        self._t0 = float(start)
+        self.rounds = 0
+        self.dt_s = 0.0
+        self.stalled_s = 0.0
+
+    def __call__(self) -> float:
+        return self._t0 + self.rounds * self.dt_s
+
+    def advance(self, dt_s: float) -> None:
+        if self.rounds and dt_s != self.dt_s:
+            raise ValueError(f"a SteppedClock advances by one step, {self.dt_s} s, not {dt_s}")
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be a positive number, got {dt_s!r}")
+        self.dt_s = float(dt_s)
+        self.rounds += 1
+
+
 @dataclasses.dataclass
 class FleetResult:
     found: bool
@@ -93,6 +129,7 @@ class FleetResult:
     logs: dict
     errors: list
     stalled_wall_s: float = 0.0
+    lockstep: bool = False
 
     def as_row(self) -> dict:
         return dataclasses.asdict(self)
@@ -143,11 +180,17 @@ def _start_moosdb(path: str, warp: float) -> tuple[subprocess.Popen, int]:
 
 
 def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budget_s: float = 600.0,
-              log_dir=None, seed: int | None = None, heron_hz: float = 50.0, moosdb: str | None = None) -> FleetResult:
+              log_dir=None, seed: int | None = None, heron_hz: float = 50.0, moosdb: str | None = None,
+              lockstep: bool = False) -> FleetResult:
     """See the module docstring. ``truth`` (a Bathymetry in the mission's local frame) defaults to
     ``sim.truth`` or the survey's scenario/prior; ``time_warp`` to ``moos.time_warp``. ``moosdb``: the
     path of a real MOOSDB binary to run one per vehicle instead of the stand-ins (with
-    :class:`~bridge.standin_db.NodeCommsRelay` between them); CI never needs it."""
+    :class:`~bridge.standin_db.NodeCommsRelay` between them); CI never needs it. ``lockstep``: one
+    thread, a stepped clock, a reproducible run (see the module docstring)."""
+    if lockstep and moosdb is not None:
+        raise ValueError("lockstep needs the stand-in MOOSDBs: a real MOOSDB (moosdb=) keeps its own clock")
+    if not (math.isfinite(heron_hz) and heron_hz > 0):
+        raise ValueError(f"heron_hz must be a positive number, got {heron_hz!r}")
     mission = copy.copy(mission)
     mission.cfg = cfg = copy.deepcopy(mission.cfg)
     truth = _truth_of(mission, truth)
@@ -159,7 +202,7 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
         cfg["safety"]["log_dir"] = str(log_dir)
     names = mission.names
     dbs, procs = {}, []
-    clock = SimClock() if moosdb is None else time.time
+    clock = SteppedClock() if lockstep else SimClock() if moosdb is None else time.time
     if moosdb is None:
         dbs = {n: StandInDB(time_warp=warp, hostname=f"sim-{n}", clock=clock) for n in names}
         for n, db in dbs.items():
@@ -193,47 +236,14 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
                                    sonar_rate_hz=sm["sonar_rate_hz"], noise_std_ft=sm["sonar_noise_std_ft"],
                                    nav_rate_hz=sm["nav_rate_hz"], capture_radius_m=sm["capture_radius_m"],
                                    turn_rate_dps=sm["turn_rate_dps"], armed=not cfg["arming"]["deploy"])
-    stop = threading.Event()
     errors: list = []
     reasons: dict = {}
-
-    def heron_loop(hr):
-        try:
-            hr.start()
-            while not stop.is_set():
-                hr.step()
-                time.sleep(1.0 / heron_hz)
-        except Exception as e:          # reported in the result, never swallowed
-            errors.append(f"heron {hr.name}: {type(e).__name__}: {e}")
-            stop.set()
-
-    def bridge_loop(n):
-        try:
-            reasons[n] = bridges[n].run(wall_budget_s=wall_budget_s, stop=stop.is_set)
-        except Exception as e:
-            errors.append(f"bridge {n}: {type(e).__name__}: {e}")
-            reasons[n] = "error"
-            stop.set()
-
     w0 = time.monotonic()
-    threads = [threading.Thread(target=heron_loop, args=(herons[n],), daemon=True) for n in names]
-    for t in threads:
-        t.start()
-    time.sleep(0.05)
-    bt = [threading.Thread(target=bridge_loop, args=(n,), daemon=True) for n in names]
-    for t in bt:
-        t.start()
-    # The finder lingers (holding, re-broadcasting the channel); the run ends when every bridge has
-    # ended its mission, or at the budget.
-    while time.monotonic() - w0 < wall_budget_s and not stop.is_set():
-        if all(b.done_reason is not None for b in bridges.values()):
-            break
-        time.sleep(0.05)
-    stop.set()
-    for t in bt:
-        t.join(30.0)
-    for t in threads:
-        t.join(5.0)
+    if lockstep:
+        _run_lockstep(clock, herons, bridges, 1.0 / heron_hz, cfg["moos"]["comms_hz"] / heron_hz,
+                      wall_budget_s, errors, reasons)
+    else:
+        _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons)
     wall = time.monotonic() - w0
     for b in bridges.values():
         b.close()
@@ -267,7 +277,87 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
                                                                                      for b in bridges.values())),
         capture_idle_s=float(sum(h.capture_idle_s for h in herons.values())),
         logs={n: str(b.log_path) for n, b in bridges.items()}, errors=errors,
-        stalled_wall_s=float(getattr(clock, "stalled_s", 0.0)))
+        stalled_wall_s=float(getattr(clock, "stalled_s", 0.0)), lockstep=bool(lockstep))
+
+
+def _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons) -> None:
+    """Real time: each Heron and each bridge in its own thread."""
+    stop = threading.Event()
+
+    def heron_loop(hr):
+        try:
+            hr.start()
+            while not stop.is_set():
+                hr.step()
+                time.sleep(1.0 / heron_hz)
+        except Exception as e:          # reported in the result, never swallowed
+            errors.append(f"heron {hr.name}: {type(e).__name__}: {e}")
+            stop.set()
+
+    def bridge_loop(n):
+        try:
+            reasons[n] = bridges[n].run(wall_budget_s=wall_budget_s, stop=stop.is_set)
+        except Exception as e:
+            errors.append(f"bridge {n}: {type(e).__name__}: {e}")
+            reasons[n] = "error"
+            stop.set()
+
+    w0 = time.monotonic()
+    threads = [threading.Thread(target=heron_loop, args=(h,), daemon=True) for h in herons.values()]
+    for t in threads:
+        t.start()
+    time.sleep(0.05)
+    bt = [threading.Thread(target=bridge_loop, args=(n,), daemon=True) for n in bridges]
+    for t in bt:
+        t.start()
+    # The finder lingers (holding, re-broadcasting the channel); the run ends when every bridge has
+    # ended its mission, or at the budget.
+    while time.monotonic() - w0 < wall_budget_s and not stop.is_set():
+        if all(b.done_reason is not None for b in bridges.values()):
+            break
+        time.sleep(0.05)
+    stop.set()
+    for t in bt:
+        t.join(30.0)
+    for t in threads:
+        t.join(5.0)
+
+
+def _run_lockstep(clock, herons, bridges, dt_s, bridge_per_round, wall_budget_s, errors, reasons) -> None:
+    """One thread: a round advances the clock, steps every Heron, and (every 1/bridge_per_round rounds)
+    every bridge still running; the finder lingers, re-broadcasting, until every bridge has ended."""
+    w0 = time.monotonic()
+    running = dict(bridges)
+    acc = 0.0
+    who = "heron"
+    try:
+        for h in herons.values():
+            h.start()
+        who = "bridge"
+        for b in bridges.values():
+            b.start()
+        while running and time.monotonic() - w0 < wall_budget_s:
+            clock.advance(dt_s)
+            who = "heron"
+            for h in herons.values():
+                h.step()
+            acc += bridge_per_round
+            if acc < 1.0 - 1e-9:
+                continue
+            acc -= 1.0
+            who = "bridge"
+            for n, b in list(running.items()):
+                b.step()
+                if b.done_reason is not None and b.found_by != b.name:
+                    b.client.exchange()          # flush the final postings, as Backseat.run does
+                    reasons[n] = b.done_reason
+                    del running[n]
+            if all(b.done_reason is not None for b in bridges.values()):
+                break
+    except Exception as e:                       # reported in the result, never swallowed
+        errors.append(f"{who}: {type(e).__name__}: {e}")
+    for n, b in bridges.items():
+        reasons.setdefault(n, b.done_reason or ("error" if errors else "wall budget"))
 
 
 def _records(b):

@@ -7,7 +7,8 @@
 * :class:`MissionLog` - every sounding, decision, map epoch, hold and channel appended to a JSON
   Lines file and flushed at once (decisions and epochs also fsync'd), so a crash loses nothing;
   :func:`read_log` gives what a restarted bridge resumes from (its own soundings, its last target,
-  a found channel).
+  a found channel). A new mission never appends to an old one's log: :func:`set_aside` renames the
+  old file first (``NAME.1.jsonl``, ``NAME.2.jsonl``, ...), so nothing is lost.
 * :func:`replay` - logs of a fleet played back as frames of the env's renderer
   (:class:`channel_env.rendering.Renderer`).
 
@@ -17,6 +18,8 @@ Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mis
 ``ignored`` (what, why), ``channel`` (cells, by), ``end`` (reason).
 
 Version history
+* v1: :func:`set_aside` (before, a second run with ``resume=False`` or another mission appended to the
+  old log, and the log's first ``start`` / ``channel`` records were the old run's).
 * v0: first release.
 """
 
@@ -113,6 +116,19 @@ class MissionLog:
     def close(self) -> None:
         if not self._f.closed:
             self._f.close()
+
+
+def set_aside(path) -> Path | None:
+    """Rename a non-empty log at ``path`` to the first free ``STEM.N.SUFFIX`` (N = 1, 2, ...) and return
+    the new path; None when there is nothing to keep."""
+    path = Path(path)
+    if not path.exists() or path.stat().st_size == 0:
+        return None
+    n = 1
+    while (kept := path.with_name(f"{path.stem}.{n}{path.suffix}")).exists():
+        n += 1
+    path.rename(kept)
+    return kept
 
 
 def read_log(path) -> dict:

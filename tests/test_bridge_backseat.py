@@ -209,3 +209,24 @@ def test_restart_resumes_from_the_log_and_the_log_replays(tmp_path):
     m = b2.mission
     frames = list(replay({"abe": b2.log_path}, m.bathymetry, m.geometry.threshold_ft, every_s=1.0))
     assert frames and frames[-1][1].ndim == 3 and frames[-1][1].shape[2] == 3
+
+
+def test_a_new_mission_sets_the_old_log_aside_and_a_fresh_run_reads_only_its_own(tmp_path):
+    # A second run with resume=False (channel-bridge --no-resume, the simulated fleet) used to append to
+    # the first run's log, so the log's first start / channel records were the old run's.
+    b, c = _bridge(tmp_path)
+    _arrive(b, c)
+    first = b.log_path.read_text()
+    b.close()
+    c2 = FakeClient(T0 + 500.0)
+    b2 = Backseat(_mission(tmp_path), "abe", client=c2, resume=False)
+    b2.start()
+    b2.close()
+    kept = b2.log_path.with_name(b2.log_path.stem + ".1.jsonl")
+    assert kept.read_text() == first                      # nothing lost
+    recs = read_log(b2.log_path)["records"]
+    assert [r["k"] for r in recs].count("start") == 1 and read_log(b2.log_path)["last_target"] is None
+    b3 = Backseat(_mission(tmp_path), "abe", client=FakeClient(T0 + 900.0), resume=False)
+    b3.start()
+    b3.close()
+    assert b2.log_path.with_name(b2.log_path.stem + ".2.jsonl").exists() and kept.read_text() == first

@@ -1,10 +1,10 @@
 """Closed loop over the MOOS protocol: simulated Herons + bridges + stand-in MOOSDBs + node comms.
 
-Small maps, a time warp and a wall-time budget per run; each run takes ~15-25 s of wall time. The
-simulation runs in real (warped) time, so a starved machine slows the Herons' loops: the warp is
-kept at 10 for the env comparison (at 20 on a machine running three other heavy jobs the bridge
-landed two map rounds late). A stall of the whole process is absorbed by the fleet's
-:class:`~bridge.fleet.SimClock`; one test makes one on purpose.
+Small maps and a wall-time budget per run. The runs whose outcome is compared (with the env, with a
+mission time) are in lockstep (``run_fleet(lockstep=True)``: one thread, a stepped clock), so they
+repeat exactly however loaded the machine is: in warped real time, the env comparison once landed
+two map rounds late on a CI machine with no stall. One run is in real time, threads and all, and
+stops its own process for 5 s on purpose: the fleet's :class:`~bridge.fleet.SimClock` absorbs it.
 """
 
 import copy
@@ -43,8 +43,8 @@ def test_three_herons_find_the_channel_like_the_env(tmp_path):
     from agents import run_episode
 
     m = _sim_settings(load_mission(EXAMPLE))
-    r = run_fleet(m, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path)
-    assert r.errors == []
+    r = run_fleet(m, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path / "a", lockstep=True)
+    assert r.errors == [] and r.lockstep
     assert r.found and r.valid and r.found_by in m.names
     assert set(r.reasons.values()) <= {"channel found", f"channel found by {r.found_by}"}
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=3, estimator="exact_gp",
@@ -55,6 +55,10 @@ def test_three_herons_find_the_channel_like_the_env(tmp_path):
     assert r.comms["delivered"] > 0 and r.comms["dropped_length"] == 0
     # the next waypoint goes out before the capture radius: the Herons barely ever wait at a point
     assert r.capture_idle_s < 0.1 * 3 * r.mission_time_s
+    # lockstep repeats exactly: the same mission and seed give the same run
+    r2 = run_fleet(m, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path / "b", lockstep=True)
+    assert (r2.mission_time_s, r2.channel, r2.decisions, r2.bytes, r2.distance_m, r2.comms) == \
+        (r.mission_time_s, r.channel, r.decisions, r.bytes, r.distance_m, r.comms)
 
 
 def test_a_stall_of_the_whole_process_is_absorbed(tmp_path):
@@ -62,12 +66,12 @@ def test_a_stall_of_the_whole_process_is_absorbed(tmp_path):
     # wall clock the Herons jumped 50 mission seconds ahead of their bridges, every bridge held on stale
     # NAV / sonar and the find came two map rounds late, every time. The fleet's SimClock pauses with
     # the process, so no bridge goes stale and the fleet finds a valid channel. (Its time is compared with
-    # the env's by the test above, without a stall.)
+    # the env's by the lockstep test above.) This is the one real-time run: threads, warped wall clock.
     m = _sim_settings(load_mission(EXAMPLE))
     pauser = _pause_this_process(8.0, 5.0)
     r = run_fleet(m, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path)
     pauser.wait(5.0)
-    assert r.stalled_wall_s >= 4.0
+    assert not r.lockstep and r.stalled_wall_s >= 4.0
     assert r.errors == [] and r.found and r.valid
     assert set(r.reasons.values()) <= {"channel found", f"channel found by {r.found_by}"}
 
@@ -93,13 +97,12 @@ def test_range_limited_radio_drops_and_the_fleet_still_finishes(tmp_path):
     d["mission"]["max_time_s"] = 900.0
     m = _sim_settings(parse_mission(d))
     m.cfg["motion"]["lead_distance_m"] = 6.0
-    r = run_fleet(m, truth=truth, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path / "logs")
+    r = run_fleet(m, truth=truth, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path / "logs", lockstep=True)
     assert r.errors == []
     assert r.found and r.valid
     assert r.comms["dropped_range"] > 0                 # the map is 60 x 80 m, the range 35 m
-    # The finder re-broadcasts while it holds, so the other hears it once it passes within range. With a
-    # 25 m range and warp 20 this hung on a loaded CI machine (the other vehicle never came close enough
-    # in 720 s); at 35 m and warp 10 the other hears it ~55 s after the find, on a machine with 3 busy cores.
+    # The finder re-broadcasts while it holds, so the other hears it once it passes within range (in
+    # real time at a 25 m range and warp 20 this once hung on a loaded CI machine; lockstep repeats).
     assert set(r.reasons.values()) == {"channel found", f"channel found by {r.found_by}"}
 
 
@@ -131,3 +134,19 @@ def test_sim_clock_counts_a_stall_as_its_cap_and_ignores_wall_clock_steps():
     assert c() == pytest.approx(1000.9)
     with pytest.raises(ValueError, match="max_gap_s"):
         SimClock(0.0)
+
+
+def test_stepped_clock_moves_only_when_advanced_and_lockstep_refuses_a_real_moosdb():
+    from bridge.fleet import SteppedClock
+
+    c = SteppedClock(start=100.0)
+    assert c() == c() == 100.0
+    c.advance(0.02)
+    c.advance(0.02)
+    assert c() == pytest.approx(100.04) and c.rounds == 2
+    with pytest.raises(ValueError, match="one step"):
+        c.advance(0.05)
+    with pytest.raises(ValueError, match="dt_s"):
+        SteppedClock().advance(0.0)
+    with pytest.raises(ValueError, match="lockstep needs the stand-in"):
+        run_fleet(load_mission(EXAMPLE), lockstep=True, moosdb="/nonexistent/MOOSDB")

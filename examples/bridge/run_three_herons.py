@@ -5,7 +5,10 @@ posted waypoints, soundings from the ``sim.truth`` map, NAV_* out) and a bridge 
 policy; uFldNodeComms is stood in for with a range limit. Then the env runs the same map, policy and
 seed, for comparison, and the logs replay into the env's renderer.
 
-    python examples/bridge/run_three_herons.py [--warp 20] [--budget 300] [--out replay.png]
+    python examples/bridge/run_three_herons.py [--warp 20] [--budget 300] [--lockstep] [--out replay.png]
+
+``--lockstep`` drives the fleet from one thread on a stepped clock: the run repeats exactly on any
+machine (in real time a loaded machine can land the find a map round or two late).
 """
 
 import argparse
@@ -25,6 +28,7 @@ def main():
     p.add_argument("--mission", default=str(HERE / "three_herons.toml"))
     p.add_argument("--warp", type=float, default=20.0, help="MOOSTimeWarp of the simulation (20)")
     p.add_argument("--budget", type=float, default=300.0, help="wall-clock seconds (300)")
+    p.add_argument("--lockstep", action="store_true", help="one thread, a stepped clock: a reproducible run")
     p.add_argument("--out", default="three_herons_replay.png")
     a = p.parse_args()
     m = load_mission(a.mission)
@@ -34,10 +38,10 @@ def main():
     m.cfg["motion"]["lead_distance_m"] = 10.0
     m.cfg["safety"]["nav_max_age_s"] = m.cfg["safety"]["sonar_max_age_s"] = 15.0
     logs = Path(tempfile.mkdtemp(prefix="bridge_logs_"))
-    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, log_dir=logs)
+    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, log_dir=logs, lockstep=a.lockstep)
     print(f"bridge: found={r.found} valid={r.valid} mission_time={r.mission_time_s:.1f} s by {r.found_by} "
           f"decisions={r.decisions} messages={r.messages} ({r.chunks} chunks, {r.bytes} B) wall={r.wall_s:.1f} s "
-          f"(warp {r.time_warp:g}); capture idle {r.capture_idle_s:.1f} s; errors {r.errors}")
+          f"(warp {r.time_warp:g}{', lockstep' if r.lockstep else ''}); capture idle {r.capture_idle_s:.1f} s; errors {r.errors}")
     import channel_env
     from agents import run_episode
 

@@ -4,7 +4,7 @@ Small maps and a wall-time budget per run. The runs whose outcome is compared (w
 mission time) are in lockstep (``run_fleet(lockstep=True)``: one thread, a stepped clock), so they
 repeat exactly however loaded the machine is: in warped real time, the env comparison once landed
 two map rounds late on a CI machine with no stall. One run is in real time, threads and all, and
-stops its own process for 5 s on purpose: the fleet's :class:`~bridge.fleet.SimClock` absorbs it.
+stops its own process for 3 s on purpose: the fleet's :class:`~bridge.fleet.SimClock` absorbs it.
 """
 
 import copy
@@ -62,16 +62,18 @@ def test_three_herons_find_the_channel_like_the_env(tmp_path):
 
 
 def test_a_stall_of_the_whole_process_is_absorbed(tmp_path):
-    # A 5 s stall of the whole process mid-mission (CI once had one): with MOOS time taken from the
+    # A stall of the whole process mid-mission (CI once had one of 5 s): with MOOS time taken from the
     # wall clock the Herons jumped 50 mission seconds ahead of their bridges, every bridge held on stale
     # NAV / sonar and the find came two map rounds late, every time. The fleet's SimClock pauses with
     # the process, so no bridge goes stale and the fleet finds a valid channel. (Its time is compared with
     # the env's by the lockstep test above.) This is the one real-time run: threads, warped wall clock.
     m = _sim_settings(load_mission(EXAMPLE))
-    pauser = _pause_this_process(8.0, 5.0)
+    # 3 s (30 mission seconds, twice the stale-data age): long enough to go stale without the SimClock,
+    # short of the MOOS clients' 5 s socket timeout (a stall past it is a reconnect, another test's matter)
+    pauser = _pause_this_process(8.0, 3.0)
     r = run_fleet(m, time_warp=WARP, wall_budget_s=120.0, log_dir=tmp_path)
     pauser.wait(5.0)
-    assert not r.lockstep and r.stalled_wall_s >= 4.0
+    assert not r.lockstep and r.stalled_wall_s >= 2.0
     assert r.errors == [] and r.found and r.valid
     assert set(r.reasons.values()) <= {"channel found", f"channel found by {r.found_by}"}
 

@@ -11,6 +11,8 @@ Examples
     Plain PPO on a fixed list of maps, evaluated on another.
 ``python -m baselines.train --bc-policy pbacs --bc-episodes 40 --learning-rate 1e-4 ...``
     Warm start: clone PBACS's decisions (each vehicle's own observation -> its move), then PPO.
+``python -m baselines.train --bc-policy pursuit --bc-episodes 24 --dagger-iters 3 ...``
+    The same, then three DAgger rounds: missions driven partly by the clone, labelled by pursuit.
 ``python -m baselines.train --env comms_range_m=500 ...``
     An env option (as ``channel-bench --env``); the model records it and the benchmark runs the
     model under it.
@@ -22,6 +24,7 @@ The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``t
 Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
 
 Version history
+* v1: ``--dagger-iters``, ``--dagger-episodes``.
 * v0: first release.
 """
 
@@ -58,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="agent-steps between checkpoints (model.zip is rewritten at each)")
     p.add_argument("--estimator", default=None, help="the env's estimator (default: the env's, exact_gp)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="an env option (repeatable)")
-    p.add_argument("--timesteps", type=int, default=200_000, help="agent-steps to train (default 200000)")
+    p.add_argument("--timesteps", type=int, default=200_000,
+                   help="agent-steps of PPO (default 200000; 0 with --bc-policy: imitation only)")
     p.add_argument("--max-wall-s", type=float, default=None, metavar="S",
                    help="stop cleanly after S seconds of wall time (a final model is saved)")
     p.add_argument("--envs", type=int, default=1,
@@ -71,6 +75,11 @@ def _parser() -> argparse.ArgumentParser:
                         "(baselines.rl.imitation); default none")
     p.add_argument("--bc-episodes", type=int, default=40, help="missions of --bc-policy recorded (default 40)")
     p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the behaviour-cloning fit (default 10)")
+    p.add_argument("--dagger-iters", type=int, default=0, metavar="N",
+                   help="with --bc-policy: N DAgger rounds after the clone (its missions driven by the clone "
+                        "with probability 1 - 0.5^k, labelled by the scripted policy; default 0)")
+    p.add_argument("--dagger-episodes", type=int, default=None, metavar="N",
+                   help="missions per DAgger round (default: --bc-episodes)")
     p.add_argument("--out", default=None, help="output folder (default runs/train-YYYYmmdd-HHMMSS)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
@@ -92,7 +101,9 @@ def main(argv=None) -> int:
         p.error(f"--env: {e}")
     if args.vehicles < 1 or args.vehicles > 16:
         p.error("--vehicles must be between 1 and 16")
-    for name, v in (("--timesteps", args.timesteps), ("--envs", args.envs), ("--eval-every", args.eval_every),
+    if args.timesteps < (0 if args.bc_policy else 1):
+        p.error("--timesteps must be >= 1 (or 0 with --bc-policy: imitation only)")
+    for name, v in (("--envs", args.envs), ("--eval-every", args.eval_every),
                     ("--checkpoint-every", args.checkpoint_every)):
         if v < 1:
             p.error(f"{name} must be >= 1")
@@ -111,6 +122,10 @@ def main(argv=None) -> int:
             p.error(f"--bc-policy {args.bc_policy!r} is not one of {sorted(agents.POLICIES)}")
         if args.bc_episodes < 1 or args.bc_epochs < 1:
             p.error("--bc-episodes and --bc-epochs must be >= 1")
+        if args.dagger_iters < 0 or (args.dagger_episodes is not None and args.dagger_episodes < 1):
+            p.error("--dagger-iters must be >= 0 and --dagger-episodes >= 1")
+    elif args.dagger_iters:
+        p.error("--dagger-iters needs --bc-policy (the scripted policy that labels the missions)")
     if "random" in args.eval_maps:
         p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
     try:
@@ -126,6 +141,7 @@ def main(argv=None) -> int:
            "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate))
                                if v is not None},
            "bc_policy": args.bc_policy, "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
+           "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,
            "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
     try:
         path = train(cfg)

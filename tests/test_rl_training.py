@@ -39,8 +39,9 @@ def trained(tmp_path_factory):
     from baselines.rl.training import train
 
     # with a behaviour-cloning warm start from one PBACS mission (baselines.rl.imitation)
+    # and one DAgger round
     path = train(_cfg(tmp_path_factory.mktemp("train"), "maskable_ppo", bc_policy="pbacs", bc_episodes=1,
-                      bc_epochs=2))
+                      bc_epochs=2, dagger_iters=1, dagger_episodes=1))
     return path
 
 
@@ -57,13 +58,16 @@ def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
     with open(os.path.join(out, "eval.csv")) as f:
         rows = list(csv.DictReader(f))
     assert {int(r["timesteps"]) for r in rows} >= {0, 128}
+    assert [r["stage"] for r in rows][:2] == ["clone", "dagger 1"] and rows[-1]["stage"] == "ppo"
     assert os.path.getsize(os.path.join(out, "learning_curve.png")) > 1000
     assert os.listdir(os.path.join(out, "tb"))
     bc = meta["train"]["bc"]
-    assert bc["policy"] == "pbacs" and bc["episodes"] == 1 and bc["decisions"] > 10 and bc["epochs"] == 2
+    assert bc["policy"] == "pbacs" and bc["episodes"] == 2 and bc["epochs"] == 2
+    (rnd,) = bc["dagger"]
+    assert rnd["beta"] == 0.5 and rnd["episodes"] == 1 and 10 < rnd["decisions"] < bc["decisions"]
     assert 0.0 <= bc["final"]["accuracy"] <= 1.0
     with open(os.path.join(out, "bc.json")) as f:
-        assert len(json.load(f)["history"]) == 2
+        assert len(json.load(f)["history"]) == 4           # 2 epochs of the clone, 2 of the DAgger refit
 
 
 def test_bc_data_are_the_scripted_teams_own_decisions():
@@ -75,6 +79,49 @@ def test_bc_data_are_the_scripted_teams_own_decisions():
     assert d["obs"].shape[0] == d["mask"].shape[0] == d["action"].shape[0] == d["ret"].shape[0] > 0
     assert all(d["mask"][i, a] == 1 for i, a in enumerate(d["action"]))
     assert d["episodes"] == 2 and np.all(d["ret"] <= 10.0 + 1e-6)
+
+
+def test_dagger_missions_are_driven_by_the_learner_and_labelled_by_the_scripted_policy(trained):
+    from baselines.rl.imitation import collect
+    from baselines.rl.policy import load_model
+
+    model = load_model("maskable_ppo", trained)
+    kw = dict(min_cell_m=None, vehicles=2, env_options=dict(CHEAP), episodes=1, seed=3, gamma=0.9)
+    plain = collect("lawnmower", ["test-straight"], **kw)
+    never = collect("lawnmower", ["test-straight"], learner=model, beta=1.0, **kw)
+    always = collect("lawnmower", ["test-straight"], learner=model, beta=0.0, **kw)
+    # beta 1: the scripted policy drives every move, the same missions as without a learner
+    assert np.array_equal(plain["obs"], never["obs"]) and np.array_equal(plain["action"], never["action"])
+    # beta 0: the clone drives, so the states differ; the labels are still legal scripted moves
+    assert not (len(always["obs"]) == len(plain["obs"]) and np.array_equal(always["obs"], plain["obs"]))
+    assert all(always["mask"][i, a] == 1 for i, a in enumerate(always["action"]))
+    with pytest.raises(ValueError, match="beta"):
+        collect("lawnmower", ["test-straight"], learner=model, beta=1.5, **kw)
+
+
+def test_imitation_only_run_saves_the_clone_as_the_model(tmp_path):
+    pytest.importorskip("sb3_contrib", reason="the rl extra (sb3-contrib) is not installed")
+    from baselines.rl.training import train
+
+    path = train(_cfg(tmp_path, "maskable_ppo", bc_policy="lawnmower", bc_episodes=1, bc_epochs=1, timesteps=0,
+                      eval_maps=[]))
+    meta = read_meta(path)
+    assert meta["train"]["timesteps_done"] == 0 and meta["train"]["bc"]["policy"] == "lawnmower"
+    assert not os.path.exists(os.path.join(tmp_path, "maskable_ppo", "checkpoints"))
+    from baselines.rl.policy import load_model, masked_action
+
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
+    obs, _ = env.reset(seed=0)
+    a = masked_action(load_model("maskable_ppo", path).policy, obs["usv_0"])
+    assert obs["usv_0"]["action_mask"][a] == 1
+
+
+def test_train_cli_refuses_dagger_without_a_scripted_policy(capsys):
+    from baselines.train import main
+
+    with pytest.raises(SystemExit):
+        main(["--dagger-iters", "2", "--timesteps", "1"])
+    assert "--dagger-iters needs --bc-policy" in capsys.readouterr().err
 
 
 def test_plain_ppo_through_the_adapter_with_two_worker_processes(tmp_path):

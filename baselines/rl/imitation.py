@@ -25,15 +25,26 @@ import numpy as np
 
 
 def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, episodes: int, seed: int,
-            gamma: float, max_samples: int = 200_000) -> dict:
-    """Run ``episodes`` missions of ``policy`` and return the arrays ``obs, mask, action, ret``."""
+            gamma: float, max_samples: int = 200_000, learner=None, beta: float = 1.0) -> dict:
+    """Run ``episodes`` missions of ``policy`` and return the arrays ``obs, mask, action, ret``.
+
+    With ``learner`` (an SB3 model) the missions are DAgger's: at each decision the vehicle makes the
+    scripted policy's move with probability ``beta`` and the learner's most probable legal move
+    otherwise, and the scripted move is recorded either way (the scripted policy runs in the shadow
+    of every vehicle and plans from the pose the vehicle is really in)."""
     import agents
     from agents.team import make_team
     from baselines.rl.map_pool import MapPool
 
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must be in [0, 1], got {beta!r}")
+    if learner is not None:
+        from baselines.rl.policy import masked_action
     cls = agents.policy_class(policy)
     env = MapPool(maps, min_cell_m=min_cell_m, n_vehicles=vehicles, **env_options)
-    seeds = np.random.SeedSequence([int(seed), 0xBC]).generate_state(episodes)
+    ss = np.random.SeedSequence([int(seed), 0xBC])
+    seeds = ss.generate_state(episodes)
+    mix = np.random.default_rng(ss.spawn(1)[0])
     obs_l, mask_l, act_l, ret_l, stats = [], [], [], [], []
     try:
         for ep, s in enumerate(seeds):
@@ -49,6 +60,8 @@ def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, 
                         mask_l.append(obs[a]["action_mask"].copy())
                         act_l.append(actions[a])
                         step_of.append(len(rewards))
+                        if learner is not None and mix.random() >= beta:
+                            actions[a] = masked_action(learner.policy, obs[a])
                 obs, rew, terms, truncs, infos = env.step(actions)
                 rewards.append(next(iter(rew.values())))
             g = np.zeros(len(rewards) + 1)
@@ -63,6 +76,15 @@ def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, 
     return {"obs": np.stack(obs_l), "mask": np.stack(mask_l), "action": np.asarray(act_l, dtype=np.int64),
             "ret": np.asarray(ret_l, dtype=np.float32), "episodes": len(stats),
             "mean_mission_time_s": float(np.mean(stats))}
+
+
+def merge(a: dict, b: dict) -> dict:
+    """Two :func:`collect` results as one data set (DAgger's aggregate)."""
+    out = {k: np.concatenate([a[k], b[k]]) for k in ("obs", "mask", "action", "ret")}
+    n = a["episodes"] + b["episodes"]
+    out["episodes"] = n
+    out["mean_mission_time_s"] = (a["mean_mission_time_s"] * a["episodes"] + b["mean_mission_time_s"] * b["episodes"]) / n
+    return out
 
 
 def pretrain(model, data: dict, *, epochs: int = 10, batch_size: int = 256, lr: float = 1e-3, seed: int = 0,

@@ -13,20 +13,23 @@ Files in the output folder
 ``checkpoints/model_<steps>.zip``
     Every ``checkpoint_every`` agent-steps.
 ``eval.csv``
-    Evaluation on the ``eval_maps`` (maps not trained on) at the start, every ``eval_every``
-    agent-steps and at the end: one deterministic episode per map and seed, columns ``timesteps, wall_s, map, seed, mission_time_s, timed_out, found, valid``.
+    Evaluation on the ``eval_maps`` (maps not trained on) after the clone and each DAgger round, at the
+    start of PPO, every ``eval_every`` agent-steps and at the end: one deterministic episode per map
+    and seed, columns ``timesteps, stage, wall_s, map, seed, mission_time_s, timed_out, found, valid``.
 ``train_episodes.csv``
     Every finished training episode (one row per env copy's mission): ``timesteps, wall_s,
     mission_time_s, team_return, timed_out, valid``.
 ``learning_curve.png``
     :func:`plot_learning_curve` of the two csv files.
 ``bc.json``
-    With a behaviour-cloning warm start (:mod:`baselines.rl.imitation`): the demonstrations and the
-    fit per epoch.
+    With a behaviour-cloning warm start (:mod:`baselines.rl.imitation`): the demonstrations, the
+    DAgger rounds (``dagger_iters``) and the fit per epoch.
 ``tb/``
     TensorBoard logs (``tensorboard --logdir OUT/tb``), with ``eval/*`` and ``mission/*`` scalars.
 
 Version history
+* v1: DAgger rounds after the behaviour-cloning warm start (``dagger_iters``, ``dagger_episodes``), each
+  evaluated on the held-out maps (``eval.csv`` gains a ``stage`` column); ``timesteps`` 0 = imitation only.
 * v0: first release.
 """
 
@@ -89,6 +92,29 @@ def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,)) -> lis
     return rows
 
 
+def _evaluate_to_csv(model, cfg: dict, out: str, t_start: float, timesteps: int, stage: str) -> list[dict]:
+    """:func:`evaluate` on the run's held-out maps, appended to ``eval.csv`` (``stage``: ``clone``,
+    ``dagger K`` or ``ppo``)."""
+    rows = evaluate(model, cfg["eval_maps"], cfg["vehicles"], cfg["env_options"], cfg["eval_seeds"])
+    for r in rows:
+        _append_csv(os.path.join(out, "eval.csv"), {"timesteps": timesteps, "stage": stage,
+                                                    "wall_s": round(time.time() - t_start, 1), **r})
+    return rows
+
+
+def _plot_stages(ax, rows) -> None:
+    """The imitation stages' held-out evaluations (mean mission time, timeouts) in order."""
+    stages = list(dict.fromkeys(r["stage"] for r in rows))
+    mean = [np.mean([float(r["mission_time_s"]) for r in rows if r["stage"] == s]) for s in stages]
+    tout = [sum(r["timed_out"] == "True" for r in rows if r["stage"] == s) for s in stages]
+    ax.plot(range(len(stages)), mean, "o-", label="mean mission time (timeouts at the limit)")
+    for k, (m, t) in enumerate(zip(mean, tout)):
+        ax.annotate(f"{t} t/o", (k, m), fontsize=7)
+    ax.set_xticks(range(len(stages)), stages, fontsize=7)
+    ax.legend(fontsize=7)
+    ax.set(xlabel="stage", ylabel="mission time (s)", title="held-out maps: imitation stages")
+
+
 def plot_learning_curve(out, path=None, title: str = "") -> str:
     """``learning_curve.png`` from ``eval.csv`` and ``train_episodes.csv`` of the run folder ``out``."""
     import matplotlib
@@ -97,7 +123,17 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
     import matplotlib.pyplot as plt
 
     path = path or os.path.join(out, "learning_curve.png")
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    ep = os.path.join(out, "eval.csv")
+    erows = []
+    if os.path.exists(ep):
+        with open(ep) as f:
+            erows = list(csv.DictReader(f))
+    imitation = [r for r in erows if r.get("stage", "ppo") != "ppo"]
+    erows = [r for r in erows if r.get("stage", "ppo") == "ppo"]
+    fig, axes = plt.subplots(1, 3 if imitation else 2, figsize=(16 if imitation else 11, 4))
+    a1, a2 = axes[-2:]
+    if imitation:
+        _plot_stages(axes[0], imitation)
     tp = os.path.join(out, "train_episodes.csv")
     if os.path.exists(tp):
         with open(tp) as f:
@@ -111,10 +147,8 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
                 a1.plot(x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), "-", label=f"mean of {k}")
             a1.legend()
     a1.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
-    ep = os.path.join(out, "eval.csv")
-    if os.path.exists(ep):
-        with open(ep) as f:
-            rows = list(csv.DictReader(f))
+    if erows:
+        rows = erows
         if rows:
             steps = sorted({int(r["timesteps"]) for r in rows})
             mean = [np.mean([float(r["mission_time_s"]) for r in rows if int(r["timesteps"]) == s]) for s in steps]
@@ -124,7 +158,7 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
                 if t:
                     a2.annotate(f"{t} t/o", (s, m), fontsize=7)
             a2.legend()
-    a2.set(xlabel="agent-steps", ylabel="mission time (s)", title="evaluation on held-out maps")
+    a2.set(xlabel="agent-steps", ylabel="mission time (s)", title="held-out maps: PPO")
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
@@ -174,10 +208,7 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
             self.last_eval = self.num_timesteps
             if not cfg["eval_maps"]:
                 return
-            rows = evaluate(self.model, cfg["eval_maps"], cfg["vehicles"], cfg["env_options"], cfg["eval_seeds"])
-            for r in rows:
-                _append_csv(os.path.join(out, "eval.csv"), {"timesteps": self.num_timesteps,
-                                                            "wall_s": round(time.time() - t_start, 1), **r})
+            rows = _evaluate_to_csv(self.model, cfg, out, t_start, self.num_timesteps, "ppo")
             times = [r["mission_time_s"] for r in rows]
             self.logger.record("eval/mission_time_s", float(np.mean(times)))
             self.logger.record("eval/timeouts", int(sum(r["timed_out"] for r in rows)))
@@ -281,7 +312,7 @@ def train(cfg: dict) -> str:
                           "hyperparameters": {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})},
                           "python": sys.version.split()[0], "versions": provenance.versions(_RL_PACKAGES)}}
         if cfg.get("bc_policy"):
-            from baselines.rl.imitation import collect, pretrain
+            from baselines.rl.imitation import collect, merge, pretrain
 
             t0 = time.time()
             data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
@@ -290,10 +321,32 @@ def train(cfg: dict) -> str:
             print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
                   f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
             history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
+            if cfg["eval_maps"]:
+                _evaluate_to_csv(model, cfg, out, t_start, 0, "clone")
+            rounds = []
+            for k in range(cfg.get("dagger_iters", 0)):
+                # DAgger (Ross et al. 2011): missions where the clone drives with probability 1 - beta,
+                # beta = 0.5^(k+1), labelled by the scripted policy; refit on everything so far
+                t1, beta = time.time(), 0.5 ** (k + 1)
+                new = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
+                              env_options=cfg["env_options"], episodes=cfg["dagger_episodes"],
+                              seed=cfg["seed"] + 1000 * (k + 1), gamma=model.gamma, learner=model, beta=beta)
+                data = merge(data, new)
+                print(f"dagger {k + 1}/{cfg['dagger_iters']}: beta {beta:g}, {len(new['action'])} decisions from "
+                      f"{new['episodes']} missions (mean {new['mean_mission_time_s']:.0f} s); refit on "
+                      f"{len(data['action'])}", flush=True)
+                h = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"] + k + 1)
+                rounds.append({"beta": beta, "episodes": new["episodes"], "decisions": int(len(new["action"])),
+                               "mean_mission_time_s": new["mean_mission_time_s"], "final": h[-1],
+                               "wall_s": time.time() - t1})
+                history += h
+                if cfg["eval_maps"]:
+                    _evaluate_to_csv(model, cfg, out, t_start, 0, f"dagger {k + 1}")
             meta["train"]["bc"] = {"policy": cfg["bc_policy"], "episodes": data["episodes"],
                                    "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
                                    "demo_mean_mission_time_s": data["mean_mission_time_s"],
-                                   "final": history[-1] if history else None, "wall_s": time.time() - t0}
+                                   "dagger": rounds, "final": history[-1] if history else None,
+                                   "wall_s": time.time() - t0}
             with open(os.path.join(out, "bc.json"), "w") as f:
                 json.dump(meta["train"]["bc"] | {"history": history}, f, indent=2)
             del data
@@ -303,14 +356,17 @@ def train(cfg: dict) -> str:
                                                                          "wall_s": time.time() - t_start}})
         with open(os.path.join(out, "train_config.json"), "w") as f:
             json.dump({k: v for k, v in cfg.items()}, f, indent=2, default=str)
-        cb = _callback(cfg, out, meta, t_start)
-        try:
-            model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
-        except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
-            print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
-        cb.save()
-        if cb.last_eval != model.num_timesteps:
-            cb.evaluate()  # the curve's last point is the final model
+        if cfg["timesteps"] > 0:
+            cb = _callback(cfg, out, meta, t_start)
+            try:
+                model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
+            except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
+                print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
+            cb.save()
+            if cb.last_eval != model.num_timesteps:
+                cb.evaluate()  # the curve's last point is the final model
+        else:  # imitation only (timesteps 0): the warm-started model is the model
+            model.save(os.path.join(out, "model.zip"))
     finally:
         venv.close()
     path = os.path.join(out, "model.zip")

@@ -24,7 +24,7 @@ The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``t
 Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
 
 Version history
-* v1: ``--dagger-iters``, ``--dagger-episodes``.
+* v1: ``--dagger-iters``, ``--dagger-episodes``, ``--bc-option``, ``--timesteps 0``.
 * v0: first release.
 """
 
@@ -73,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--bc-policy", default=None, metavar="NAME",
                    help="warm start: clone this scripted policy's decisions (e.g. pbacs) before PPO "
                         "(baselines.rl.imitation); default none")
+    p.add_argument("--bc-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="an option of --bc-policy (repeatable), e.g. sweep=false")
     p.add_argument("--bc-episodes", type=int, default=40, help="missions of --bc-policy recorded (default 40)")
     p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the behaviour-cloning fit (default 10)")
     p.add_argument("--dagger-iters", type=int, default=0, metavar="N",
@@ -122,10 +124,22 @@ def main(argv=None) -> int:
             p.error(f"--bc-policy {args.bc_policy!r} is not one of {sorted(agents.POLICIES)}")
         if args.bc_episodes < 1 or args.bc_epochs < 1:
             p.error("--bc-episodes and --bc-epochs must be >= 1")
+        import inspect
+
+        from baselines.protocol import parse_value
+
+        bc_options = {}
+        known = inspect.signature(agents.policy_class(args.bc_policy).__init__).parameters
+        for item in args.bc_option:
+            key, sep, value = item.partition("=")
+            if not sep or key.strip() not in known or key.strip() == "ctx":
+                p.error(f"--bc-option {item!r}: not KEY=VALUE with KEY an option of {args.bc_policy} "
+                        f"({', '.join(k for k in known if k not in ('self', 'ctx'))})")
+            bc_options[key.strip()] = parse_value(value)
         if args.dagger_iters < 0 or (args.dagger_episodes is not None and args.dagger_episodes < 1):
             p.error("--dagger-iters must be >= 0 and --dagger-episodes >= 1")
-    elif args.dagger_iters:
-        p.error("--dagger-iters needs --bc-policy (the scripted policy that labels the missions)")
+    elif args.dagger_iters or args.bc_option:
+        p.error("--dagger-iters and --bc-option need --bc-policy (the scripted policy that labels the missions)")
     if "random" in args.eval_maps:
         p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
     try:
@@ -140,7 +154,8 @@ def main(argv=None) -> int:
            "progress": not args.no_progress, "tensorboard": not args.no_tensorboard,
            "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate))
                                if v is not None},
-           "bc_policy": args.bc_policy, "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
+           "bc_policy": args.bc_policy, "bc_options": bc_options if args.bc_policy else {},
+           "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
            "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,
            "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
     try:

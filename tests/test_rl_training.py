@@ -103,10 +103,11 @@ def test_imitation_only_run_saves_the_clone_as_the_model(tmp_path):
     pytest.importorskip("sb3_contrib", reason="the rl extra (sb3-contrib) is not installed")
     from baselines.rl.training import train
 
-    path = train(_cfg(tmp_path, "maskable_ppo", bc_policy="lawnmower", bc_episodes=1, bc_epochs=1, timesteps=0,
-                      eval_maps=[]))
+    path = train(_cfg(tmp_path, "maskable_ppo", bc_policy="pursuit", bc_options={"sweep": False}, bc_episodes=1,
+                      bc_epochs=1, timesteps=0, eval_maps=[]))
     meta = read_meta(path)
-    assert meta["train"]["timesteps_done"] == 0 and meta["train"]["bc"]["policy"] == "lawnmower"
+    assert meta["train"]["timesteps_done"] == 0 and meta["train"]["bc"]["policy"] == "pursuit"
+    assert meta["train"]["bc"]["options"] == {"sweep": False}
     assert not os.path.exists(os.path.join(tmp_path, "maskable_ppo", "checkpoints"))
     from baselines.rl.policy import load_model, masked_action
 
@@ -121,7 +122,10 @@ def test_train_cli_refuses_dagger_without_a_scripted_policy(capsys):
 
     with pytest.raises(SystemExit):
         main(["--dagger-iters", "2", "--timesteps", "1"])
-    assert "--dagger-iters needs --bc-policy" in capsys.readouterr().err
+    assert "--dagger-iters and --bc-option need --bc-policy" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--bc-policy", "pursuit", "--bc-option", "swep=false", "--timesteps", "0"])
+    assert "not KEY=VALUE with KEY an option of pursuit" in capsys.readouterr().err
 
 
 def test_plain_ppo_through_the_adapter_with_two_worker_processes(tmp_path):

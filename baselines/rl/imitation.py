@@ -16,6 +16,7 @@ observation, so the clone is an approximation that PPO refines.
 [-5, 5]); :func:`pretrain` fits the model and returns its accuracy and losses per epoch.
 
 Version history
+* v1: DAgger (``collect(learner=, beta=)``, :func:`merge`); the scripted policy's ``options``.
 * v0: first release.
 """
 
@@ -25,8 +26,10 @@ import numpy as np
 
 
 def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, episodes: int, seed: int,
-            gamma: float, max_samples: int = 200_000, learner=None, beta: float = 1.0) -> dict:
-    """Run ``episodes`` missions of ``policy`` and return the arrays ``obs, mask, action, ret``.
+            gamma: float, max_samples: int = 200_000, learner=None, beta: float = 1.0,
+            options: dict | None = None) -> dict:
+    """Run ``episodes`` missions of ``policy`` (with its ``options``) and return the arrays ``obs, mask,
+    action, ret``.
 
     With ``learner`` (an SB3 model) the missions are DAgger's: at each decision the vehicle makes the
     scripted policy's move with probability ``beta`` and the learner's most probable legal move
@@ -49,7 +52,7 @@ def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, 
     try:
         for ep, s in enumerate(seeds):
             obs, infos = env.reset(seed=int(s))
-            team = make_team(env, cls, np.random.SeedSequence([int(s), 0x5EED]))
+            team = make_team(env, cls, np.random.SeedSequence([int(s), 0x5EED]), **(options or {}))
             step_of, rewards = [], []
             while env.agents:
                 t = env.unwrapped.mission_time_s

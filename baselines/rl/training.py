@@ -317,7 +317,7 @@ def train(cfg: dict) -> str:
             t0 = time.time()
             data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
                            env_options=cfg["env_options"], episodes=cfg["bc_episodes"], seed=cfg["seed"],
-                           gamma=model.gamma)
+                           gamma=model.gamma, options=cfg.get("bc_options"))
             print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
                   f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
             history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
@@ -330,7 +330,8 @@ def train(cfg: dict) -> str:
                 t1, beta = time.time(), 0.5 ** (k + 1)
                 new = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
                               env_options=cfg["env_options"], episodes=cfg["dagger_episodes"],
-                              seed=cfg["seed"] + 1000 * (k + 1), gamma=model.gamma, learner=model, beta=beta)
+                              seed=cfg["seed"] + 1000 * (k + 1), gamma=model.gamma, learner=model, beta=beta,
+                              options=cfg.get("bc_options"))
                 data = merge(data, new)
                 print(f"dagger {k + 1}/{cfg['dagger_iters']}: beta {beta:g}, {len(new['action'])} decisions from "
                       f"{new['episodes']} missions (mean {new['mean_mission_time_s']:.0f} s); refit on "
@@ -342,7 +343,8 @@ def train(cfg: dict) -> str:
                 history += h
                 if cfg["eval_maps"]:
                     _evaluate_to_csv(model, cfg, out, t_start, 0, f"dagger {k + 1}")
-            meta["train"]["bc"] = {"policy": cfg["bc_policy"], "episodes": data["episodes"],
+            meta["train"]["bc"] = {"policy": cfg["bc_policy"], "options": cfg.get("bc_options") or {},
+                                   "episodes": data["episodes"],
                                    "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
                                    "demo_mean_mission_time_s": data["mean_mission_time_s"],
                                    "dagger": rounds, "final": history[-1] if history else None,

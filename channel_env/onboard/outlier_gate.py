@@ -21,6 +21,7 @@ rejected unless it is among the first readings of its cell. Measured effect on o
 missions: ``docs/faults.md``.
 
 Version history
+* v1: the same test, faster: one cell is the fast path, medians from ``np.partition``.
 * v0: first release.
 """
 
@@ -48,23 +49,44 @@ class OutlierGate:
 
     def __call__(self, idx: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Boolean keep-mask over the batch (flat cell indices ``idx``, depths in ft)."""
+        idx = np.asarray(idx)
+        depth = np.asarray(depth, float)
         keep = np.ones(depth.size, dtype=bool)
         if depth.size == 0:
             return keep
-        cells, inv = np.unique(idx, return_inverse=True)
-        for g, cell in enumerate(cells):
-            sel = np.flatnonzero(inv == g)
-            d = depth[sel]
-            old = self.recent.get(int(cell))
+        # A batch is one step's readings (tens, in one or two cells): numpy's per-call overhead dominates,
+        # so one cell is the fast path, and medians come from np.partition (np.median's own cost is 5x).
+        if idx[0] == idx[-1] and (idx == idx[0]).all():
+            groups = [(int(idx[0]), None)]
+        else:
+            cells, inv = np.unique(idx, return_inverse=True)
+            groups = [(int(c), np.flatnonzero(inv == g)) for g, c in enumerate(cells)]
+        lim_floor = self.k * self.noise_sd
+        for cell, sel in groups:
+            d = depth if sel is None else depth[sel]
+            old = self.recent.get(cell)
             ref = d if old is None else np.concatenate([np.fromiter(old, float, len(old)), d])
             if ref.size >= MIN_REFERENCE:
-                med = float(np.median(ref))
-                scale = max(self.noise_sd, MAD_TO_SD * float(np.median(np.abs(ref - med))))
-                ok = np.abs(d - med) <= self.k * scale
-                keep[sel] = ok
+                med = _median(ref)
+                lim = max(lim_floor, self.k * (MAD_TO_SD * _median(np.abs(ref - med))))
+                ok = np.abs(d - med) <= lim
+                if sel is None:
+                    keep = ok
+                else:
+                    keep[sel] = ok
                 d = d[ok]
             if old is None:
-                old = self.recent[int(cell)] = collections.deque(maxlen=RECENT)
-            old.extend(d.tolist())
-        self.rejected += int(keep.size - keep.sum())
+                old = self.recent[cell] = collections.deque(maxlen=RECENT)
+            old.extend(d[-RECENT:].tolist())
+        self.rejected += int(keep.size - np.count_nonzero(keep))
         return keep
+
+
+def _median(a: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-d float array (the mean of the middle two for an even size)."""
+    n = a.size
+    h = n // 2
+    if n % 2:
+        return float(np.partition(a, h)[h])
+    p = np.partition(a, (h - 1, h))
+    return (float(p[h - 1]) + float(p[h])) / 2.0

@@ -59,8 +59,11 @@ class OutlierGate:
         if idx[0] == idx[-1] and (idx == idx[0]).all():
             groups = [(int(idx[0]), None)]
         else:
-            cells, inv = np.unique(idx, return_inverse=True)
-            groups = [(int(c), np.flatnonzero(inv == g)) for g, c in enumerate(cells)]
+            order = np.argsort(idx, kind="stable")        # each cell's readings in time order
+            s = idx[order]
+            cuts = np.flatnonzero(s[1:] != s[:-1]) + 1
+            starts = [0, *cuts.tolist()]
+            groups = [(int(s[a]), sel) for a, sel in zip(starts, np.split(order, cuts))]
         lim_floor = self.k * self.noise_sd
         for cell, sel in groups:
             d = depth if sel is None else depth[sel]

@@ -102,14 +102,22 @@ def _evaluate_to_csv(model, cfg: dict, out: str, t_start: float, timesteps: int,
     return rows
 
 
-def _plot_stages(ax, rows) -> None:
-    """The imitation stages' held-out evaluations (mean mission time, timeouts) in order."""
+def _plot_stages(ax, rows, bc_json=None) -> None:
+    """The imitation stages' held-out evaluations (mean mission time, timeouts) in order, and the mean
+    of each DAgger round's own missions (training maps, partly driven by the clone) from ``bc.json``."""
     stages = list(dict.fromkeys(r["stage"] for r in rows))
     mean = [np.mean([float(r["mission_time_s"]) for r in rows if r["stage"] == s]) for s in stages]
     tout = [sum(r["timed_out"] == "True" for r in rows if r["stage"] == s) for s in stages]
-    ax.plot(range(len(stages)), mean, "o-", label="mean mission time (timeouts at the limit)")
+    ax.plot(range(len(stages)), mean, "o-", label="held-out maps, the clone driving (timeouts at the limit)")
     for k, (m, t) in enumerate(zip(mean, tout)):
         ax.annotate(f"{t} t/o", (k, m), fontsize=7)
+    if bc_json and os.path.exists(bc_json):
+        with open(bc_json) as f:
+            rounds = json.load(f).get("dagger") or []
+        xs = [stages.index(f"dagger {k + 1}") for k in range(len(rounds)) if f"dagger {k + 1}" in stages]
+        if xs:
+            ax.plot(xs, [r["mean_mission_time_s"] for r in rounds[:len(xs)]], "s--",
+                    label="DAgger missions (training maps, clone driving 1 - beta of the moves)")
     ax.set_xticks(range(len(stages)), stages, fontsize=7)
     ax.legend(fontsize=7)
     ax.set(xlabel="stage", ylabel="mission time (s)", title="held-out maps: imitation stages")
@@ -130,11 +138,21 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
             erows = list(csv.DictReader(f))
     imitation = [r for r in erows if r.get("stage", "ppo") != "ppo"]
     erows = [r for r in erows if r.get("stage", "ppo") == "ppo"]
-    fig, axes = plt.subplots(1, 3 if imitation else 2, figsize=(16 if imitation else 11, 4))
-    a1, a2 = axes[-2:]
-    if imitation:
-        _plot_stages(axes[0], imitation)
     tp = os.path.join(out, "train_episodes.csv")
+    ppo = bool(erows) or os.path.exists(tp)
+    n = (1 if imitation else 0) + (2 if ppo or not imitation else 0)
+    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 4), squeeze=False)
+    axes = list(axes[0])
+    if imitation:
+        _plot_stages(axes.pop(0), imitation, os.path.join(out, "bc.json"))
+    if not axes:
+        if title:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+    a1, a2 = axes
     if os.path.exists(tp):
         with open(tp) as f:
             rows = list(csv.DictReader(f))

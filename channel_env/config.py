@@ -24,7 +24,7 @@ feet):
 | ``sonar_bias_ft`` | ``{}`` | ``{vehicle: bias_ft}``: a biased sensor, added to every reading of that vehicle |
 | ``nav_jitter_std_m`` | 0.0 | navigation jitter: N(0, sd^2) per axis on the position a sounding is attributed to |
 | ``min_confidence`` | 99.0 | readings are kept when confidence > this (%) |
-| ``outlier_gate_k`` | 5.0 | onboard outlier gate: a sounding more than k predictive sd from the vehicle's current belief of its cell is rejected (None = off); see :mod:`channel_env.onboard.autonomy` |
+| ``outlier_gate_k`` | 5.0 | onboard outlier gate: a sounding more than k robust sd (from the median and MAD of its cell's recent readings, at least the sonar noise) from their median is rejected (None = off); see :mod:`channel_env.onboard.outlier_gate` |
 | ``channel_test`` | ``"mean"`` | the onboard channel test's cell rule: ``"mean"`` (belief mean >= threshold, the paper's) or ``"confident"`` (also ``P(depth > threshold) >= channel_confidence`` under the belief's Gaussian, :mod:`channel_env.onboard.autonomy`) |
 | ``channel_confidence`` | 0.95 | ``p`` of the ``"confident"`` test, in (0.5, 1) |
 | ``channel_sounded`` | True | the channel test also needs every channel cell sounded (a reading of the vehicle's or, as its messages tell, a teammate's); False: the paper's belief-only rule (:mod:`channel_env.onboard.autonomy`) |

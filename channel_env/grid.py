@@ -132,7 +132,7 @@ def shortest_path(
       ``|2 col - (cols - 1)| / (cols - 1)``, so the path nearest the middle wins (remaining ties: a
       fixed pseudo-random key of (row, distance from the centre), 1000 times smaller). The rule is
       mirror-symmetric: the path on a left-right mirrored map is the mirrored path
-      (``tests/test_grids.py``). Only paths that are exact mirror images of each other on a
+      (``tests/test_tie_break.py``). Only paths that are exact mirror images of each other on a
       symmetric map stay tied (then scipy's search order decides).
     * a ``np.random.Generator``: the key is uniform in [0, 1) per cell, drawn from it (seeded ties:
       the same generator state gives the same path; no side is favoured on average).

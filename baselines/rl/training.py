@@ -167,15 +167,14 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
     a1.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
     if erows:
         rows = erows
-        if rows:
-            steps = sorted({int(r["timesteps"]) for r in rows})
-            mean = [np.mean([float(r["mission_time_s"]) for r in rows if int(r["timesteps"]) == s]) for s in steps]
-            tout = [sum(r["timed_out"] == "True" for r in rows if int(r["timesteps"]) == s) for s in steps]
-            a2.plot(steps, mean, "o-", label="mean mission time")
-            for s, m, t in zip(steps, mean, tout):
-                if t:
-                    a2.annotate(f"{t} t/o", (s, m), fontsize=7)
-            a2.legend()
+        steps = sorted({int(r["timesteps"]) for r in rows})
+        mean = [np.mean([float(r["mission_time_s"]) for r in rows if int(r["timesteps"]) == s]) for s in steps]
+        tout = [sum(r["timed_out"] == "True" for r in rows if int(r["timesteps"]) == s) for s in steps]
+        a2.plot(steps, mean, "o-", label="mean mission time")
+        for s, m, t in zip(steps, mean, tout):
+            if t:
+                a2.annotate(f"{t} t/o", (s, m), fontsize=7)
+        a2.legend()
     a2.set(xlabel="agent-steps", ylabel="mission time (s)", title="held-out maps: PPO")
     if title:
         fig.suptitle(title, fontsize=9)

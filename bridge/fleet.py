@@ -329,24 +329,25 @@ def _run_lockstep(clock, herons, bridges, dt_s, bridge_per_round, wall_budget_s,
     w0 = time.monotonic()
     running = dict(bridges)
     acc = 0.0
-    who = "heron"
+    who = ""
     try:
-        for h in herons.values():
+        for n, h in herons.items():
+            who = f"heron {n}"
             h.start()
-        who = "bridge"
-        for b in bridges.values():
+        for n, b in bridges.items():
+            who = f"bridge {n}"
             b.start()
         while running and time.monotonic() - w0 < wall_budget_s:
             clock.advance(dt_s)
-            who = "heron"
-            for h in herons.values():
+            for n, h in herons.items():
+                who = f"heron {n}"
                 h.step()
             acc += bridge_per_round
             if acc < 1.0 - 1e-9:
                 continue
             acc -= 1.0
-            who = "bridge"
             for n, b in list(running.items()):
+                who = f"bridge {n}"
                 b.step()
                 if b.done_reason is not None and b.found_by != b.name:
                     b.client.exchange()          # flush the final postings, as Backseat.run does

@@ -152,3 +152,20 @@ def test_stepped_clock_moves_only_when_advanced_and_lockstep_refuses_a_real_moos
         SteppedClock().advance(0.0)
     with pytest.raises(ValueError, match="lockstep needs the stand-in"):
         run_fleet(load_mission(EXAMPLE), lockstep=True, moosdb="/nonexistent/MOOSDB")
+
+
+def test_lockstep_reports_an_error_naming_the_vehicle_and_stops(tmp_path, monkeypatch):
+    from bridge import backseat
+
+    step = backseat.Backseat.step
+
+    def failing(self):
+        if self.name == "ben" and self.decisions >= 2:
+            raise RuntimeError("sonar driver gone")
+        return step(self)
+
+    monkeypatch.setattr(backseat.Backseat, "step", failing)
+    m = _sim_settings(load_mission(EXAMPLE))
+    r = run_fleet(m, time_warp=WARP, wall_budget_s=60.0, log_dir=tmp_path, lockstep=True)
+    assert r.errors == ["bridge ben: RuntimeError: sonar driver gone"]
+    assert r.reasons["ben"] == "error" and not r.found

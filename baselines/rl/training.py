@@ -146,12 +146,7 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
     if imitation:
         _plot_stages(axes.pop(0), imitation, os.path.join(out, "bc.json"))
     if not axes:
-        if title:
-            fig.suptitle(title, fontsize=9)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return path
+        return _save_figure(fig, path, title)
     a1, a2 = axes
     if os.path.exists(tp):
         with open(tp) as f:
@@ -166,16 +161,21 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
             a1.legend()
     a1.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
     if erows:
-        rows = erows
-        steps = sorted({int(r["timesteps"]) for r in rows})
-        mean = [np.mean([float(r["mission_time_s"]) for r in rows if int(r["timesteps"]) == s]) for s in steps]
-        tout = [sum(r["timed_out"] == "True" for r in rows if int(r["timesteps"]) == s) for s in steps]
+        steps = sorted({int(r["timesteps"]) for r in erows})
+        mean = [np.mean([float(r["mission_time_s"]) for r in erows if int(r["timesteps"]) == s]) for s in steps]
+        tout = [sum(r["timed_out"] == "True" for r in erows if int(r["timesteps"]) == s) for s in steps]
         a2.plot(steps, mean, "o-", label="mean mission time")
         for s, m, t in zip(steps, mean, tout):
             if t:
                 a2.annotate(f"{t} t/o", (s, m), fontsize=7)
         a2.legend()
     a2.set(xlabel="agent-steps", ylabel="mission time (s)", title="held-out maps: PPO")
+    return _save_figure(fig, path, title)
+
+
+def _save_figure(fig, path: str, title: str) -> str:
+    import matplotlib.pyplot as plt
+
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()

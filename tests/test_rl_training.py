@@ -70,6 +70,28 @@ def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
         assert len(json.load(f)["history"]) == 4           # 2 epochs of the clone, 2 of the DAgger refit
 
 
+def test_each_imitation_stage_is_saved_with_its_config_and_acts(trained):
+    # Breaks if a stage file is missing, lacks its env config, cannot act in a mission, or holds the same
+    # weights as another stage or as the final model (a snapshot taken at the wrong time or not at all).
+    from baselines.rl.policy import load_model
+    from baselines.rl.training import evaluate
+
+    out = os.path.dirname(trained)
+    assert sorted(os.listdir(os.path.join(out, "stages"))) == ["clone.zip", "dagger_1.zip"]
+    weights = {"final": load_model("maskable_ppo", trained).policy.state_dict()}
+    for stage in ("clone", "dagger_1"):
+        path = os.path.join(out, "stages", f"{stage}.zip")
+        meta = read_meta(path)
+        assert meta["train"]["stage"] == stage and meta["env_config"]["estimator"] == "cell_kalman"
+        model = load_model("maskable_ppo", path)
+        (row,) = evaluate(model, ["test-straight"], 2, dict(CHEAP))
+        assert row["found"] and row["valid"]
+        weights[stage] = model.policy.state_dict()
+    key = "action_net.weight"
+    for a, b in (("clone", "dagger_1"), ("dagger_1", "final"), ("clone", "final")):
+        assert not np.allclose(weights[a][key].numpy(), weights[b][key].numpy()), (a, b)
+
+
 def test_bc_data_are_the_scripted_teams_own_decisions():
     # Breaks if the recorded moves are not legal under the recorded masks, or returns are not discounted sums.
     from baselines.rl.imitation import collect

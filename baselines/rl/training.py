@@ -12,6 +12,9 @@ Files in the output folder
     and rewritten at every checkpoint, so a run cut off early still leaves the latest usable model.
 ``checkpoints/model_<steps>.zip``
     Every ``checkpoint_every`` agent-steps.
+``stages/clone.zip``, ``stages/dagger_<K>.zip``
+    With a warm start: the model after the clone and after each DAgger round, each with its env config
+    (so any stage of ``eval.csv`` can be benchmarked or shipped, e.g. ``maskable_ppo:OUT/stages/dagger_2.zip``).
 ``eval.csv``
     Evaluation on the ``eval_maps`` (maps not trained on) after the clone and each DAgger round, at the
     start of PPO, every ``eval_every`` agent-steps and at the end: one deterministic episode per map
@@ -28,6 +31,7 @@ Files in the output folder
     TensorBoard logs (``tensorboard --logdir OUT/tb``), with ``eval/*`` and ``mission/*`` scalars.
 
 Version history
+* v2: the imitation stages are saved (``stages/``).
 * v1: DAgger rounds after the behaviour-cloning warm start (``dagger_iters``, ``dagger_episodes``), each
   evaluated on the held-out maps (``eval.csv`` gains a ``stage`` column); ``timesteps`` 0 = imitation only.
 * v0: first release.
@@ -100,6 +104,18 @@ def _evaluate_to_csv(model, cfg: dict, out: str, t_start: float, timesteps: int,
         _append_csv(os.path.join(out, "eval.csv"), {"timesteps": timesteps, "stage": stage,
                                                     "wall_s": round(time.time() - t_start, 1), **r})
     return rows
+
+
+def _save_stage(model, out: str, meta: dict, stage: str, t_start: float) -> str:
+    """``OUT/stages/STAGE.zip``: the model after an imitation stage, with its env config."""
+    from baselines.rl.model_file import write_meta
+
+    os.makedirs(os.path.join(out, "stages"), exist_ok=True)
+    path = os.path.join(out, "stages", f"{stage}.zip")
+    model.save(path)
+    write_meta(path, {**meta, "train": {**meta["train"], "stage": stage, "timesteps_done": 0,
+                                        "wall_s": time.time() - t_start}})
+    return path
 
 
 def _plot_stages(ax, rows, bc_json=None) -> None:
@@ -338,6 +354,7 @@ def train(cfg: dict) -> str:
             print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
                   f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
             history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
+            _save_stage(model, out, meta, "clone", t_start)
             if cfg["eval_maps"]:
                 _evaluate_to_csv(model, cfg, out, t_start, 0, "clone")
             rounds = []
@@ -358,6 +375,7 @@ def train(cfg: dict) -> str:
                                "mean_mission_time_s": new["mean_mission_time_s"], "final": h[-1],
                                "wall_s": time.time() - t1})
                 history += h
+                _save_stage(model, out, meta, f"dagger_{k + 1}", t_start)
                 if cfg["eval_maps"]:
                     _evaluate_to_csv(model, cfg, out, t_start, 0, f"dagger {k + 1}")
             meta["train"]["bc"] = {"policy": cfg["bc_policy"], "options": cfg.get("bc_options") or {},

@@ -25,6 +25,8 @@ reports). Counters in :attr:`NodeComms.stats`. :class:`NodeCommsRelay` does the 
 MOOSDBs, as a MOOS client of each (``channel-bridge --simulate --moosdb PATH``).
 
 Version history
+* v1: ``StandInDB.handled(port, n)`` waits until a connection's packets are handled (the replay test
+  sequences its connections with it, as the recording's seconds between frames did).
 * v0: first release.
 """
 
@@ -80,6 +82,9 @@ class StandInDB:
         self._server: socket.socket | None = None
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
+        self._served = threading.Condition()
+        self._handled: dict[int, int] = {}        # client port -> packets handled (replies sent)
+        self._ended: set[int] = set()             # client ports whose connection is over
 
     def now(self) -> float:
         return self._clock() * self.time_warp
@@ -116,18 +121,31 @@ class StandInDB:
     def _accept(self):
         while not self._stop.is_set():
             try:
-                sock, _ = self._server.accept()
+                sock, addr = self._server.accept()
             except TimeoutError:
                 continue
             except OSError:
                 return
             sock.settimeout(None)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            t = threading.Thread(target=self._serve, args=(sock,), daemon=True)
+            t = threading.Thread(target=self._serve, args=(sock, addr[1]), daemon=True)
             t.start()
             self._threads.append(t)
 
-    def _serve(self, sock):
+    def handled(self, client_port: int, n: int, timeout: float = 5.0) -> bool:
+        """Wait until the connection from ``client_port`` has had ``n`` packets handled (their replies
+        sent, their mail queued) or has ended; False on timeout. Lets a test sequence packets sent on
+        different connections the way the recording's timing did."""
+        with self._served:
+            return self._served.wait_for(
+                lambda: self._handled.get(client_port, 0) >= n or client_port in self._ended, timeout)
+
+    def _count(self, port):
+        with self._served:
+            self._handled[port] = self._handled.get(port, 0) + 1
+            self._served.notify_all()
+
+    def _serve(self, sock, port):
         conn = _Conn(self, sock)
         try:
             if wire.read_exact(sock, 32) != wire.PROTOCOL_STRING:
@@ -147,9 +165,11 @@ class StandInDB:
                 return
             conn.send([wire.MOOSMessage(wire.WELCOME, wire.DOUBLE, "", 0.0, "asynchronous", self.now(), "",
                                         f"hostname={self.hostname}", self.community)])
+            self._count(port)
             while not self._stop.is_set():
                 msgs = wire.decode_packet(wire.read_packet(sock))
                 if not msgs:
+                    self._count(port)
                     continue                      # the DB does not answer an empty packet
                 for m in msgs:
                     self._handle(conn, m)
@@ -164,9 +184,13 @@ class StandInDB:
                     with conn.lock:
                         mail, conn.mail = conn.mail, []
                     conn.send([wire.MOOSMessage(wire.NULL, wire.DOUBLE, "", self.now(), "")] + mail)
+                self._count(port)
         except (OSError, ConnectionError, wire.WireError):
             pass
         finally:
+            with self._served:
+                self._ended.add(port)
+                self._served.notify_all()
             with self._lock:
                 if self.conns.get(conn.name) is conn:
                     del self.conns[conn.name]

@@ -30,7 +30,7 @@ def _replay(name):
     db = StandInDB(hostname="vm")
     port = db.start()
     socks, asyn, got = {}, {}, collections.defaultdict(list)
-    closed = set()
+    closed, sent = set(), collections.Counter()
     try:
         for f in fr:
             if f["dir"] != "client->db":
@@ -46,6 +46,11 @@ def _replay(name):
                 continue
             if f["kind"] == "protocol_string":
                 continue
+            # The recording's frames are seconds apart; the stand-in serves each connection in its own
+            # thread, so wait until this packet is handled before the next frame goes out on another
+            # connection (else a NOTIFY may land after another client's fetch it preceded).
+            sent[c] += 1
+            db.handled(socks[c].getsockname()[1], sent[c])
             msgs = f["decoded"]["messages"]
             if msgs and msgs[0]["type"] == "i":
                 asyn[c] = msgs[0]["key"] == "asynchronous"

@@ -31,6 +31,7 @@ team must sound every cell of some true channel and together cover at least ``L`
 has no true channel.
 
 Version history
+* v1: a learned policy's ``--option`` values reach it (e.g. ``temperature``); its spec's own keys are refused.
 * v0: first release.
 """
 
@@ -100,7 +101,12 @@ def run_one(task: dict) -> tuple[dict, dict]:
         if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
             from baselines.rl.policy import learned_policy
 
-            policy, options = learned_policy(policy)
+            policy, base = learned_policy(policy)
+            fixed = sorted(set(options) & set(base))
+            if fixed:
+                raise ValueError(f"learned policy {task['policy']!r}: option(s) {fixed} come from its spec "
+                                 "KIND:PATH and cannot be set")
+            options = {**base, **options}
         res = run_episode(env, policy, seed=int(task["seed"]), **options)
         u = env.unwrapped
         bathy, thr = u.mission.bathy, u.mission.threshold_ft

@@ -48,6 +48,7 @@ both (the defaults): the estimator-balanced MDP variance scale and the symmetric
 list that has one (:func:`with_aligned`; paper-1, 3, 4, 7 and 9): the lawnmower's lucky case, one lane down a channel.
 
 Version history
+* v2: ``--option`` splits POLICY from KEY at the last dot (learned policies' paths hold dots).
 * v1: settings (``default`` / ``faithful``) and ``--aligned``.
 * v0: first release.
 """
@@ -106,11 +107,13 @@ def policy_settings(settings: str, policy: str, env: dict | None = None,
 
 
 def parse_policy_options(items) -> dict:
-    """``["pbacs.follow=paper", ...]`` -> ``{"pbacs": {"follow": "paper"}}`` (values as :func:`parse_value`)."""
+    """``["pbacs.follow=paper", ...]`` -> ``{"pbacs": {"follow": "paper"}}`` (values as :func:`parse_value`).
+    The key is after the *last* dot, so a learned policy's path may hold dots:
+    ``maskable_ppo:baselines/models/maskable_ppo_channel.zip.temperature=0.5``."""
     out: dict = {}
     for item in items or ():
         lhs, sep, value = str(item).partition("=")
-        pol, dot, key = lhs.strip().partition(".")
+        pol, dot, key = lhs.strip().rpartition(".")
         if not sep or not dot or not pol or not key:
             raise ValueError(f"--option expects POLICY.KEY=VALUE (e.g. pbacs.follow=paper), got {item!r}")
         out.setdefault(pol, {})[key] = parse_value(value)

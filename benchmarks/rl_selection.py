@@ -1,9 +1,10 @@
 """Choosing between trained models: each one's missions on held-out random maps, one row per model.
 
 Usage: ``python benchmarks/rl_selection.py MODEL.zip [MODEL.zip ...] [--vehicles 3] [--seed 0]
-[--maps random:151 ...]``. Each model (MaskablePPO or PPO, told apart by its recorded algorithm) runs
-one deterministic mission per map under its recorded ``window`` and ``summary_cells`` and the env's
-other defaults, as :func:`baselines.rl.training.evaluate` runs the training's held-out evaluation. It
+[--maps random:151 ...] [--temperature 0]``. Each model (MaskablePPO or PPO, told apart by its recorded
+algorithm) runs one deterministic mission per map under its recorded ``window`` and ``summary_cells``
+and the env's other defaults, as :func:`baselines.rl.training.evaluate` runs the training's held-out
+evaluation (``--temperature`` > 0: moves sampled with each vehicle's seeded Generator instead). It
 prints, per model: channels found (valid), timeouts, the mean mission time with timeouts counted at
 their limit, the time of every mission, and the wall time.
 
@@ -31,6 +32,8 @@ def main(argv=None) -> None:
     ap.add_argument("--vehicles", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--maps", nargs="+", default=SELECTION_MAPS)
+    ap.add_argument("--temperature", type=float, default=0.0,
+                    help="0: the most probable legal move; > 0: sampled from softmax(logits / T)")
     args = ap.parse_args(argv)
 
     import numpy as np
@@ -44,10 +47,12 @@ def main(argv=None) -> None:
         cfg = meta["env_config"]
         opts = {k: cfg[k] for k in ("window", "summary_cells")}
         t0 = time.perf_counter()
-        rows = evaluate(load_model(meta["algorithm"], path), args.maps, args.vehicles, opts, seeds=(args.seed,))
+        rows = evaluate(load_model(meta["algorithm"], path), args.maps, args.vehicles, opts, seeds=(args.seed,),
+                        temperature=args.temperature)
         times = [r["mission_time_s"] for r in rows]
         found = sum(bool(r["found"] and r["valid"]) for r in rows)
-        print(f"{path}: found {found}/{len(rows)}, timeouts {sum(bool(r['timed_out']) for r in rows)}, "
+        timeouts = sum(bool(r["timed_out"]) for r in rows)
+        print(f"{path} (temperature {args.temperature:g}): found {found}/{len(rows)}, timeouts {timeouts}, "
               f"mean {np.mean(times):.0f} s (timeouts at their limit); "
               f"{', '.join(f'{t:.0f}' for t in times)} s; {time.perf_counter() - t0:.0f} s wall", flush=True)
 

@@ -284,3 +284,55 @@ def test_shipped_model_is_small_records_the_default_config_and_acts():
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, max_time_s=300.0)
     res = run_episode(env, LearnedPolicy, seed=0, model_path=path, kind="maskable_ppo")  # direct use
     assert res.decisions > 0
+
+
+def test_sampled_moves_follow_the_softmax_of_the_legal_logits(trained):
+    from baselines.rl.policy import load_model, masked_logits, sampled_action
+
+    policy = load_model("maskable_ppo", trained).policy
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
+    obs, _ = env.reset(seed=0)
+    o = {**obs["usv_0"], "action_mask": np.array([1, 1, 0], dtype=np.int8)}
+    z = masked_logits(policy, o)
+    assert z[2] == -np.inf and np.isfinite(z[:2]).all()
+    d = max(abs(z[0] - z[1]), 1e-3)
+    for temperature in (d, 3.0 * d):                         # odds e^-1 and e^-1/3: argmax would fail
+        p = np.exp(z / temperature - np.max(z / temperature))
+        p /= p.sum()
+        rng = np.random.default_rng(0)
+        draws = np.array([sampled_action(policy, o, temperature, rng) for _ in range(3000)])
+        freq = np.bincount(draws, minlength=3) / draws.size
+        assert freq[2] == 0.0                                # a masked move is never drawn
+        assert np.abs(freq - p).max() < 0.03                 # 3000 draws: sd <= 0.009
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    assert [sampled_action(policy, o, 1.0, a) for _ in range(40)] == \
+        [sampled_action(policy, o, 1.0, b) for _ in range(40)]
+
+
+def test_sampling_learned_policy_is_the_same_episode_for_the_same_seed(trained):
+    from agents.runner import run_episode
+    from baselines.rl.policy import LearnedPolicy
+
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
+    runs = [run_episode(env, LearnedPolicy, seed=3, model_path=trained, kind="maskable_ppo", temperature=1.0)
+            for _ in range(2)]
+    a, b = ((r.mission_time_s, r.decisions, r.found, list(r.channel)) for r in runs)
+    assert a == b                                            # drawn from the vehicles' seeded Generators
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="temperature"):
+            run_episode(env, LearnedPolicy, seed=0, model_path=trained, kind="maskable_ppo", temperature=bad)
+
+
+def test_benchmark_options_reach_a_learned_policy(trained):
+    from baselines.execute import run_one
+    from baselines.protocol import parse_policy_options
+
+    spec = f"maskable_ppo:{trained}"                         # the path holds dots: the key is after the last
+    assert parse_policy_options([f"{spec}.temperature=0.5"]) == {spec: {"temperature": 0.5}}
+    task = {"scenario": "test-straight", "policy": spec, "vehicles": 2, "run": 0, "seed": 11, "env": dict(CHEAP),
+            "options": {"temperature": 1.0}}
+    assert run_one(task)[0]["mission_time_s"] == run_one(task)[0]["mission_time_s"]
+    with pytest.raises(TypeError, match="bogus"):           # options are no longer dropped on the way
+        run_one({**task, "options": {"bogus": 1}})
+    with pytest.raises(ValueError, match="cannot be set"):
+        run_one({**task, "options": {"model_path": "other.zip"}})

@@ -77,8 +77,9 @@ def _limit_blas_threads() -> None:
     threadpool_limits(1)
 
 
-def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,)) -> list[dict]:
-    """One deterministic episode per map and seed with ``model`` acting for every vehicle."""
+def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,), temperature: float = 0.0) -> list[dict]:
+    """One episode per map and seed with ``model`` acting for every vehicle (deterministic; with
+    ``temperature`` > 0 sampled, see :class:`baselines.rl.policy.LearnedPolicy`)."""
     import channel_env
     from agents.runner import run_episode
     from baselines.rl.policy import LearnedPolicy
@@ -88,7 +89,7 @@ def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,)) -> lis
         env = channel_env.parallel_env(scenario=name, n_vehicles=n_vehicles, **env_options)
         try:
             for s in seeds:
-                r = run_episode(env, LearnedPolicy, seed=int(s), model=model)
+                r = run_episode(env, LearnedPolicy, seed=int(s), model=model, temperature=temperature)
                 rows.append({"map": name, "seed": int(s), "mission_time_s": r.mission_time_s,
                              "timed_out": r.timed_out, "found": r.found, "valid": r.valid})
         finally:

@@ -128,6 +128,9 @@ class StandInDB:
                 return
             sock.settimeout(None)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            with self._served:                    # a client port may be reused: its counts start anew
+                self._handled[addr[1]] = 0
+                self._ended.discard(addr[1])
             t = threading.Thread(target=self._serve, args=(sock, addr[1]), daemon=True)
             t.start()
             self._threads.append(t)

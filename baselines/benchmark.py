@@ -57,6 +57,7 @@ from baselines.protocol import (
     QUICK_HELP,
     SETTINGS,
     build_runs,
+    check_policy_options,
     parse_env_options,
     parse_policy_options,
     policy_settings,
@@ -374,7 +375,8 @@ def main(argv=None) -> int:
     runs = build_runs(args.protocol, scenarios=scenarios, policies=args.policies, vehicles=args.vehicles,
                       runs=args.runs, seed=args.seed)
     policies = list(dict.fromkeys(r.policy for r in runs))
-    err = _check_policies(policies) or _check_scenarios(list(dict.fromkeys(r.scenario for r in runs)))
+    err = (_check_policies(policies) or check_policy_options(options, policies)
+           or _check_scenarios(list(dict.fromkeys(r.scenario for r in runs))))
     if err:
         p.error(err)
     from baselines.rl.model_file import ConfigMismatch
@@ -383,6 +385,12 @@ def main(argv=None) -> int:
         env = _learned_env(policies, parse_env_options(args.env), env)
     except (ConfigMismatch, ValueError) as e:
         p.error(str(e))
+    from baselines.execute import check_options, task_of
+
+    for pol in options:  # each policy given --option values built once, before any run
+        err = check_options(task_of(next(r for r in runs if r.policy == pol), env, args.settings, options))
+        if err:
+            p.error(err)
     out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
     if sweeps is not None:
         return _run_sweeps(args, argv, out, env, runs, sweeps)

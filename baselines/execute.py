@@ -31,7 +31,8 @@ team must sound every cell of some true channel and together cover at least ``L`
 has no true channel.
 
 Version history
-* v1: a learned policy's ``--option`` values reach it (e.g. ``temperature``); its spec's own keys are refused.
+* v1: a learned policy's ``--option`` values reach it (e.g. ``temperature``); its spec's own keys are refused;
+  :func:`check_options`.
 * v0: first release.
 """
 
@@ -87,6 +88,44 @@ def lower_bound_s(bathy, vehicles: int, speed_mps: float, threshold_ft=None) -> 
     return path_length_cells(path) * bathy.cell_size_m / (int(vehicles) * float(speed_mps))
 
 
+def _policy_of(task: dict) -> tuple:
+    """``(policy, options)`` for :func:`agents.run_episode`: a learned ``KIND:PATH`` becomes
+    ``LearnedPolicy`` with its spec's options, the task's merged over them (the spec's own keys refused)."""
+    policy, options = task["policy"], dict(task.get("options") or {})
+    if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
+        from baselines.rl.policy import learned_policy
+
+        policy, base = learned_policy(policy)
+        fixed = sorted(set(options) & set(base))
+        if fixed:
+            raise ValueError(f"learned policy {task['policy']!r}: option(s) {fixed} come from its spec "
+                             "KIND:PATH and cannot be set")
+        options = {**base, **options}
+    return policy, options
+
+
+def check_options(task: dict) -> str | None:
+    """Build the task's team once (its env reset, every vehicle's policy with the task's options):
+    None, or the error naming the policy. The benchmark calls it before any run starts, so a bad
+    ``--option`` (an unknown key, a wrong value) fails once, not in every run."""
+    import numpy as np
+
+    import channel_env
+    from agents import policy_class
+    from agents.team import make_team
+
+    env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
+    try:
+        policy, options = _policy_of(task)
+        env.reset(seed=int(task["seed"]))
+        make_team(env, policy_class(policy), np.random.SeedSequence(int(task["seed"])), **options)
+    except (TypeError, ValueError) as e:
+        return f"policy {task['policy']!r} with options {task.get('options') or {}}: {e}"
+    finally:
+        env.close()
+    return None
+
+
 def run_one(task: dict) -> tuple[dict, dict]:
     """Run one mission; returns ``(row, channel_record)``. Deterministic in the task (but ``wall_s``)."""
     _limit_threads()
@@ -97,16 +136,7 @@ def run_one(task: dict) -> tuple[dict, dict]:
 
     env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
     try:
-        policy, options = task["policy"], dict(task.get("options") or {})
-        if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
-            from baselines.rl.policy import learned_policy
-
-            policy, base = learned_policy(policy)
-            fixed = sorted(set(options) & set(base))
-            if fixed:
-                raise ValueError(f"learned policy {task['policy']!r}: option(s) {fixed} come from its spec "
-                                 "KIND:PATH and cannot be set")
-            options = {**base, **options}
+        policy, options = _policy_of(task)
         res = run_episode(env, policy, seed=int(task["seed"]), **options)
         u = env.unwrapped
         bathy, thr = u.mission.bathy, u.mission.threshold_ft

@@ -48,7 +48,8 @@ both (the defaults): the estimator-balanced MDP variance scale and the symmetric
 list that has one (:func:`with_aligned`; paper-1, 3, 4, 7 and 9): the lawnmower's lucky case, one lane down a channel.
 
 Version history
-* v2: ``--option`` splits POLICY from KEY at the last dot (learned policies' paths hold dots).
+* v2: ``--option`` splits POLICY from KEY at the last dot (learned policies' paths hold dots);
+  :func:`check_policy_options`.
 * v1: settings (``default`` / ``faithful``) and ``--aligned``.
 * v0: first release.
 """
@@ -118,6 +119,16 @@ def parse_policy_options(items) -> dict:
             raise ValueError(f"--option expects POLICY.KEY=VALUE (e.g. pbacs.follow=paper), got {item!r}")
         out.setdefault(pol, {})[key] = parse_value(value)
     return out
+
+
+def check_policy_options(options: dict, policies) -> str | None:
+    """None, or the error of ``--option`` values (:func:`parse_policy_options`) naming a policy not in
+    ``policies``. (Whether the policy takes them is checked by building it:
+    :func:`baselines.execute.check_options`.)"""
+    for pol in options:
+        if pol not in policies:
+            return f"--option names policy {pol!r}, which this run does not run; its policies: {', '.join(policies)}"
+    return None
 
 
 def with_aligned(scenarios) -> list[str]:

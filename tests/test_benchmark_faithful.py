@@ -33,6 +33,27 @@ def test_settings_per_policy():
         parse_policy_options(["follow=paper"])
 
 
+def test_policy_options_are_checked_against_the_run_and_the_policy_before_any_run(tmp_path, capsys):
+    from baselines import benchmark
+    from baselines.execute import check_options
+    from baselines.protocol import check_policy_options
+
+    assert check_policy_options({"pbacs": {"follow": "paper"}}, ["pbacs", "ucb"]) is None
+    assert "does not run" in check_policy_options({"pursuit": {"sweep": False}}, ["pbacs"])
+    task = {"scenario": "test-straight", "policy": "ucb", "vehicles": 2, "run": 0, "seed": 1,
+            "env": {"estimator": "cell_kalman"}, "options": {"delta": 0.2}}
+    assert check_options(task) is None                            # an option UCB takes (popped, not a keyword)
+    assert "detla" in check_options({**task, "options": {"detla": 0.2}})   # the typo, named
+    assert "follow" in check_options({**task, "policy": "pbacs", "options": {"follow": "sideways"}})  # bad value
+    for bad, said in (("lawnmower.bogus=1", "bogus"), ("pursuit.sweep=false", "does not run")):
+        out = tmp_path / bad
+        with pytest.raises(SystemExit) as e:
+            benchmark.main(["--scenarios", "test-straight", "--vehicles", "1", "--runs", "1", "--policies",
+                            "lawnmower", "--option", bad, "--out", str(out), "--no-progress"])
+        assert e.value.code == 2 and said in capsys.readouterr().err
+        assert not out.exists()                                   # refused before anything ran or was written
+
+
 def test_aligned_adds_the_variants_that_exist():
     assert with_aligned(["paper-1", "paper-2", "charles"]) == ["paper-1", "paper-1-aligned", "paper-2", "charles"]
 

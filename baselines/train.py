@@ -24,6 +24,7 @@ The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``t
 Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
 
 Version history
+* v2: ``--bc-vehicles`` (team sizes of the imitation missions).
 * v1: ``--dagger-iters``, ``--dagger-episodes``, ``--bc-option``, ``--timesteps 0``.
 * v0: first release.
 """
@@ -77,6 +78,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="an option of --bc-policy (repeatable), e.g. sweep=false")
     p.add_argument("--bc-episodes", type=int, default=40, help="missions of --bc-policy recorded (default 40)")
     p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the behaviour-cloning fit (default 10)")
+    p.add_argument("--bc-vehicles", type=int, nargs="+", default=None, metavar="N",
+                   help="team sizes of the imitation missions (clone and DAgger), taken in turn, e.g. 1 2 3 4 "
+                        "(default: --vehicles; PPO and the held-out evaluation use --vehicles)")
     p.add_argument("--dagger-iters", type=int, default=0, metavar="N",
                    help="with --bc-policy: N DAgger rounds after the clone (its missions driven by the clone "
                         "with probability 1 - 0.5^k, labelled by the scripted policy; default 0)")
@@ -138,8 +142,11 @@ def main(argv=None) -> int:
             bc_options[key.strip()] = parse_value(value)
         if args.dagger_iters < 0 or (args.dagger_episodes is not None and args.dagger_episodes < 1):
             p.error("--dagger-iters must be >= 0 and --dagger-episodes >= 1")
-    elif args.dagger_iters or args.bc_option:
-        p.error("--dagger-iters and --bc-option need --bc-policy (the scripted policy that labels the missions)")
+        if args.bc_vehicles and not all(1 <= n <= 16 for n in args.bc_vehicles):
+            p.error(f"--bc-vehicles must be team sizes between 1 and 16, got {args.bc_vehicles}")
+    elif args.dagger_iters or args.bc_option or args.bc_vehicles:
+        p.error("--dagger-iters, --bc-option and --bc-vehicles need --bc-policy (the scripted policy that labels "
+                "the missions)")
     if "random" in args.eval_maps:
         p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
     try:
@@ -155,7 +162,7 @@ def main(argv=None) -> int:
            "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate))
                                if v is not None},
            "bc_policy": args.bc_policy, "bc_options": bc_options if args.bc_policy else {},
-           "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
+           "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs, "bc_vehicles": args.bc_vehicles,
            "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,
            "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
     try:

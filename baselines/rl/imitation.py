@@ -16,6 +16,7 @@ observation, so the clone is an approximation that PPO refines.
 [-5, 5]); :func:`pretrain` fits the model and returns its accuracy and losses per epoch.
 
 Version history
+* v2: ``collect(vehicles=[...])``: team sizes taken in turn, mission by mission (``--bc-vehicles``).
 * v1: DAgger (``collect(learner=, beta=)``, :func:`merge`); the scripted policy's ``options``.
 * v0: first release.
 """
@@ -25,11 +26,14 @@ from __future__ import annotations
 import numpy as np
 
 
-def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, episodes: int, seed: int,
+def collect(policy: str, maps, *, min_cell_m, vehicles, env_options: dict, episodes: int, seed: int,
             gamma: float, max_samples: int = 200_000, learner=None, beta: float = 1.0,
             options: dict | None = None) -> dict:
     """Run ``episodes`` missions of ``policy`` (with its ``options``) and return the arrays ``obs, mask,
-    action, ret``.
+    action, ret`` (and ``episode_vehicles``, the team size of each mission).
+
+    ``vehicles``: the team size, or a list of them taken in turn, mission by mission (the observation
+    has the same shape for every team size, so one policy can learn from all of them).
 
     With ``learner`` (an SB3 model) the missions are DAgger's: at each decision the vehicle makes the
     scripted policy's move with probability ``beta`` and the learner's most probable legal move
@@ -43,14 +47,19 @@ def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, 
         raise ValueError(f"beta must be in [0, 1], got {beta!r}")
     if learner is not None:
         from baselines.rl.policy import masked_action
+    sizes = [int(vehicles)] if np.ndim(vehicles) == 0 else [int(n) for n in vehicles]
+    if not sizes or min(sizes) < 1:
+        raise ValueError(f"vehicles must be a team size >= 1 or a non-empty list of them, got {vehicles!r}")
     cls = agents.policy_class(policy)
-    env = MapPool(maps, min_cell_m=min_cell_m, n_vehicles=vehicles, **env_options)
+    pools = {n: MapPool(maps, min_cell_m=min_cell_m, n_vehicles=n, **env_options) for n in dict.fromkeys(sizes)}
     ss = np.random.SeedSequence([int(seed), 0xBC])
     seeds = ss.generate_state(episodes)
     mix = np.random.default_rng(ss.spawn(1)[0])
-    obs_l, mask_l, act_l, ret_l, stats = [], [], [], [], []
+    obs_l, mask_l, act_l, ret_l, stats, team_sizes = [], [], [], [], [], []
     try:
         for ep, s in enumerate(seeds):
+            env = pools[sizes[ep % len(sizes)]]
+            team_sizes.append(sizes[ep % len(sizes)])
             obs, infos = env.reset(seed=int(s))
             team = make_team(env, cls, np.random.SeedSequence([int(s), 0x5EED]), **(options or {}))
             step_of, rewards = [], []
@@ -75,10 +84,11 @@ def collect(policy: str, maps, *, min_cell_m, vehicles: int, env_options: dict, 
             if len(act_l) >= max_samples:
                 break
     finally:
-        env.close()
+        for env in pools.values():
+            env.close()
     return {"obs": np.stack(obs_l), "mask": np.stack(mask_l), "action": np.asarray(act_l, dtype=np.int64),
             "ret": np.asarray(ret_l, dtype=np.float32), "episodes": len(stats),
-            "mean_mission_time_s": float(np.mean(stats))}
+            "mean_mission_time_s": float(np.mean(stats)), "episode_vehicles": team_sizes}
 
 
 def merge(a: dict, b: dict) -> dict:
@@ -87,6 +97,7 @@ def merge(a: dict, b: dict) -> dict:
     n = a["episodes"] + b["episodes"]
     out["episodes"] = n
     out["mean_mission_time_s"] = (a["mean_mission_time_s"] * a["episodes"] + b["mean_mission_time_s"] * b["episodes"]) / n
+    out["episode_vehicles"] = list(a.get("episode_vehicles", [])) + list(b.get("episode_vehicles", []))
     return out
 
 

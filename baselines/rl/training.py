@@ -349,7 +349,8 @@ def train(cfg: dict) -> str:
             from baselines.rl.imitation import collect, merge, pretrain
 
             t0 = time.time()
-            data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
+            bc_vehicles = cfg.get("bc_vehicles") or [cfg["vehicles"]]
+            data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=bc_vehicles,
                            env_options=cfg["env_options"], episodes=cfg["bc_episodes"], seed=cfg["seed"],
                            gamma=model.gamma, options=cfg.get("bc_options"))
             print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
@@ -363,7 +364,7 @@ def train(cfg: dict) -> str:
                 # DAgger (Ross et al. 2011): missions where the clone drives with probability 1 - beta,
                 # beta = 0.5^(k+1), labelled by the scripted policy; refit on everything so far
                 t1, beta = time.time(), 0.5 ** (k + 1)
-                new = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=cfg["vehicles"],
+                new = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=bc_vehicles,
                               env_options=cfg["env_options"], episodes=cfg["dagger_episodes"],
                               seed=cfg["seed"] + 1000 * (k + 1), gamma=model.gamma, learner=model, beta=beta,
                               options=cfg.get("bc_options"))
@@ -380,6 +381,7 @@ def train(cfg: dict) -> str:
                 if cfg["eval_maps"]:
                     _evaluate_to_csv(model, cfg, out, t_start, 0, f"dagger {k + 1}")
             meta["train"]["bc"] = {"policy": cfg["bc_policy"], "options": cfg.get("bc_options") or {},
+                                   "vehicles": bc_vehicles,
                                    "episodes": data["episodes"],
                                    "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
                                    "demo_mean_mission_time_s": data["mean_mission_time_s"],

@@ -103,6 +103,21 @@ def test_bc_data_are_the_scripted_teams_own_decisions():
     assert d["episodes"] == 2 and np.all(d["ret"] <= 10.0 + 1e-6)
 
 
+def test_bc_missions_take_the_team_sizes_in_turn():
+    from baselines.rl.imitation import collect, merge
+
+    kw = dict(min_cell_m=None, env_options=dict(CHEAP), seed=0, gamma=0.9)
+    mixed = collect("lawnmower", ["test-straight"], vehicles=[1, 2], episodes=2, **kw)
+    solo = collect("lawnmower", ["test-straight"], vehicles=1, episodes=1, **kw)
+    assert mixed["episode_vehicles"] == [1, 2] and solo["episode_vehicles"] == [1]
+    n = len(solo["action"])
+    assert np.array_equal(mixed["obs"][:n], solo["obs"]) and len(mixed["action"]) > n  # mission 1 alone, then 2
+    assert merge(solo, mixed)["episode_vehicles"] == [1, 1, 2]
+    for bad in ([], [0, 2]):
+        with pytest.raises(ValueError, match="vehicles"):
+            collect("lawnmower", ["test-straight"], vehicles=bad, episodes=1, **kw)
+
+
 def test_dagger_missions_are_driven_by_the_learner_and_labelled_by_the_scripted_policy(trained):
     from baselines.rl.imitation import collect
     from baselines.rl.policy import load_model
@@ -129,7 +144,7 @@ def test_imitation_only_run_saves_the_clone_as_the_model(tmp_path):
                       bc_epochs=1, timesteps=0, eval_maps=[]))
     meta = read_meta(path)
     assert meta["train"]["timesteps_done"] == 0 and meta["train"]["bc"]["policy"] == "pursuit"
-    assert meta["train"]["bc"]["options"] == {"sweep": False}
+    assert meta["train"]["bc"]["options"] == {"sweep": False} and meta["train"]["bc"]["vehicles"] == [2]
     assert not os.path.exists(os.path.join(tmp_path, "maskable_ppo", "checkpoints"))
     from baselines.rl.policy import load_model, masked_action
 
@@ -144,7 +159,13 @@ def test_train_cli_refuses_dagger_without_a_scripted_policy(capsys):
 
     with pytest.raises(SystemExit):
         main(["--dagger-iters", "2", "--timesteps", "1"])
-    assert "--dagger-iters and --bc-option need --bc-policy" in capsys.readouterr().err
+    assert "--dagger-iters, --bc-option and --bc-vehicles need --bc-policy" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--bc-vehicles", "1", "2", "--timesteps", "1"])
+    assert "need --bc-policy" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--bc-policy", "pursuit", "--bc-vehicles", "0", "3", "--timesteps", "0"])
+    assert "--bc-vehicles must be team sizes between 1 and 16" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--bc-policy", "pursuit", "--bc-option", "swep=false", "--timesteps", "0"])
     assert "not KEY=VALUE with KEY an option of pursuit" in capsys.readouterr().err

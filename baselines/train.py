@@ -24,7 +24,8 @@ The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``t
 Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
 
 Version history
-* v2: ``--bc-vehicles`` (team sizes of the imitation missions).
+* v2: ``--bc-vehicles`` (team sizes of the imitation missions); ``--bc-option`` checked by building the
+  teacher once (options it pops, e.g. UCB's ``delta``, are accepted; unknown ones refused).
 * v1: ``--dagger-iters``, ``--dagger-episodes``, ``--bc-option``, ``--timesteps 0``.
 * v0: first release.
 """
@@ -128,18 +129,22 @@ def main(argv=None) -> int:
             p.error(f"--bc-policy {args.bc_policy!r} is not one of {sorted(agents.POLICIES)}")
         if args.bc_episodes < 1 or args.bc_epochs < 1:
             p.error("--bc-episodes and --bc-epochs must be >= 1")
-        import inspect
-
+        from baselines.execute import check_options
         from baselines.protocol import parse_value
 
         bc_options = {}
-        known = inspect.signature(agents.policy_class(args.bc_policy).__init__).parameters
         for item in args.bc_option:
             key, sep, value = item.partition("=")
-            if not sep or key.strip() not in known or key.strip() == "ctx":
-                p.error(f"--bc-option {item!r}: not KEY=VALUE with KEY an option of {args.bc_policy} "
-                        f"({', '.join(k for k in known if k not in ('self', 'ctx'))})")
+            if not sep or not key.strip():
+                p.error(f"--bc-option {item!r}: not KEY=VALUE with KEY an option of {args.bc_policy}")
             bc_options[key.strip()] = parse_value(value)
+        if bc_options:  # the teacher built once with them, as the benchmark checks --option
+            fixed = [m for m in args.maps if m.strip() != "random"]
+            err = check_options({"scenario": fixed[0] if fixed else "paper-1", "policy": args.bc_policy,
+                                 "vehicles": (args.bc_vehicles or [args.vehicles])[0], "run": 0,
+                                 "seed": args.seed, "env": env, "options": bc_options})
+            if err:
+                p.error(f"--bc-option: not KEY=VALUE with KEY an option of {args.bc_policy} ({err})")
         if args.dagger_iters < 0 or (args.dagger_episodes is not None and args.dagger_episodes < 1):
             p.error("--dagger-iters must be >= 0 and --dagger-episodes >= 1")
         if args.bc_vehicles and not all(1 <= n <= 16 for n in args.bc_vehicles):

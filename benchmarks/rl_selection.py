@@ -52,7 +52,8 @@ def main(argv=None) -> None:
         times = [r["mission_time_s"] for r in rows]
         found = sum(bool(r["found"] and r["valid"]) for r in rows)
         timeouts = sum(bool(r["timed_out"]) for r in rows)
-        print(f"{path} ({args.vehicles} vehicles, temperature {args.temperature:g}): found {found}/{len(rows)}, timeouts {timeouts}, "
+        print(f"{path} ({args.vehicles} vehicles, temperature {args.temperature:g}): "
+              f"found {found}/{len(rows)}, timeouts {timeouts}, "
               f"mean {np.mean(times):.0f} s (timeouts at their limit); "
               f"{', '.join(f'{t:.0f}' for t in times)} s; {time.perf_counter() - t0:.0f} s wall", flush=True)
 

@@ -169,6 +169,13 @@ def test_train_cli_refuses_dagger_without_a_scripted_policy(capsys):
     with pytest.raises(SystemExit):
         main(["--bc-policy", "pursuit", "--bc-option", "swep=false", "--timesteps", "0"])
     assert "not KEY=VALUE with KEY an option of pursuit" in capsys.readouterr().err
+    # the teacher is built once with its options: one it pops (UCB's delta) passes, a stray keyword does not
+    with pytest.raises(SystemExit):
+        main(["--bc-policy", "ucb", "--bc-option", "options=1", "--timesteps", "0"])
+    assert "unknown option(s): ['options']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--bc-policy", "ucb", "--bc-option", "delta=0.2", "--timesteps", "0", "--eval-maps", "random"])
+    assert "--eval-maps must name fixed maps" in capsys.readouterr().err   # got past --bc-option
 
 
 def test_plain_ppo_through_the_adapter_with_two_worker_processes(tmp_path):

@@ -13,10 +13,6 @@
 
 ``register(name, "module:Class")`` adds one. ``run_episode(env, policy, seed=..., **options)`` runs a
 mission and returns an :class:`~agents.runner.EpisodeResult`.
-
-Version history
-* v1: ``pursuit``.
-* v0: first release.
 """
 
 from __future__ import annotations

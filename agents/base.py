@@ -11,9 +11,6 @@ Each env step the team calls :meth:`VehiclePolicy.tick` on every vehicle (messag
 :meth:`VehiclePolicy.act` on the vehicles that must decide, which returns an action of the vehicle's
 move model (``ctx.moves``: 0 ahead-left, 1 ahead, 2 ahead-right for the default heading-constrained
 moves; the heading 0-7 of the next cell for waypoint moves), legal under ``obs["action_mask"]``.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

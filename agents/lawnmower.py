@@ -21,13 +21,6 @@ also covered.
 
 Options: ``skip_penalty`` (2.0, cells of route per skipped segment cell), ``first_heading`` (4),
 ``cover_silent_s`` (300; None = never cover another strip).
-
-Version history
-* v2: orphaned strips of silent (failed) teammates are covered (``cover_silent_s``).
-* v1: the plan and driver moved to :mod:`channel_env.coverage` (one lawnmower for the policy and the
-  documented times); lanes alternate per lane driven (a column without navigable cells no longer flips
-  the direction).
-* v0: first release.
 """
 
 from __future__ import annotations

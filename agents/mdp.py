@@ -27,10 +27,6 @@ Options of :class:`MyopicMDP`: ``depth`` (6), ``gamma`` (0.9), ``epsilon`` (0.1)
 (50), ``choose`` (``"reward"`` | ``"utility"``), ``run_vi`` (True: with ``choose="reward"`` value
 iteration still runs, as in the implementation, though its result does not change the move; False
 skips it: the same moves, faster).
-
-Version history
-* v1: transition probabilities and the state graph come from ``channel_env`` (one definition each).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -23,10 +23,6 @@ Ties between equally rewarded moves (common on an unmeasured map) are broken wit
 Move models: the MDP plans heading-constrained moves (the paper's planner model). On a waypoint
 vehicle (config ``move_model="waypoint"``) the planned move is sent as the waypoint of the same
 neighbouring cell.
-
-Version history
-* v1: ``var_scale="auto"`` (estimator-balanced) is the default (was 10000); waypoint vehicles.
-* v0: first release.
 """
 
 from __future__ import annotations

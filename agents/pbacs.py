@@ -51,11 +51,6 @@ Instrumentation: ``held_path`` (flat cells of the path this vehicle claims: won 
 since, or None), ``current`` (the path it follows), ``proposal`` (last sent),
 ``mode`` (``"sweep" | "path" | "survey"``), ``events`` (``(t, kind, data)``), ``decision_times_s``,
 ``garbled`` (proposals that did not decode, skipped).
-
-Version history
-* v1: ``follow`` (``"paper"`` form), ``tie_break``; a vehicle stops following a path it no longer
-  claims when its rounds end without a win (it kept following it).
-* v0: first release.
 """
 
 from __future__ import annotations

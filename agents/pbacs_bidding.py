@@ -20,9 +20,6 @@ lower cost wins, ties going to the lower vehicle index.
 :class:`ProposalBook` keeps each teammate's latest message with the proposal window (own map epoch)
 it was heard in; a teammate silent for more than ``release_after_windows`` windows is forgotten, so
 its path is released.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

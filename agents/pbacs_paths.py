@@ -18,10 +18,6 @@ Pure functions of a vehicle's own belief and the map geometry (no depths of the 
   actions only.
 
 Options (arguments): ``eta`` (0.33), ``border_cells`` (2), ``discount`` (0.5).
-
-Version history
-* v1: routes searched by :class:`channel_env.routes.RouteGraph` (the same search as before, moved).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -40,10 +40,6 @@ the split), ``pending_s`` (120: how long a visited cell waits for its epoch), ``
 
 Instrumentation: ``mode`` (``"sweep" | "pursue"``), ``candidate_path``, ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
 ``events`` (``(t, kind, data)``), ``decision_times_s`` (wall seconds of every tick and act).
-
-Version history
-* v1: a measured cell must also be sounded (``BeliefView.sounded``).
-* v0: first release.
 """
 
 from __future__ import annotations

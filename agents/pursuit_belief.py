@@ -21,10 +21,6 @@ heard, used by :class:`agents.pursuit.PursuitPolicy`:
 * Claims (radio topic ``"pursuit"``): ``cells`` (u2/u4 flat indices the sender will measure),
   ``epoch_t`` (f8: the ``t_updated`` of the belief it planned on); :func:`encode_claim`,
   :func:`decode_claim`. 2 bytes a cell: a 40-cell claim is about 130 bytes on the wire.
-
-Version history
-* v1: ``deep_probability(sounded=...)``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -1,7 +1,4 @@
 """``random``: a uniformly random legal move at every decision (a floor for benchmarks and tests).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

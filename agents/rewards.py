@@ -37,10 +37,6 @@ with K subsets, 0.04 for ``cell_kalman`` (prior 10^4 ft^2). ``python -m baseline
 prints the measured magnitudes of the mean and variance terms for each estimator and scale
 (``docs/faithful.md``). Inputs are arrays of any shape; NaN means a cell off the map
 (its reward is ``-inf``; it is also left out of the max-value distribution).
-
-Version history
-* v1: :func:`balanced_var_scale` (the estimator-balanced ``var_scale``).
-* v0: first release.
 """
 
 from __future__ import annotations

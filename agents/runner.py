@@ -11,9 +11,6 @@ Metrics: ``found``, ``valid`` (truly valid in the ground truth), ``mission_time_
 their mission times; 0 when none was found), ``distance_m`` (team total) and
 ``distance_per_vehicle_m``, ``messages`` and ``bytes`` (codec messages sent, and their wire bytes),
 ``channel`` (cells), ``decisions``, ``steps``, ``wall_s``.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -4,9 +4,6 @@ The team reads from the env only what a vehicle has onboard: ``env.unwrapped.onb
 (its own belief view), ``env.unwrapped.radio(agent)`` (its own radio), the map geometry in that view,
 and the configured speed and time limit. :func:`make_team` builds it; :meth:`Team.actions` maps a
 step's observations to the actions dict.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

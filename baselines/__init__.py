@@ -16,9 +16,6 @@ Modules
     ``report.md``, Table I, Figures 3 and 4, the found channels, GeoJSON, the speed profile.
 :mod:`baselines.benchmark`
     The command line.
-
-Version history
-* v0: first release.
 """
 
 from baselines.protocol import PROTOCOLS, RunSpec, build_runs, run_seed

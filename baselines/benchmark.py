@@ -15,7 +15,7 @@ Examples
     A trained model (``channel-train``; ``pip install "channel-env[rl]"``) beside the lawnmower, on
     the paper's maps; each vehicle acts on its own observation (:mod:`baselines.rl.policy`).
 ``python -m baselines.benchmark --sweep faults --runs 1 --out runs/faults``
-    Issue 13's fault figures: every method, 3 vehicles, success rate and mean mission time against
+    The fault figures (docs/faults.md): every method, 3 vehicles, success rate and mean mission time against
     message drop, comms range and the failure time of one vehicle (:mod:`baselines.sweep`).
 ``python -m baselines.benchmark --policies pbacs --vehicles 3 --sweep drop_prob 0 0.2 0.4 --out runs/drop``
     A sweep of any env option (``--sweep`` may repeat; each varies its key alone).
@@ -33,12 +33,6 @@ warning when no run found a channel.
 Exit codes: 0 all runs done; 1 some runs failed (their tracebacks are in ``errors.jsonl``; rerun to
 retry them); 2 bad arguments or an ``--out`` holding another configuration; 130 interrupted (rerun
 to resume).
-
-Version history
-* v2: ``--sweep KEY V1 V2 ...`` and the ``--sweep faults`` preset.
-* v1: default protocol ``quick`` (was ``paper``); no abbreviated options; exact resume command on
-  Ctrl-C; console summary.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -29,11 +29,6 @@ Threads: the pool's workers start with ``OMP_NUM_THREADS`` / ``OPENBLAS_NUM_THRE
 shortest true channel (``grid.path_length_cells(bathy.true_channel(threshold)) * cell_size_m``): the
 team must sound every cell of some true channel and together cover at least ``L``. NaN when the map
 has no true channel.
-
-Version history
-* v1: a learned policy's ``--option`` values reach it (e.g. ``temperature``); its spec's own keys are refused;
-  :func:`check_options`.
-* v0: first release.
 """
 
 from __future__ import annotations

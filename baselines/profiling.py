@@ -14,9 +14,6 @@ A function outside these packages (numpy, scipy, Python built-ins) has its own t
 components that called it, in proportion to the time each caller spent in it (walking up cProfile's
 caller graph to the nearest component function), so a Cholesky called by the estimator counts as
 estimator time.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -46,12 +46,6 @@ both (the defaults): the estimator-balanced MDP variance scale and the symmetric
 
 ``--aligned`` adds the aligned variant ``paper-K-aligned`` of each ``paper-K`` scenario of the run
 list that has one (:func:`with_aligned`; paper-1, 3, 4, 7 and 9): the lawnmower's lucky case, one lane down a channel.
-
-Version history
-* v2: ``--option`` splits POLICY from KEY at the last dot (learned policies' paths hold dots);
-  :func:`check_policy_options`.
-* v1: settings (``default`` / ``faithful``) and ``--aligned``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -1,8 +1,5 @@
 """Where a run came from: CPU cores, load, package versions and the git commit, for reports and
 model files.
-
-Version history
-* v0: first release (from ``baselines.benchmark`` and ``baselines.rl.training``, which each had a copy).
 """
 
 from __future__ import annotations

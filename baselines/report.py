@@ -25,12 +25,6 @@ default-settings run beside a ``--faithful`` one), with the paired mean differen
 that finished in both.
 
 Bootstrap: 2000 resamples from ``np.random.default_rng(seed)`` (the benchmark's ``--seed``).
-
-Version history
-* v2: the settings line (``--settings`` / ``--faithful`` and each policy's env and options); ``compare``.
-* v1: no empty figures (a note instead), "TO" counts inside the axes, depth colour bar on the channel
-  maps; the speed section names the machine and load and no longer extrapolates other protocols.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -4,9 +4,6 @@
 ``tie_break``, the MDPs' ``var_scale``; ``docs/faithful.md``), and the rows copied with ``--reuse``.
 :func:`compare_lines`: Table I (paper / there / here) and the mean mission times of this run beside
 another benchmark folder's, with the paired mean difference over the runs that finished in both.
-
-Version history
-* v0: first release (issue 16).
 """
 
 from __future__ import annotations

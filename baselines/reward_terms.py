@@ -19,9 +19,6 @@ give about the same ratio, and at 10000 about 25 times more (``docs/faithful.md`
 
 Arguments: ``--scenario`` (paper-1), ``--vehicles`` (3), ``--times`` (600 1500 3000),
 ``--estimators`` (exact_gp fast_gpr), ``--seed`` (0).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

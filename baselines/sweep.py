@@ -10,7 +10,7 @@ resumable), then writes ``<out>/sweep.md``, ``<out>/sweep.csv`` and one figure p
 0``, ``comms_range_m 5000``, ``vehicle_failures None`` at the defaults) runs once, in
 ``<out>/baseline/``, shared by every sweep.
 
-``--sweep faults`` is the preset of issue 13: every method (lawnmower, ucb, mvi, pbacs) with 3
+``--sweep faults`` is the fault preset (docs/faults.md): every method (lawnmower, ucb, mvi, pbacs) with 3
 vehicles on :data:`FAULT_SCENARIOS` and the sweeps of :data:`FAULT_SWEEPS` (message drop 0-50 %,
 comms range 50 m to the whole field, the failure time of ``usv_1``); ``--scenarios``, ``--runs``,
 ``--policies`` and ``--vehicles`` replace its lists.
@@ -18,9 +18,6 @@ comms range 50 m to the whole field, the failure time of ``usv_1``); ``--scenari
 Success = the mission ended with a channel that is valid in the ground truth. Mean mission time is
 over every run (a run that timed out counts at ``max_time_s``), so a method that fails more shows a
 longer time.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations
@@ -34,7 +31,7 @@ from baselines.protocol import METHODS, parse_value
 
 FAULT_SCENARIOS = ("paper-1", "paper-4", "paper-6")
 FAULT_VEHICLES = (3,)
-#: (key, values): the figures of issue 13
+#: (key, values): the fault figures of docs/faults.md
 FAULT_SWEEPS = (
     ("drop_prob", (0.0, 0.1, 0.3, 0.5)),
     ("comms_range_m", (50.0, 200.0, 1000.0, 5000.0)),  # 5000 m covers every paper field (the default)

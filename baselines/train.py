@@ -22,12 +22,6 @@ The run's folder (``--out``) holds ``model.zip``, checkpoints, ``eval.csv``, ``t
 --policies maskable_ppo:OUT/model.zip`` benchmarks the result.
 
 Exit codes: 0 done; 2 bad arguments or the RL extra is missing.
-
-Version history
-* v2: ``--bc-vehicles`` (team sizes of the imitation missions); ``--bc-option`` checked by building the
-  teacher once (options it pops, e.g. UCB's ``delta``, are accepted; unknown ones refused).
-* v1: ``--dagger-iters``, ``--dagger-episodes``, ``--bc-option``, ``--timesteps 0``.
-* v0: first release.
 """
 
 from __future__ import annotations

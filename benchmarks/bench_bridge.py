@@ -9,10 +9,6 @@ MOOSDBs, simulated Herons, one bridge per vehicle, all over the MOOS wire protoc
 With the simulation settings of ``examples/bridge/run_three_herons.py``: lead distance 10 m, stale
 ages 15 s. ``--wire`` adds the codec and round-trip figures. One process; the bridges and Herons
 run in threads, or with ``--lockstep`` in one thread on a stepped clock (reproducible).
-
-Version history
-* v1: ``--lockstep``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -19,11 +19,6 @@ part: event loop (``channel_env/sim/mission.py``, kinematics, frame), sonar inta
 sonar and the onboard intake and estimator), radio (the simulated medium, the onboard radio, codec,
 payloads), node reports (the pose broadcasts and the teammates' cells they give), consensus (``channel_env/onboard/fusion``), observation
 build (``channel_env/observation.py``) and the PettingZoo layer (``channel_env/channel_search.py``).
-
-Version history
-* v1: mpe2 ``simple_spread_v4`` interleaved in the same process and the ratio; several estimators;
-  ``--profile`` by part.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Benchmark of the onboard estimation (issue 4): fusion, Fast GPR, channel test, estimator accuracy.
+"""Benchmark of the onboard estimation: fusion, Fast GPR, channel test, estimator accuracy.
 
 Run: ``python benchmarks/bench_estimation.py`` (one core: BLAS threads are pinned to 1 before numpy
 loads; prints one line per figure, each a median of several runs): fusion, ExactGP per estimate over a
@@ -6,13 +6,6 @@ lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s re
 channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
 missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
-
-Version history
-* v4: the full-length missions keep a valid threshold (one deep cell, threshold 30 ft).
-* v3: missions always run the full 8000 s (threshold above every cell); ``--missions``.
-* v2: late Fast GPR estimate also in ``--quick``; banded (default) and dense timed, their max deviation.
-* v1: all goals printed (env missions by default, late Fast GPR, ExactGP per estimate, peak RSS).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -7,9 +7,6 @@ end) until ``--decisions`` act calls were timed; ``tick`` is not timed. Wall-clo
 (``perf_counter``) and CPU (``thread_time``) milliseconds are both printed: on a loaded machine the
 wall p95 shows the scheduler, the CPU p95 the policy. The map is ``paper-1``
 (25 x 38 cells) by default; a policy's first decisions (cache fills, first plan) are included.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -25,9 +25,6 @@ no consensus; least squares on the logs), and
 ``DIR/scaling.png``. ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
 ``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
 one band, the layout before strips, for a before/after comparison).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

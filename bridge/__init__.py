@@ -12,9 +12,6 @@ adapter), :mod:`~bridge.node_messages` (radio over NODE_MESSAGE), :mod:`~bridge.
 :mod:`~bridge.safety` (fence, staleness, log, resume, replay), :mod:`~bridge.heron_sim` (simulated
 Heron), :mod:`~bridge.standin_db` (MOOSDB and uFldNodeComms stand-ins), :mod:`~bridge.fleet`
 (closed loop on one machine), :mod:`~bridge.cli`. User guide: ``docs/bridge.md``.
-
-Version history
-* v0: first release.
 """
 
 __version__ = "0.1.0"

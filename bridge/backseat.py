@@ -33,10 +33,6 @@ mission renames an old log aside (:func:`bridge.safety.set_aside`).
 
 Mission clock: ``t = MOOSTime - t0`` where ``t0`` is ``mission.start_time`` or the bridge's start
 floored to ``mission.clock_align_s``, so every vehicle's fusion rounds fall at the same MOOS times.
-
-Version history
-* v1: a new mission sets an old log aside instead of appending to it.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -10,9 +10,6 @@
 
 Exit status: 0 done (or valid), 2 a bad mission file or argument, 3 the MOOSDB refused the name,
 1 anything else. ``python -m bridge`` is the same program.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

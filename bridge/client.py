@@ -14,9 +14,6 @@ Connection loss (a socket error, a closed connection, a garbled reply, or no rep
 ``timeout_s``): the client reconnects with exponential backoff (``backoff_s`` doubling up to
 ``max_backoff_s``; ``max_retries`` None = forever), registers its variables again and re-sends the
 outbox. A poison ``K`` reply (the name is taken) raises :class:`MOOSNameTaken` and is never retried.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

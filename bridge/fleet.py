@@ -30,13 +30,6 @@ computing takes no mission time (as in the env): the same mission and seed give 
 machine, however loaded, and it runs as fast as the machine allows (``wall_s``). What it cannot show is
 what real time shows: a bridge too slow for its vehicle (``capture_idle_s`` then counts only the
 posting cadence). Not with ``moosdb=`` (a real MOOSDB keeps its own clock).
-
-Version history
-* v2: ``lockstep`` (a reproducible closed loop: the real-time run, compared with the env, once landed
-  two map rounds late on a loaded CI machine with no stall at all).
-* v1: :class:`SimClock` (before, MOOS time was ``time.time() x warp``: one stall of a few seconds on a
-  CI machine landed a closed-loop run two map rounds late); ``stalled_wall_s``.
-* v0: first release.
 """
 
 from __future__ import annotations

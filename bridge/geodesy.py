@@ -6,9 +6,6 @@ the datum's latitude, not exact), so every cell centre the bridge posts agrees w
 It under-reads east-west distance by about 0.3 % at 42 N against true geodesy: positions exchanged
 with a vehicle must use it, true geometry in another CRS goes through pyproj first
 (:meth:`LocalGrid.from_crs`; the ``geo`` extra).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

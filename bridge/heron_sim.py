@@ -16,9 +16,6 @@ waypoint and station-keep behaviours + the Ping sonar driver + pNodeReporter:
 
 Time is MOOS time (``time.time() x MOOSTimeWarp``): the vehicle integrates its motion from one
 exchange to the next in steps of at most ``dt_max_s`` mission seconds.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

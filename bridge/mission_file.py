@@ -52,9 +52,6 @@ seconds), ``log_dir`` ["bridge_logs"]. ``[arming]`` ``deploy`` [false] (post DEP
 ``[sim]`` (the simulated Heron only) ``truth`` (a scenario name or a bathymetry file; default the
 survey's), ``sonar_noise_std_ft`` [1], ``sonar_rate_hz`` [10], ``nav_rate_hz`` [10], ``comms_range_m``
 [5000], ``capture_radius_m`` [3], ``turn_rate_dps`` [0: turns at once].
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -5,9 +5,6 @@ simulator); an unpaired one pairs with the other's latest value. Returns the new
 time order, finite and not older than ``last``. ``position_at(track, t)``: the position at mission
 time ``t`` interpolated along the track (a list of ``(t, x, y)``), or None when ``t`` is more than 1 s
 outside it (a sounding is never attributed to a guessed position).
-
-Version history
-* v0: first release (split out of :mod:`bridge.backseat`).
 """
 
 from __future__ import annotations

@@ -17,9 +17,6 @@ Node reports (pNodeReporter's ``NODE_REPORT_LOCAL``, shared by uFldNodeComms as 
 ``NAME=abe,X=1.0,Y=2.0,HDG=90,SPD=2.4,TIME=...``) give teammates' positions
 (:meth:`MOOSRadio.node_reports`). On a vehicle pNodeReporter posts them; :class:`MOOSRadio` posts
 none itself unless ``post_node_reports`` is set.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

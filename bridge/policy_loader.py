@@ -7,9 +7,6 @@ handed to ``baselines.rl.load_vehicle_policy(kind, path, ctx, **options)`` (the 
 returns a VehiclePolicy whose ``act(obs, t)`` reads ``obs["observation"]`` (built with the mission's
 ``onboard.window`` / ``summary_cells``, which must match the model's training config) and
 ``obs["action_mask"]``. A missing model file or a missing RL extra is a clear error.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -7,9 +7,6 @@ pymoos runs its own asynchronous comms thread: :meth:`PyMOOSClient.exchange` ret
 fetched since the last call (``comms.fetch()``), and posting is immediate. A name already taken
 makes pymoos' connection fail; the adapter reports that as :class:`~bridge.client.MOOSNameTaken`
 after ``timeout_s`` without a connection.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -16,11 +16,6 @@ Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mis
 ``s`` (sounding: x, y, depth_ft, conf), ``decide`` (cell, heading, action, target [r, c, h], waypoint
 [x, y]), ``epoch`` (version, mean and var as base64 float32), ``hold`` / ``resume`` (reason),
 ``ignored`` (what, why), ``channel`` (cells, by), ``end`` (reason).
-
-Version history
-* v1: :func:`set_aside` (before, a second run with ``resume=False`` or another mission appended to the
-  old log, and the log's first ``start`` / ``channel`` records were the old run's).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -23,11 +23,6 @@ the way pShare + uFldNodeComms + uFldMessageHandler do on a real fleet: a vehicl
 posted with its value in each addressed vehicle's DB within range (range from the last node
 reports). Counters in :attr:`NodeComms.stats`. :class:`NodeCommsRelay` does the same between real
 MOOSDBs, as a MOOS client of each (``channel-bridge --simulate --moosdb PATH``).
-
-Version history
-* v1: ``StandInDB.handled(port, n)`` waits until a connection's packets are handled (the replay test
-  sequences its connections with it, as the recording's seconds between frames did).
-* v0: first release.
 """
 
 from __future__ import annotations

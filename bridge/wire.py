@@ -15,9 +15,6 @@ All little-endian:
 
 Message types: ``N`` notify, ``R`` register, ``U`` unregister, ``*`` / ``/`` wildcard (un)register,
 ``.`` null, ``i`` data (handshake), ``K`` poison, ``W`` welcome, ``T`` timing.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

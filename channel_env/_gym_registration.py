@@ -5,9 +5,6 @@
 once when Gymnasium is already imported, and otherwise puts a one-shot finder on ``sys.meta_path``
 that lets Gymnasium import normally and registers right after its module has run. The entry point is
 a string, so the env's own modules load only on ``gymnasium.make``.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

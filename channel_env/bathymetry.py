@@ -16,9 +16,6 @@ coordinates ``u`` runs along the columns and ``v`` up the rows (``v = -row``), a
 of grid heading ``h`` (0-7, 0 = grid-up, clockwise) is ``45 h - rotation_deg``.
 
 Units: depths in feet (positive down), positions in metres; loaders convert what users bring.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -64,17 +64,6 @@ Read-only after construction
 :data:`MUTABLE_KEYS` (``illegal_action``, ``render_vehicle``) and goes through
 ``env.unwrapped.configure(key=value)``, validated like the constructor's arguments; everything else
 needs a new env. :meth:`EnvConfig.to_dict` gives a plain, writable deep copy.
-
-Version history
-* v5: ``channel_sounded``.
-* v4: ``channel_test``, ``channel_confidence``.
-* v3: ``move_model`` and ``turn_rate_dps`` (waypoint moves).
-* v2: fault keys (``vehicle_failures``, ``failure_rate_per_h``, ``link_blackouts``,
-  ``comms_range_schedule``, ``sonar_outlier_ft``, ``sonar_bias_ft``, ``nav_jitter_std_m``) and the onboard
-  ``outlier_gate_k``; ``threshold_ft`` must be > 0; ``estimator_options`` / ``fusion_options`` checked
-  at construction.
-* v1: read-only config (:class:`EnvConfig`, ``configure``); ``summary`` renamed ``summary_cells``.
-* v0: first release.
 """
 
 from __future__ import annotations

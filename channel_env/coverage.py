@@ -56,12 +56,6 @@ time plus the turns (``docs/faithful.md``).
 
 Command line: ``python -m channel_env.coverage`` prints all three for every paper scenario and ``charles``
 with 1-4 vehicles.
-
-Version history
-* v1: one lawnmower: the policy's plan and driver moved here; ``model="moves"`` is the policy's time
-  from the env's start poses (was: the exact minimum over move sequences from the strip's first cell);
-  more vehicles than columns share columns (was: an error).
-* v0: first release.
 """
 
 from __future__ import annotations

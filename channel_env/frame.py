@@ -5,9 +5,6 @@ MOOS local frame (x east, y north of the datum, metres) is ``(x, y) = origin_xy_
 v)``, ``origin_xy_m`` the outer corner of cell (0, 0), ``R`` counter-clockwise. Used by
 :class:`~channel_env.Bathymetry` (the truth) and :class:`~channel_env.onboard.MapGeometry` (what a
 vehicle knows); imports numpy only, so the onboard layer can use it.
-
-Version history
-* v0: first release (was copied in ``bathymetry.py`` and ``onboard/geometry.py``).
 """
 
 from __future__ import annotations

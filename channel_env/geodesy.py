@@ -7,9 +7,6 @@ datum (LatOrigin, LongOrigin) with the radius
 uses the datum's latitude and is therefore not exact (sub-millimetre over a few hundred metres).
 Whatever is exchanged with a vehicle uses this formula; true geometry (a GeoTIFF in some CRS) goes
 through pyproj first (see :mod:`channel_env.loaders.raster`).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

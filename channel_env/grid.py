@@ -11,14 +11,6 @@ Headings are 0-7 clockwise in 45-degree steps; 0 is grid-up (toward row 0, the s
 2 is right (increasing column), 4 is down (toward the goal edge), 6 is left.
 
 Cells are ``(row, col)`` pairs; flat indices are ``row * n_cols + col``.
-
-Version history
-* v3: :func:`cheapest_path` (least summed cell cost; the pursuit policy's candidate channel).
-* v2: :func:`shortest_path` breaks ties symmetrically (``tie_break``: toward the centre column, or
-  seeded); it broke them toward the lowest-index goal, a left bias.
-* v1: ``neighbour_masks`` / ``step_lengths``; ``path_length_cells`` raises on an invalid path (it
-  measured ``[(0, 0), (2, 0)]`` as 1.414); ``heading_between`` removed (unused).
-* v0: first release.
 """
 
 from __future__ import annotations

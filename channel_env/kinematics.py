@@ -44,11 +44,6 @@ Both tables expose the same interface (``n_actions``, ``next_heading``, ``mask``
 ``tie_order``), so the one route search (:mod:`channel_env.routes`), the lawnmower driver and PBACS's
 path follower run on either. :func:`make_moves` builds (and caches) the table of a model;
 :func:`vehicle_move_models` reads the per-vehicle models from an env config.
-
-Version history
-* v2: waypoint moves (:class:`WaypointMoveTable`, :func:`make_moves`, :func:`vehicle_move_models`).
-* v1: actuation-noise model and default start poses live here (one definition each).
-* v0: first release.
 """
 
 from __future__ import annotations

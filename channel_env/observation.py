@@ -24,10 +24,6 @@ same onboard state, e.g. a hardware bridge, can build the same vector). Layout o
 
 ``obs["action_mask"]`` is an int8 array of the three actions (ahead-left, ahead, ahead-right).
 :func:`split_observation` cuts a vector back into its named parts.
-
-Version history
-* v1: ``split_observation`` takes its sizes from the config (no 11 / 16 defaults); ``summary_cells``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -31,9 +31,6 @@ frames (a new map, e.g. ``scenario="random"``, rebuilds them).
 ``Renderer(render_mode, *, dpi=80, panel_height_in=None)``: ``render_mode`` is ``"rgb_array"`` or
 ``"human"``; ``dpi`` the resolution; ``panel_height_in`` the height of a map panel in inches
 (default: from the map's shape, about 4.5 in for a tall map).
-
-## Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -20,10 +20,6 @@ table) and answers every route question of the project:
 Users: the lawnmower plan (:mod:`channel_env.coverage`), PBACS's path following
 (``agents.pbacs_paths``) and the MDP's reachable-state trees (``agents.mdp``).
 ``tests/test_routes.py`` checks the search against a brute force over action sequences.
-
-Version history
-* v1: any move table (``n_actions``, ``turn_cells``, ``tie_order``): waypoint moves too.
-* v0: first release (replaces four copies: coverage, lawnmower, PBACS routes, MDP state graph).
 """
 
 from __future__ import annotations

@@ -23,9 +23,6 @@ plus ``render_mode``; ``n_vehicles`` other than 1 is an error (use the parallel 
 
 The id is registered when ``channel_env`` is imported, without importing Gymnasium then: the
 registration runs when Gymnasium is (or already was) imported (:mod:`channel_env._gym_registration`).
-
-## Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -7,9 +7,6 @@ curved channel), 3 vehicles, the env defaults (``exact_gp``), the benchmark's se
 
     python docs/make_method_figure.py                      # paper-6, 3 vehicles
     python docs/make_method_figure.py paper-2 2            # another map / team size
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -6,9 +6,6 @@ Each picture: the true depth (ft) with a colour bar, the threshold contour (20 f
 
     python docs/make_scenario_figures.py            # all fixed scenarios
     python docs/make_scenario_figures.py paper-4    # some of them
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -10,9 +10,6 @@ true channel (``lower_bound_s`` finite; timed-out runs count at the time limit, 
 report which leaves them out), the change of pursuit against PBACS, mean time / lower bound,
 timeouts on maps with a channel, false channels (a channel declared that is not valid in the truth),
 and runs on maps without any true channel (where a timeout is the right answer).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

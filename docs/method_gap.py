@@ -18,9 +18,6 @@ Usage (repository root)::
 
     python docs/method_gap.py                          # paper-1..10, 1-4 vehicles, 1 run each
     python docs/method_gap.py --vehicles 3 --runs 2 --scenarios paper-6
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

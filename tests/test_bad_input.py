@@ -1,4 +1,4 @@
-"""Bad input at every entry point gets an error naming the problem (issue 13's named gaps and more)."""
+"""Bad input at every entry point gets an error naming the problem ."""
 
 from __future__ import annotations
 

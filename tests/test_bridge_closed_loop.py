@@ -110,7 +110,6 @@ def test_range_limited_radio_drops_and_the_fleet_still_finishes(tmp_path):
 
 def test_bridge_imports_load_no_pettingzoo_and_no_simulator():
     # The bridge imports channel_env.onboard and agents, never the simulator or the PettingZoo layer
-    # (this was a strict xfail until channel_env/__init__ stopped importing channel_search, issue 10).
     import subprocess
     import sys
 

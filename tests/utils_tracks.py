@@ -3,9 +3,6 @@
 ``boustrophedon(geometry, lanes=None)``: lanes along the columns (one per column, or the given column
 indices), alternating down and up, from cell centre to cell centre; soundings at 10 Hz at 2.4 m/s.
 ``soundings(bathy, track_xy, t, rng)``: depth = truth of the cell under the vehicle + N(0, 1 ft).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

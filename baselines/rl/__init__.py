@@ -12,9 +12,6 @@
 
 Nothing here is imported by ``import baselines``; each module imports torch / Stable-Baselines3
 itself, and :func:`require` turns a missing extra into an install hint.
-
-Version history
-* v0: first release (``load_vehicle_policy`` for the bridge).
 """
 
 from __future__ import annotations

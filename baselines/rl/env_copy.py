@@ -14,9 +14,6 @@ terminated: the learner bootstraps from it), and the copy resets itself, continu
 stream, so the returned observation is the next episode's first one (the Stable-Baselines3
 convention). An env in which some agents finish before others is refused with a clear error: a
 sub-environment cannot leave a fixed-size batch.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

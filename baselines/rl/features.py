@@ -17,9 +17,6 @@ the start and goal edges are, what the team has sounded) at a fixed size for eve
 
 Arguments: ``window`` and ``summary`` (the env's config values; the observation size is checked
 against them), ``features_dim``, ``channels`` (conv width).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

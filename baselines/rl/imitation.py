@@ -14,11 +14,6 @@ observation, so the clone is an approximation that PPO refines.
 
 :func:`collect` gathers the data (observations stored as float16: the channels are clipped to
 [-5, 5]); :func:`pretrain` fits the model and returns its accuracy and losses per epoch.
-
-Version history
-* v2: ``collect(vehicles=[...])``: team sizes taken in turn, mission by mission (``--bc-vehicles``).
-* v1: DAgger (``collect(learner=, beta=)``, :func:`merge`); the scripted policy's ``options``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -16,9 +16,6 @@ Every map gives the same agents and spaces (the observation has one size for eve
 
 Arguments: ``maps`` (at least one entry), ``min_cell_m`` (None or metres), ``render_mode``,
 ``**config`` (the env's config, without ``scenario``).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -14,9 +14,6 @@
 config where the user said nothing, and a :class:`ConfigMismatch` naming every key where the user's
 ``--env`` (or another model) contradicts it. Keys that never change what a vehicle observes or how
 the mission runs (:data:`PER_RUN_KEYS`) are not compared.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations
@@ -39,7 +36,7 @@ class ConfigMismatch(ValueError):
 #: Config keys renamed since a model could have been saved: old name -> new name (applied on read).
 RENAMED_KEYS = {"summary": "summary_cells"}
 #: Config keys added since a model could have been saved, with the value a model saved before them was
-#: trained under (filled in on read when missing): the fault keys (issue 13) at their defaults, which
+#: trained under (filled in on read when missing): the fault keys at their defaults, which
 #: are the behaviour before they existed (no faults); ``outlier_gate_k`` at its default 5.0: the gate
 #: it enables changed no result on outlier-free missions (docs/faults.md), so an older model runs
 #: under the default config as before; ``channel_test`` / ``channel_confidence`` at their defaults, the

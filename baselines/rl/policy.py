@@ -12,10 +12,6 @@ episode for the same seed.
 :func:`load_model` loads a model once per process (cached by path and file time) on the CPU with
 one torch thread (the benchmark's workers are single-threaded by design). :func:`learned_policy`
 turns a ``KIND:PATH`` spec into ``(LearnedPolicy, options)`` for :func:`agents.run_episode`.
-
-Version history
-* v1: option ``temperature`` (sampling with the vehicle's seeded Generator); :func:`masked_logits`.
-* v0: first release.
 """
 
 from __future__ import annotations

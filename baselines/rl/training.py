@@ -29,12 +29,6 @@ Files in the output folder
     DAgger rounds (``dagger_iters``) and the fit per epoch.
 ``tb/``
     TensorBoard logs (``tensorboard --logdir OUT/tb``), with ``eval/*`` and ``mission/*`` scalars.
-
-Version history
-* v2: the imitation stages are saved (``stages/``).
-* v1: DAgger rounds after the behaviour-cloning warm start (``dagger_iters``, ``dagger_episodes``), each
-  evaluated on the held-out maps (``eval.csv`` gains a ``stage`` column); ``timesteps`` 0 = imitation only.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -24,9 +24,6 @@ Arguments: ``env_fns`` (zero-argument factories of PettingZoo ``ParallelEnv``s w
 agents and spaces; pickled with cloudpickle for workers), ``processes`` (True: one worker process per
 copy; False: all copies in this process, stepped one after another), ``start_method`` (multiprocessing
 start method for workers; default ``forkserver`` where available, else ``spawn``).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -38,10 +38,6 @@ Arguments
 Errors: :class:`~channel_env.BathymetryError` (a ``ValueError``) naming the file or argument and the
 problem; ``FileNotFoundError`` for a missing file; ``ValueError`` for an unknown ``units`` /
 ``positive`` / ``resample``; ``ImportError`` with the install hint when the ``geo`` extra is missing.
-
-Version history
-* v1: text grids in .csv / .txt / .xyz (``fmt="grid"``, detected for >= 4 equal columns).
-* v0: first release.
 """
 
 from __future__ import annotations

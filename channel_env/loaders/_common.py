@@ -5,9 +5,6 @@ infinite and undeclared NaN values, converted to depths in feet (positive down),
 mission frame if they are points (soundings, raster pixel centres) and handed to
 :class:`~channel_env.bathymetry.Bathymetry`, whose own checks are re-raised with the name of the
 file or argument that caused them.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

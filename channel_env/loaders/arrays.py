@@ -21,10 +21,6 @@ Arguments (through :func:`channel_env.load_bathymetry`)
   ``cell_size_m`` is required. ``load_bathymetry`` reads such a file as a grid without ``fmt`` when it
   has no header and every line has the same number (>= 4) of fields (:func:`read_text_grid`); three
   fields a line are read as ``x y z`` soundings unless ``fmt="grid"`` says otherwise.
-
-Version history
-* v1: text grids (``fmt="grid"``, detected for files of >= 4 equal columns).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -28,9 +28,6 @@ BAG files store elevations (negative below the vertical datum), so they usually 
 ``positive="up"``; BAG and most GeoTIFF surveys are in metres (``units="m"``). Both are explicit.
 
 Memory: every valid pixel centre is transformed at once; resample very large rasters first.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

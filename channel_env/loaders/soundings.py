@@ -23,10 +23,6 @@ Coordinates (``crs``)
 
 Soundings equal to a ``nodata`` value are dropped. A field that is not a number, an undeclared NaN or
 an infinite value is an error naming the line.
-
-Version history
-* v1: a degenerate grid says how to load a text grid.
-* v0: first release.
 """
 
 from __future__ import annotations

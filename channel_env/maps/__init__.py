@@ -38,11 +38,6 @@ floor_margin_ft : float, optional
 
 Fixed maps are cached (a :class:`~channel_env.Bathymetry` is immutable): repeated calls return the
 same object.
-
-Version history
-* v1: aligned variants ``paper-K-aligned``.
-* v1: ``floor_margin_ft``.
-* v0: first release.
 """
 
 from __future__ import annotations

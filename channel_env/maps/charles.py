@@ -7,9 +7,6 @@ mild seeded texture (smoothed Gaussian noise from a fixed ``np.random.Generator`
 routes are deeper than the 20 ft threshold: a fairly straight one left of centre and a curved one
 that swings to the right. Depths are about 8-26 ft. The real survey grid is not public; this one
 is illustrative.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

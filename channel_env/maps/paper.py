@@ -38,10 +38,6 @@ lawnmower lane runs down it from edge to edge: the paper's "lawnmower is fastest
 run down the channel" case, which the fields above design out. Flats, banks, widths, floors and
 decoys are unchanged (the dead end of paper-4 too); the first constraint list holds but the
 "slightly oblique" one.
-
-Version history
-* v1: aligned variants ``paper-K-aligned``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -30,9 +30,6 @@ a channel blocked by a sill                      25 %
 start and goal edges; "with a bend" means the map's true channel strays at least
 :data:`BEND_CELLS` cells from the straight line between its ends (:func:`bend_cells`). A draw whose
 built map does not show its drawn category is redrawn (from the same Generator).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

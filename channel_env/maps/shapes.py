@@ -17,9 +17,6 @@ centreline stops inside the field; the tip is rounded) or ``"blocked"`` (a sill 
 
 So no cell is ever between 19 and 21 ft: the deep mask at the 20 ft threshold is unambiguous, and
 stays the same under +-1 ft of water-level change.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -4,9 +4,6 @@
 20 ft. The channel is columns 7 and 8 from edge to edge (22-24 ft), with banks (15-17 ft) in columns
 6 and 9 and flats of 8-13 ft elsewhere. The true channel is therefore 14 straight moves down
 column 7 or 8.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

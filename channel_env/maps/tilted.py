@@ -25,9 +25,6 @@ Two tilings
 
 Placement: the rectangle's centre sits at ``centre_xy_m`` in the MOOS local frame of ``datum``
 (default: at the datum). ``tilt_deg`` turns the rectangle counter-clockwise.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -8,9 +8,6 @@ Imports nothing from the simulator or PettingZoo. Pieces:
 * :mod:`~channel_env.onboard.estimators` - ``cell_kalman``, ``fast_gpr``, ``exact_gp``.
 * :mod:`~channel_env.onboard.fusion` - ``share_soundings``, ``mdkc``.
 * :class:`Radio` and :mod:`~channel_env.onboard.codec` - the radio interface and its one wire codec.
-
-Version history
-* v0: first release.
 """
 
 from channel_env.onboard.autonomy import BeliefView, OnboardAutonomy

@@ -1,7 +1,7 @@
 """One vehicle's onboard autonomy: sonar intake, estimator, map fusion, belief, channel test.
 
-This is the part meant to run unchanged on a vehicle computer (behind a hardware bridge, which
-this package does not contain yet). It depends only on soundings
+This is the part that runs unchanged on a vehicle computer (behind the MOOS-IvP bridge, ``bridge/``).
+It depends only on soundings
 (``t, x_m, y_m, depth_ft, confidence``), the map geometry, and a radio
 (:class:`~channel_env.onboard.radio.Radio`); nothing from the simulator or PettingZoo.
 
@@ -41,12 +41,6 @@ cells (0.88) the GP carries deep readings into unsounded shallow cells, and with
 method declared false channels (``random:1000``: PBACS and pursuit, with the mean and the confident
 test, MDKC or shared soundings, the authors' or calibrated kernel). ``channel_sounded=False`` is the
 paper's rule, belief only.
-
-Version history
-* v3: ``channel_sounded`` (default True); :attr:`BeliefView.sounded`.
-* v2: ``channel_test`` (``"mean"`` | ``"confident"``) and ``channel_confidence``.
-* v1: the outlier gate (``outlier_gate_k``), ``BeliefView.stats["outliers_rejected"]``.
-* v0: first release.
 """
 
 from __future__ import annotations

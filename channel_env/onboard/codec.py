@@ -12,9 +12,6 @@ Chunk grammar (ASCII; no commas, quotes or ``#`` so it survives a NODE_MESSAGE s
 ``src``, ``dest`` and ``topic`` are names of ``[A-Za-z0-9_.-]`` characters; ``dest`` is ``all`` for a
 broadcast. :class:`Reassembler` turns chunks back into :class:`Message` objects and raises
 :class:`CodecError`, naming the problem, for a garbled chunk or a payload whose CRC fails.
-
-Version history
-* v0: first release (wire tag ``CE1``).
 """
 
 from __future__ import annotations

@@ -5,9 +5,6 @@ start and goal edges and the channel threshold. No depths: the onboard autonomy 
 its own soundings and its teammates'. The simulator builds it from a
 :class:`~channel_env.Bathymetry` (``MapGeometry.from_bathymetry``); on a vehicle it would be built from the mission's map
 file. This module imports nothing from the simulator or PettingZoo.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -19,10 +19,6 @@ the seabed under a cell truly differs from its earlier readings.
 Gaussian noise is rejected with probability ~6e-7 at k = 5; an outlier of 15 ft at 1 ft noise is
 rejected unless it is among the first readings of its cell. Measured effect on outlier-free
 missions: ``docs/faults.md``.
-
-Version history
-* v1: the same test, faster: one cell is the fast path, medians from ``np.partition``.
-* v0: first release.
 """
 
 from __future__ import annotations

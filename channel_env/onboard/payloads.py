@@ -4,9 +4,6 @@
 (scalars come back as 1-element arrays). Layout, little-endian: ``b"CP1"``, u8 field count, then per
 field u8 name length, name (ASCII), 2-char dtype code (``f4 f8 i4 i8 u1 u2 u4``), u32 element count,
 raw data. A truncated or malformed payload raises :class:`~channel_env.onboard.codec.CodecError`.
-
-Version history
-* v0: first release (tag ``CP1``).
 """
 
 from __future__ import annotations

@@ -13,10 +13,6 @@ bridge (``bridge.node_messages.MOOSRadio``) gives the same interface over MOOS N
 * ``send_node_report(x_m, y_m, heading)``: broadcast this vehicle's pose as a MOOS NODE_REPORT
   (uFldNodeComms shares these natively, outside the message codec; same range rule).
 * ``node_reports() -> dict``: the last report heard from each teammate, name -> (t, x_m, y_m, heading).
-
-Version history
-* v1: ``take`` and ``finite_time``, shared by the simulator's and the bridge's radios.
-* v0: first release.
 """
 
 from __future__ import annotations

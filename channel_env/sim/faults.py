@@ -28,9 +28,6 @@ Keys
 
 Sonar and navigation faults (``sonar_outlier_ft``, ``sonar_bias_ft``, ``nav_jitter_std_m``) are
 validated here too and applied in :mod:`channel_env.sim.mission` / :mod:`channel_env.sim.sonar`.
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -19,11 +19,6 @@ sends nor receives, its onboard events stop); :attr:`Mission.failed_now` lists t
 during the last :meth:`advance`, and when every vehicle has failed the mission ends
 (:attr:`Mission.all_failed`). Link blackouts and a range schedule act in the radio; sonar bias and
 navigation jitter on each move's readings.
-
-Version history
-* v2: per-vehicle move models (``move_model``): waypoint moves with an in-place turn.
-* v1: fault injection (vehicle failures, link blackouts, range schedule, sonar bias, navigation jitter).
-* v0: first release.
 """
 
 from __future__ import annotations

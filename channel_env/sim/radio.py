@@ -18,11 +18,6 @@ Arguments of :class:`RadioMedium`: ``names``, ``positions`` (callable ``t -> (n,
 ``rng`` (``np.random.Generator``), ``comms_range_m`` (default 5000, the paper's field setting),
 ``drop_prob`` (0), ``latency_s`` (0), ``max_message_bytes`` (None = unlimited),
 ``chunk_chars`` (1000), ``faults`` (None).
-
-Version history
-* v1: ``faults`` (range schedule, blackouts), ``dropped_blackout``; the size limit counts per
-  logical message.
-* v0: first release.
 """
 
 from __future__ import annotations

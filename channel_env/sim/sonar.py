@@ -11,10 +11,6 @@ confidence 100 (a multipath echo the sonar cannot flag); with ``outlier_ft`` set
 A move runs from the centre of cell A to the centre of neighbouring cell B in a straight line; the
 first half of it lies in A and the second in B (a diagonal passes exactly through the shared
 corner), so the cell under each reading is known without a point-in-cell test.
-
-Version history
-* v1: ``outlier_ft`` (fixed-magnitude outliers).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -5,9 +5,6 @@
 | ``cell_kalman`` | independent Gaussian per cell | ``share_soundings`` |
 | ``fast_gpr`` | the paper's Fast GPR (bagged subsets, Das et al.) | ``mdkc`` |
 | ``exact_gp`` | exact GP posterior, sparse and incremental | ``mdkc`` |
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

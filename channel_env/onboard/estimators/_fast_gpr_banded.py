@@ -15,12 +15,6 @@ are floored at ``EXP_FLOOR`` = -300 (values below 5e-131 raised to it: no effect
 numpy's ``exp`` and the products stay off their ~20x slower underflow / subnormal paths).
 
 Work arrays are reused between calls (one set per thread); the padding of ``Z`` is zeroed every call.
-
-Version history
-* v1: grid-frame input ``(P, y, cell_line, cell_pos, line_u, pos_v, ...)``; chunked Takahashi,
-  in-place band Cholesky, separable cell kernels, per-window products (late paper-1 estimate
-  148 -> 40 ms on one core; same results to rounding).
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -5,9 +5,6 @@ An estimator belongs to one vehicle. It is given the map geometry, the sonar noi
 returns its local estimate through :meth:`estimate`: ``(mean_ft, var_ft2)``, flat arrays over all
 cells (row-major), or ``None`` when it has too little data to say anything (then the fusion keeps the
 prior). ``min_interval_s`` is its intake rule (at most one own sounding per interval).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations
@@ -24,7 +21,7 @@ class Estimator(abc.ABC):
     """Abstract per-vehicle bathymetry estimator."""
 
     name: ClassVar[str] = "abstract"
-    #: Default fusion for this estimator (a key of ``channel_env.onboard.fusion.FUSIONS``).
+    #: Default fusion for this estimator (a name :func:`channel_env.onboard.fusion.fusion_class` knows).
     default_fusion: ClassVar[str] = "mdkc"
     #: Intake: at most one own sounding per this many seconds (0 = every reading).
     min_interval_s: ClassVar[float] = 0.0

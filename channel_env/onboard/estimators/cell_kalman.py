@@ -13,9 +13,6 @@ Kalman consensus with the kernel's correlation (P = D^1/2 C D^1/2, C the RBF ker
 centres, ks = 0.005 m^-2): no raw soundings travel, only maps.
 
 Arguments: ``prior_var_ft2`` (float, default 1e4).
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -57,13 +57,6 @@ same gains), but unsafe with the mean-only channel test: unmeasured cells sit at
 depth, and a lone vehicle whose first soundings are deep declares a channel through cells it never
 measured (measured: 15 of 50 one-vehicle PBACS missions ended with a false channel,
 ``docs/results/paper-exact_gp-dataprior-pbacs/``); it is not part of ``calibrated``.
-
-Version history
-* v3: the default ``ks`` is the authors' kernel scaled to the grid (:func:`grid_relative_ks`; unchanged
-  on 20 m cells).
-* v2: ``noise_var="sonar"``, ``signal_var_ft2``, ``prior_mean_ft`` (number or ``"data"``), ``calibrated``.
-* v1: incremental exact Kalman updates of the lattice posterior (was: one dense solve per estimate).
-* v0: first release.
 """
 
 from __future__ import annotations

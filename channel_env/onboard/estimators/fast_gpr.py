@@ -60,17 +60,6 @@ Schedule (simulated time), ``schedule``:
 Subset size: ``Ns = min(N, max(floor(5 N^(1/ln ln N)), ceil(min_subset_fraction * N)))``; the default
 ``min_subset_fraction = 0`` is the paper's rule, whose fraction falls from 60 % at N = 200 to 3 % at
 N = 10,000 (late cells then see about one sample per subset or none).
-
-Version history
-* v3: thinning radius half a cell by default (was 5 m: the field code's value on its 10 m cells, which
-  on 20 m cells leaves so many samples eligible that late cells freeze shrunk toward the zero prior);
-  ``schedule="field"``, ``subset_period_s``, ``min_subset_fraction``; cells on grids finer than the
-  kernel's reach (1 m) no longer crash the reach computation.
-* v2: banded solver v1 (``_fast_gpr_banded``: grid frame, chunked selected inverse, separable cell
-  kernels): late paper-1 estimate 148 -> 40 ms, same results to rounding.
-* v1: ``solver`` (banded default, dense kept), ``eps``, ``combine`` (``mean`` | ``bcm`` | ``rbcm``);
-  per-subset predictions only at non-frozen cells in reach.
-* v0: first release.
 """
 
 from __future__ import annotations

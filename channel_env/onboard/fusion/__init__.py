@@ -4,9 +4,6 @@
 |---|---|
 | ``share_soundings`` | raw accepted soundings shared with ids, applied once; map every ``map_period_s`` |
 | ``mdkc`` | the paper's modified decentralized Kalman consensus (eqs. 3-5) |
-
-Version history
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -10,10 +10,6 @@ a message sent at ``t`` available to every receiver at ``t``.
 ``sounded`` (bool per cell): the cells this vehicle knows to hold at least one accepted sounding, its
 own (:meth:`mark_sounded`, called by the autonomy) or a teammate's as its messages tell (each fusion
 says how); the channel test's ``channel_sounded`` rule and the policies read it.
-
-Version history
-* v1: ``sounded`` and :meth:`mark_sounded`.
-* v0: first release.
 """
 
 from __future__ import annotations

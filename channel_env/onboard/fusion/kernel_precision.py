@@ -37,12 +37,6 @@ smallest ``s`` that lifts it there, ``C'^-1`` is formed once from the exact Kron
 for the banded truncation to stay positive definite. The banded factor also falls back to the dense
 form if its block Cholesky fails. Fused variances are clipped to ``[1e-12, own variance]``
 (``P_new <= P_own`` in the Loewner order; only rounding is clipped).
-
-Version history
-* v2: wide grids fused in overlapping strips (cost linear in the width); a refinement that does not
-  converge falls back to the dense form instead of returning silently.
-* v1: the nugget rule, the dense exact path for fine lattices, variances clipped to the own.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -66,13 +66,6 @@ unit-diagonal correlation plus 0.1 % independent per-cell error: a documented de
 authors' form has no floating-point answer. Such lattices are fused exactly with dense matrices
 (``O(m^3)``, up to ``dense_max_cells``; larger ones raise a clear error); see
 :mod:`~channel_env.onboard.fusion.kernel_precision`.
-
-Version history
-* v3: ``snd`` (the sounded cells) in every message; ``adapt_iterations``.
-* v2: ``n_iterations`` defaults to min(n_vehicles, 4) (unchanged for 1-4 vehicles); ``"n_vehicles"``;
-  ``strip_cells`` (wide grids fused in strips).
-* v1: every grid: the nugget rule and an exact dense fusion for fine lattices (5 m cells crashed).
-* v0: first release.
 """
 
 from __future__ import annotations

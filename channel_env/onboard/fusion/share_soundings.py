@@ -16,10 +16,6 @@ Arguments: ``share_period_s`` (float > 0, default ``map_period_s``), ``map_perio
 default 40).
 
 A received sounding's cell counts as sounded (``sounded``, :mod:`~channel_env.onboard.fusion.base`).
-
-Version history
-* v1: received soundings mark their cells ``sounded``.
-* v0: first release.
 """
 
 from __future__ import annotations

@@ -387,7 +387,7 @@ def main(argv=None) -> int:
             p.error(err)
     out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
     if sweeps is not None:
-        return _run_sweeps(args, argv, out, env, runs, sweeps)
+        return _run_sweeps(args, argv, out, env, runs, sweeps, options)
     os.makedirs(out, exist_ok=True)
     err = _write_config(out, args, env, runs, options)
     if err:
@@ -425,8 +425,9 @@ def main(argv=None) -> int:
     return 1 if res["failed"] else 0
 
 
-def _run_sweeps(args, argv, out, env, runs, sweeps) -> int:
-    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``."""
+def _run_sweeps(args, argv, out, env, runs, sweeps, options=None) -> int:
+    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``; every value runs
+    under the same ``--settings``/``--faithful`` and ``--option`` values as a plain run."""
     import shlex
 
     from baselines.execute import execute
@@ -447,14 +448,14 @@ def _run_sweeps(args, argv, out, env, runs, sweeps) -> int:
             done.add(sub)
             os.makedirs(sub, exist_ok=True)
             env_v = env if sub.endswith(os.sep + "baseline") else {**env, key: v}
-            err = _write_config(sub, args, env_v, runs)
+            err = _write_config(sub, args, env_v, runs, options)
             if err:
                 print(f"channel-bench: error: {err}", file=sys.stderr)
                 return 2
             print(f"{key}={v!r}: {len(runs)} runs -> {sub}", flush=True)
             try:
                 res = execute(runs, env_v, sub, workers=args.workers, dask_scheduler=args.dask_scheduler,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress, settings=args.settings, options=options)
             except KeyboardInterrupt:
                 print(f"\ninterrupted: finished runs are saved in {out}; to resume, run\n  "
                       f"{resume_command(argv, out)}", file=sys.stderr)

@@ -58,3 +58,25 @@ def test_a_sweep_runs_each_value_into_its_folder_and_reports(tmp_path):
     # rerunning resumes: nothing left to run, the same rows
     assert benchmark.main(argv) == 0
     assert list(csv.DictReader(open(out / "sweep.csv")))[0]["success"] == rows[0]["success"]
+
+
+def _time(d):
+    rows = list(csv.DictReader(open(d / "results.csv")))
+    assert len(rows) == 1
+    return float(rows[0]["mission_time_s"])
+
+
+def test_a_sweep_runs_under_faithful_settings_and_policy_options(tmp_path):
+    """Every sweep value runs with the same --faithful and --option values as a plain run: the lawnmower's
+    time under a sweep equals the plain run's with those flags, and differs from the default run's."""
+    common = ["--scenarios", "test-straight", "--policies", "lawnmower", "--vehicles", "1", "--runs", "1",
+              "--env", "estimator=cell_kalman", "--env", "max_time_s=3000", "--workers", "1", "--no-progress",
+              "--no-profile"]
+    flags = ["--faithful", "--option", "lawnmower.first_heading=0"]  # each changes the time here
+    assert benchmark.main([*common, "--out", str(tmp_path / "default")]) == 0
+    assert benchmark.main([*common, *flags, "--out", str(tmp_path / "plain")]) == 0
+    assert benchmark.main([*common, *flags, "--sweep", "drop_prob", "0", "--out", str(tmp_path / "sw")]) == 0
+    swept = tmp_path / "sw" / "baseline"
+    assert _time(swept) == _time(tmp_path / "plain") != _time(tmp_path / "default")
+    cfg = json.load(open(swept / "config.json"))
+    assert cfg["settings"] == "faithful" and cfg["options"] == {"lawnmower": {"first_heading": 0}}

@@ -1,0 +1,73 @@
+"""Boundaries no other test tried: the channel test's threshold and the radio's range.
+
+Each test here kills a deliberate bug that the rest of the suite let through (issue 23): the channel
+test accepting cells 0.5 ft below the threshold, and the radio range's ``<=`` turned into ``<``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from channel_env.onboard.autonomy import passable_cells
+from channel_env.sim.radio import RadioMedium
+
+THR = 10.0
+
+
+@pytest.mark.parametrize("mean, ok", [(THR, True), (THR + 0.01, True), (THR - 0.01, False), (THR - 0.5, False),
+                                      (THR - 1e-9, False)])
+def test_mean_rule_accepts_the_threshold_and_nothing_below(mean, ok):
+    means = np.full((2, 3), mean)
+    got = passable_cells(means, np.ones((2, 3)), np.ones((2, 3), bool), THR)
+    assert got.dtype == bool and got.shape == (2, 3) and bool(got.all()) is ok and bool(got.any()) is ok
+
+
+def test_mean_rule_cell_by_cell_with_navigable_and_sounded():
+    mean = np.array([[THR, THR - 0.01, THR + 3.0], [THR - 0.5, THR + 0.2, THR]])
+    nav = np.array([[True, True, True], [True, True, False]])
+    sounded = np.array([[True, True, True], [True, False, True]])
+    want = np.array([[True, False, True], [False, True, False]])
+    np.testing.assert_array_equal(passable_cells(mean, np.zeros_like(mean), nav, THR), want & nav)
+    np.testing.assert_array_equal(passable_cells(mean, np.zeros_like(mean), nav, THR, sounded=sounded),
+                                  want & nav & sounded)
+
+
+def test_confident_rule_boundary_is_z_sigma_above_the_threshold():
+    z = norm.ppf(0.95)  # 1.6449 (the rule's Phi^-1(confidence), computed independently)
+    sd = 2.0
+    mean = np.array([THR + z * sd + 1e-6, THR + z * sd - 0.01, THR + 0.5, THR - 0.5])
+    got = passable_cells(mean, np.full(4, sd ** 2), np.ones(4, bool), THR, rule="confident", confidence=0.95)
+    np.testing.assert_array_equal(got, [True, False, False, False])
+    # variance 0: the confident rule is the mean rule at its boundary
+    got0 = passable_cells(np.array([THR, THR - 0.01]), np.zeros(2), np.ones(2, bool), THR, rule="confident")
+    np.testing.assert_array_equal(got0, [True, False])
+    with pytest.raises(ValueError, match="channel_test"):
+        passable_cells(mean, np.ones(4), np.ones(4, bool), THR, rule="median")
+
+
+# --------------------------------------------------------------------------- radio range
+# uFldNodeComms (moos-ivp ivp/src/uFldNodeComms/FldNodeComms.cpp, meetsRangeThresh) refuses only
+# `range > comms_range`: a receiver at exactly the range hears, one a hair beyond does not.
+def _medium(pos, **kw):
+    return RadioMedium(["a", "b", "c"], lambda _t: np.asarray(pos, float), np.random.default_rng(0),
+                       clock=lambda: 0.0, **kw)
+
+
+POS = [[0.0, 0.0], [60.0, 80.0], [100.0, 0.001]]  # b at exactly 100 m (3-4-5), c just beyond
+
+
+def test_a_message_reaches_a_receiver_at_exactly_the_range():
+    m = _medium(POS, comms_range_m=100.0)
+    np.testing.assert_array_equal(m.in_range(), [[False, True, False], [True, False, True], [False, True, False]])
+    assert m.radios[0].send(b"hi", "x")
+    assert [x.payload for x in m.radios[1].receive("x")] == [b"hi"]
+    assert m.radios[2].receive("x") == []
+    assert m.radios[0].counts["dropped_range"] == 1
+
+
+def test_a_node_report_reaches_a_receiver_at_exactly_the_range():
+    m = _medium(POS, comms_range_m=100.0)
+    m.radios[0].send_node_report(0.0, 0.0, 2)
+    assert m.radios[1].node_reports()["a"] == (0.0, 0.0, 0.0, 2)
+    assert "a" not in m.radios[2].node_reports()

@@ -191,12 +191,17 @@ class ChannelSearchEnv(ParallelEnv):
 
     # ----------------------------------------------------------------- API
     def reset(self, seed=None, options=None):
+        """A new mission. ``seed`` (a non-negative int) also seeds every agent's action space (its own
+        stream), so ``env.action_space(a).sample(...)`` repeats with the seed; None goes on from the last."""
         if seed is not None:
             if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
                 raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
             self._root = np.random.SeedSequence(int(seed))
         (child,) = self._root.spawn(1)
-        map_seq, mission_seq = child.spawn(2)
+        map_seq, mission_seq, space_seq = child.spawn(3)  # the first two as before: same missions
+        if seed is not None:
+            for a, sq in zip(self.possible_agents, space_seq.spawn(len(self.possible_agents))):
+                self._act_spaces[a].seed(int(sq.generate_state(1)[0]))
         if self._random_maps:
             self.bathymetry = self._load_map(np.random.default_rng(map_seq))
         options = options if isinstance(options, dict) else {}

@@ -90,6 +90,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-profile", action="store_true", help="skip the profiled sample run")
     p.add_argument("--report-only", action="store_true", help="rebuild the report of an existing --out")
+    p.add_argument("--map-figures", choices=("named", "all", "none"), default="named",
+                   help="per-map figures of the found channels: built-in named maps (default), also every "
+                        "random:SEED map (a PNG and an SVG each; with --report-only to add them later), or none")
     p.add_argument("--sweep", nargs="+", action="append", metavar="KEY VALUE",
                    help="repeat the run list for each value of env option KEY (repeatable; e.g. --sweep drop_prob "
                         "0 0.1 0.3); 'faults' = the preset of every method, 3 vehicles, paper-1/4/6, sweeping "
@@ -325,7 +328,7 @@ def main(argv=None) -> int:
             p.error("--report-only needs --out DIR of an existing benchmark")
         from baselines.report import write_report
 
-        print(f"report: {write_report(args.out, compare=args.compare)}")
+        print(f"report: {write_report(args.out, compare=args.compare, map_figures=args.map_figures)}")
         return 0
     try:
         env = {**PROTOCOL_ENV[args.protocol], **parse_env_options(args.env)}
@@ -419,7 +422,7 @@ def main(argv=None) -> int:
             _profile(out, runs, env, args.settings, options)
         except KeyboardInterrupt:
             print("profile interrupted; writing the report without it", file=sys.stderr)
-    report = write_report(out)
+    report = write_report(out, map_figures=args.map_figures)
     print("\n".join(console_summary(out, runs)))
     print(f"report: {report}")
     return 1 if res["failed"] else 0
@@ -461,7 +464,7 @@ def _run_sweeps(args, argv, out, env, runs, sweeps, options=None) -> int:
                       f"{resume_command(argv, out)}", file=sys.stderr)
                 return 130
             failed += res["failed"]
-            write_report(sub)
+            write_report(sub, map_figures=args.map_figures)
     cmd = shlex.join(["channel-bench", *argv])
     report = write_sweep_report(out, sweeps, env, cmd, time.perf_counter() - t0)
     with open(report) as f:

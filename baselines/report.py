@@ -13,7 +13,8 @@ Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` 
   time (:func:`channel_env.coverage.lawnmower_time_s`, cached in ``coverage.json``).
 * ``fig4_time_on_channel.{png,svg}``: time on the final channel path / total survey time.
 * ``channels_<scenario>.{png,svg}``: the found channels drawn over the true depths (colour bar in ft),
-  a panel per method.
+  a panel per method; for the built-in named maps, for seeded random maps too with ``map_figures="all"``
+  (``channel-bench --map-figures all``); ``:`` and other characters Windows refuses become ``-``.
 
 A figure with nothing to show (every run timed out, no channel found) says so in its axes.
 * ``channels.geojson``: a FeatureCollection of one LineString (lon/lat through the map's datum) per
@@ -183,10 +184,15 @@ def _note(ax, text):
             bbox={"facecolor": "0.95", "edgecolor": "0.6"})
 
 
-def write_report(out, compare=None) -> str:
+def write_report(out, compare=None, map_figures: str = "named") -> str:
     """Write the report files into ``out``; returns the path of ``report.md``.
 
-    ``compare``: another benchmark folder to set beside this one (default: ``config.json``'s)."""
+    ``compare``: another benchmark folder to set beside this one (default: ``config.json``'s).
+    ``map_figures``: the per-map ``channels_<scenario>`` figures for the built-in named maps
+    (``"named"``, default), also for every seeded random map (``"all"``: a PNG and an SVG each, ~0.25 MB
+    a map), or none (``"none"``)."""
+    if map_figures not in MAP_FIGURES:
+        raise ValueError(f"map_figures must be one of {MAP_FIGURES}, got {map_figures!r}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -310,7 +316,7 @@ def write_report(out, compare=None) -> str:
         _legend(ax)
         figs += _save(fig, out, "fig4_time_on_channel")
         plt.close(fig)
-        figs += _channel_figures(out, scen, methods, rows, chans, plt)
+        figs += _channel_figures(out, scen, methods, rows, chans, plt, map_figures)
     _geojson(out, rows, chans)
     md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs if f.endswith(".png")]
     md += ["", "Found channels as GeoJSON (lon/lat): `channels.geojson`.", ""]
@@ -322,12 +328,24 @@ def write_report(out, compare=None) -> str:
     return path
 
 
-def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
+#: ``write_report(map_figures=...)``, ``channel-bench --map-figures``.
+MAP_FIGURES = ("named", "all", "none")
+_UNSAFE = str.maketrans({c: "-" for c in '<>:"/\\|?* '})  # what Windows refuses in a file name, and spaces
+
+
+def file_stem(name: str) -> str:
+    """``name`` with every character a Windows file name cannot hold as ``-`` (``random:1000`` ->
+    ``random-1000``)."""
+    return str(name).translate(_UNSAFE)
+
+
+def _channel_figures(out, scen, methods, rows, chans, plt, map_figures="named") -> list[str]:
     from channel_env import make_scenario
 
     names = []
     for s in scen:
-        if _is_random(s):
+        seeded_random = str(s).strip().partition(":")[0] == "random"
+        if _is_random(s) or map_figures == "none" or (seeded_random and map_figures != "all"):
             continue
         try:
             b = make_scenario(s)
@@ -359,7 +377,7 @@ def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, facecolor="0.8")
         fig.colorbar(im, ax=axes[0].tolist(), label="true depth (ft)", shrink=0.8, pad=0.02)
         fig.suptitle(f"{s}: found channels over the true depths (deep cells outlined)", fontsize=9)
-        names += _save(fig, out, f"channels_{s}")
+        names += _save(fig, out, f"channels_{file_stem(s)}")
         plt.close(fig)
     return names
 

@@ -72,7 +72,11 @@ def label(value) -> str:
         return "+".join(f"{k}@{_num(v)}" for k, v in value.items()) or "none"
     if isinstance(value, (list, tuple)):
         return "_".join(label(v) for v in value) or "none"
-    return _num(value) if isinstance(value, (int, float)) else str(value).replace("/", "_")
+    if isinstance(value, (int, float)):
+        return _num(value)
+    from baselines.report import file_stem
+
+    return file_stem(str(value).replace("/", "_"))  # no ':' or other character Windows refuses
 
 
 def _num(v) -> str:

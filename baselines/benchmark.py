@@ -57,13 +57,14 @@ from baselines.protocol import (
     policy_settings,
     with_aligned,
 )
+from channel_env.cli import ArgumentParser  # argparse's, with "did you mean" on a mistyped flag
 
 #: config.json fields that must match to resume into an existing --out
 _PINNED = ("seed", "env", "settings", "options")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="channel-bench",
         description="Monte Carlo benchmark of lawnmower, UCB, MVI and PBACS (the PBACS paper's comparison). "
                     "With no arguments it runs the quick protocol (16 runs).",

@@ -30,6 +30,8 @@ import argparse
 import os
 import sys
 
+from channel_env.cli import ArgumentParser  # argparse's, with "did you mean" on a mistyped flag
+
 #: Env workers start with one BLAS thread; this process limits its own at run time
 #: (:func:`baselines.rl.training.train`), since ``import baselines`` has loaded numpy already.
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -39,7 +41,7 @@ DEFAULT_EVAL_MAPS = ("random:100", "random:105", "random:109", "random:141")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="channel-train", description="Train a PPO / MaskablePPO policy shared by "
+    p = ArgumentParser(prog="channel-train", description="Train a PPO / MaskablePPO policy shared by "
                                 "every vehicle of channel_search_v0 (Stable-Baselines3).")
     p.add_argument("--algo", choices=("ppo", "maskable_ppo"), default="maskable_ppo",
                    help="maskable_ppo (sb3-contrib; never samples a masked move; default) or ppo")

@@ -19,9 +19,11 @@ import json
 import logging
 import sys
 
+from channel_env.cli import ArgumentParser  # argparse's, with "did you mean" on a mistyped flag
+
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="channel-bridge", description="Drive MOOS-IvP vehicles (Heron USVs) with "
+    p = ArgumentParser(prog="channel-bridge", description="Drive MOOS-IvP vehicles (Heron USVs) with "
                                 "the channel-env onboard autonomy and policies.")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--mission", metavar="TOML", help="run the bridge of --vehicle with this mission file")

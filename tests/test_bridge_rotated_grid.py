@@ -19,7 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from bridge import wire
 from bridge.backseat import Backseat
 from bridge.mission_file import parse_mission, tomllib
 

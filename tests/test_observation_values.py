@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from channel_env.observation import split_observation
 import channel_env
+from channel_env.observation import split_observation
 from tests.conftest import make_env, random_actions, straight_map
 
 W, S = 5, 5  # a 5x5 window; the 15 x 10 map pools exactly into 5 x 5 summary cells of 3 x 2

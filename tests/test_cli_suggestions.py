@@ -1,0 +1,36 @@
+"""A mistyped flag or choice of channel-bench, channel-train or channel-bridge ends with "did you mean"."""
+
+from __future__ import annotations
+
+import pytest
+
+from baselines import benchmark, train
+from bridge import cli as bridge_cli
+from channel_env.cli import ArgumentParser, suggest
+
+
+@pytest.mark.parametrize("main, argv, hint", [
+    (benchmark.main, ["--wrkers", "2"], "--wrkers: did you mean --workers?"),
+    (benchmark.main, ["--protocol", "papr"], "did you mean paper?"),
+    (benchmark.main, ["--no-progres", "--sed=3"], "--no-progres: did you mean --no-progress?; --sed: did you mean --seed"),
+    (train.main, ["--vehicels", "3"], "--vehicels: did you mean --vehicles?"),
+    (bridge_cli.main, ["--check", "x.toml", "--vehicel", "abe"], "--vehicel: did you mean --vehicle?"),
+])
+def test_each_cli_suggests_the_closest_flag(main, argv, hint, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert hint in capsys.readouterr().err
+
+
+def test_no_suggestion_for_a_flag_like_no_other_and_other_errors_untouched(capsys):
+    p = ArgumentParser(prog="tool", allow_abbrev=False)
+    p.add_argument("--workers", type=int)
+    with pytest.raises(SystemExit):
+        p.parse_args(["--zzz"])
+    assert "--zzz is not an option of tool (see tool --help)" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        p.parse_args(["--workers", "two"])
+    err = capsys.readouterr().err
+    assert "invalid int value: 'two'" in err and "did you mean" not in err
+    assert suggest("pursiut", ["lawnmower", "pursuit", "pbacs"]) == ["pursuit"]

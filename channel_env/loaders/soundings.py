@@ -137,8 +137,8 @@ def to_local(x, y, crs, datum, label: str):
 def load_soundings(path, *, label: str, cell_size_m, units, positive, nodata, datum, start_cells, goal_cells,
                    threshold_ft, name, resample, crs, origin_xy_m, rotation_deg, shape, description,
                    **_ignored) -> Bathymetry:
+    pts, geographic = read_points(path)  # the content first: a binary file is that, not a missing cell size
     cs = common.check_cell_size(cell_size_m, label, "soundings (scattered points)")
-    pts, geographic = read_points(path)
     if geographic and crs is None:
         raise BathymetryError(f"{label}: the header names longitude / latitude columns; pass crs='EPSG:4326' "
                               "(or crs='local' if they are local metres)")

@@ -57,13 +57,14 @@ from baselines.protocol import (
     policy_settings,
     with_aligned,
 )
+from channel_env.cli import ArgumentParser  # argparse's, with "did you mean" on a mistyped flag
 
 #: config.json fields that must match to resume into an existing --out
 _PINNED = ("seed", "env", "settings", "options")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="channel-bench",
         description="Monte Carlo benchmark of lawnmower, UCB, MVI and PBACS (the PBACS paper's comparison). "
                     "With no arguments it runs the quick protocol (16 runs).",
@@ -90,6 +91,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-profile", action="store_true", help="skip the profiled sample run")
     p.add_argument("--report-only", action="store_true", help="rebuild the report of an existing --out")
+    p.add_argument("--map-figures", choices=("named", "all", "none"), default="named",
+                   help="per-map figures of the found channels: built-in named maps (default), also every "
+                        "random:SEED map (a PNG and an SVG each; with --report-only to add them later), or none")
     p.add_argument("--sweep", nargs="+", action="append", metavar="KEY VALUE",
                    help="repeat the run list for each value of env option KEY (repeatable; e.g. --sweep drop_prob "
                         "0 0.1 0.3); 'faults' = the preset of every method, 3 vehicles, paper-1/4/6, sweeping "
@@ -325,7 +329,7 @@ def main(argv=None) -> int:
             p.error("--report-only needs --out DIR of an existing benchmark")
         from baselines.report import write_report
 
-        print(f"report: {write_report(args.out, compare=args.compare)}")
+        print(f"report: {write_report(args.out, compare=args.compare, map_figures=args.map_figures)}")
         return 0
     try:
         env = {**PROTOCOL_ENV[args.protocol], **parse_env_options(args.env)}
@@ -387,7 +391,7 @@ def main(argv=None) -> int:
             p.error(err)
     out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
     if sweeps is not None:
-        return _run_sweeps(args, argv, out, env, runs, sweeps)
+        return _run_sweeps(args, argv, out, env, runs, sweeps, options)
     os.makedirs(out, exist_ok=True)
     err = _write_config(out, args, env, runs, options)
     if err:
@@ -419,14 +423,15 @@ def main(argv=None) -> int:
             _profile(out, runs, env, args.settings, options)
         except KeyboardInterrupt:
             print("profile interrupted; writing the report without it", file=sys.stderr)
-    report = write_report(out)
+    report = write_report(out, map_figures=args.map_figures)
     print("\n".join(console_summary(out, runs)))
     print(f"report: {report}")
     return 1 if res["failed"] else 0
 
 
-def _run_sweeps(args, argv, out, env, runs, sweeps) -> int:
-    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``."""
+def _run_sweeps(args, argv, out, env, runs, sweeps, options=None) -> int:
+    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``; every value runs
+    under the same ``--settings``/``--faithful`` and ``--option`` values as a plain run."""
     import shlex
 
     from baselines.execute import execute
@@ -447,20 +452,20 @@ def _run_sweeps(args, argv, out, env, runs, sweeps) -> int:
             done.add(sub)
             os.makedirs(sub, exist_ok=True)
             env_v = env if sub.endswith(os.sep + "baseline") else {**env, key: v}
-            err = _write_config(sub, args, env_v, runs)
+            err = _write_config(sub, args, env_v, runs, options)
             if err:
                 print(f"channel-bench: error: {err}", file=sys.stderr)
                 return 2
             print(f"{key}={v!r}: {len(runs)} runs -> {sub}", flush=True)
             try:
                 res = execute(runs, env_v, sub, workers=args.workers, dask_scheduler=args.dask_scheduler,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress, settings=args.settings, options=options)
             except KeyboardInterrupt:
                 print(f"\ninterrupted: finished runs are saved in {out}; to resume, run\n  "
                       f"{resume_command(argv, out)}", file=sys.stderr)
                 return 130
             failed += res["failed"]
-            write_report(sub)
+            write_report(sub, map_figures=args.map_figures)
     cmd = shlex.join(["channel-bench", *argv])
     report = write_sweep_report(out, sweeps, env, cmd, time.perf_counter() - t0)
     with open(report) as f:

@@ -4,7 +4,7 @@
 ``agents.POLICIES`` or a VehiclePolicy class. The env's ``illegal_action`` is set to ``"raise"`` for
 the episode through ``env.unwrapped.configure`` and restored after it (a scripted policy that picks
 a masked move is a bug). The evaluation reads the ground truth (validity, time on the channel) after
-the mission; the policies never do.
+the mission, through the env's read surface ``env.unwrapped.episode_summary()``; the policies never do.
 
 Metrics: ``found``, ``valid`` (truly valid in the ground truth), ``mission_time_s``, ``timed_out``,
 ``time_on_channel_frac`` (sum over vehicles of the time spent in cells of the final channel / sum of
@@ -65,20 +65,10 @@ def run_episode(env, policy, *, seed: int = 0, max_steps: int | None = None, **p
     finally:
         u.configure(illegal_action=old)
     wall = time.perf_counter() - t0
-    m = u.mission
-    found = m.channel is not None
-    n = m.n
-    channel = [tuple(map(int, c)) for c in (m.channel or [])]
-    frac = 0.0
-    if found and m.t > 0:
-        tic = m.time_in_cells_now()
-        flat = [r * m.cols + c for r, c in channel]
-        frac = float(tic[:, flat].sum() / (n * m.t))
-    dist = m.distance_now()
-    totals = m.medium.totals()
+    e = u.episode_summary()
     return EpisodeResult(
-        policy=cls.name, n_vehicles=n, seed=int(seed), found=found, valid=bool(m.valid()),
-        mission_time_s=float(m.t), timed_out=bool(m.truncated), time_on_channel_frac=frac,
-        distance_m=float(dist.sum()), distance_per_vehicle_m=[float(x) for x in dist],
-        messages=int(totals["messages_sent"]), bytes=int(totals["bytes_sent"]), channel=channel,
-        decisions=int(decisions), steps=int(steps), wall_s=wall, tracks=[list(t) for t in m.track])
+        policy=cls.name, n_vehicles=e.n_vehicles, seed=int(seed), found=e.found, valid=e.valid,
+        mission_time_s=e.mission_time_s, timed_out=e.timed_out, time_on_channel_frac=e.time_on_channel_frac,
+        distance_m=e.distance_m, distance_per_vehicle_m=list(e.distance_per_vehicle_m),
+        messages=e.messages, bytes=e.bytes, channel=list(e.channel),
+        decisions=int(decisions), steps=int(steps), wall_s=wall, tracks=[list(t) for t in e.tracks])

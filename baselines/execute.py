@@ -134,7 +134,7 @@ def run_one(task: dict) -> tuple[dict, dict]:
         policy, options = _policy_of(task)
         res = run_episode(env, policy, seed=int(task["seed"]), **options)
         u = env.unwrapped
-        bathy, thr = u.mission.bathy, u.mission.threshold_ft
+        bathy, thr = u.bathymetry, u.episode_summary().threshold_ft
         lb = lower_bound_s(bathy, int(task["vehicles"]), float(u.config["speed_mps"]), thr)
     finally:
         env.close()

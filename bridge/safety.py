@@ -150,39 +150,20 @@ def read_log(path) -> dict:
 
 
 # ----------------------------------------------------------------------------- replay
-class _View:
-    def __init__(self, name, shape):
-        self.name, self.mean, self.var = name, np.zeros(shape), np.ones(shape)
-        self.version, self.t_updated = 0, 0.0
-
-
-class _Onboard:
-    estimator = None
-
-    def __init__(self, view):
-        self.view = view
-
-
-class _Medium:
-    def __init__(self, n):
-        self.n = n
-
-    def in_range(self):
-        return np.zeros((self.n, self.n), dtype=bool)
-
-
 class ReplayMission:
-    """What the renderer reads of a mission, rebuilt from logs up to a time."""
+    """A fleet's mission rebuilt from its logs up to a time; :meth:`render_state` is what the renderer
+    draws of it."""
 
     def __init__(self, bathy, names, threshold_ft, truth=None):
         self.bathy = truth if truth is not None else bathy
         self.names, self.n = list(names), len(names)
         self.threshold_ft = float(threshold_ft)
-        self.onboard = [_Onboard(_View(n, bathy.shape)) for n in names]
+        self.mean = [np.zeros(bathy.shape) for _ in names]
+        self.var = [np.ones(bathy.shape) for _ in names]
+        self.version, self.t_updated = [0] * self.n, [0.0] * self.n
         self.h = np.full(self.n, 4, dtype=np.int64)
         self.track = [[] for _ in names]
         self.alive = np.ones(self.n, dtype=bool)
-        self.medium = _Medium(self.n)
         self.channel, self.done, self.truncated, self.t = None, False, False, 0.0
         self._pos = np.full((self.n, 2), np.nan)
         self._truth = truth
@@ -196,6 +177,21 @@ class ReplayMission:
             return False
         return bool(self._truth.is_valid_channel(self.channel, self.threshold_ft)) if self._truth is not None else True
 
+    def render_state(self, vehicle: int = 0):
+        """The :class:`channel_env.render_state.RenderState` now, drawing ``vehicle``'s belief (no radio
+        links: the logs do not hold them)."""
+        from channel_env.render_state import RenderState
+
+        k = int(vehicle)
+        return RenderState(
+            bathy=self.bathy, threshold_ft=self.threshold_ft, names=tuple(self.names), vehicle=k, t=self.t,
+            positions_xy_m=self._pos, headings=self.h, alive=self.alive,
+            tracks=tuple(np.asarray(t, dtype=float).reshape(-1, 2) for t in self.track),
+            links=np.zeros((self.n, self.n), dtype=bool), channel=None if self.channel is None else tuple(self.channel),
+            valid=self.valid(), done=self.done, truncated=self.truncated, belief_mean=self.mean[k],
+            belief_var=self.var[k], belief_version=self.version[k], belief_updated_s=self.t_updated[k],
+            prior_var_ft2=float(np.nanmax(self.var[k])), episode=self)
+
     def apply(self, i: int, rec: dict) -> None:
         self.t = max(self.t, rec["t"])
         k = rec["k"]
@@ -205,22 +201,13 @@ class ReplayMission:
             self.h[i] = rec["target"][2]
             self._pos[i] = self._centers[r * self.bathy.shape[1] + c]
         elif k == "epoch":
-            v = self.onboard[i].view
-            v.mean, v.var = _unb64(rec["mean"], self.bathy.shape), _unb64(rec["var"], self.bathy.shape)
-            v.version, v.t_updated = rec["version"], rec["t"]
+            self.mean[i], self.var[i] = _unb64(rec["mean"], self.bathy.shape), _unb64(rec["var"], self.bathy.shape)
+            self.version[i], self.t_updated[i] = rec["version"], rec["t"]
         elif k == "channel":
             self.channel = [tuple(c) for c in rec["cells"]]
             self.done = True
         elif k == "end" and rec.get("reason") == "max_time":
             self.done = self.truncated = True
-
-
-class _ReplayEnv:
-    metadata = {"render_fps": 4}
-
-    def __init__(self, mission, vehicle):
-        self.mission, self.possible_agents = mission, mission.names
-        self.config = {"render_vehicle": vehicle}
 
 
 def replay(logs: dict, survey_bathymetry, threshold_ft: float, *, truth=None, vehicle: int = 0,
@@ -234,14 +221,14 @@ def replay(logs: dict, survey_bathymetry, threshold_ft: float, *, truth=None, ve
     events = sorted(((r["t"], i, j, r) for i, n in enumerate(names)
                      for j, r in enumerate(read_log(logs[n])["records"]) if r["k"] != "s"),
                     key=lambda e: (e[0], e[1], e[2]))
-    renderer, env = Renderer(render_mode), _ReplayEnv(m, vehicle)
+    renderer = Renderer(render_mode)
     next_t = 0.0
     try:
         for t, i, _, r in events:
             if t > next_t and m.t > 0:
-                yield m.t, renderer.render(env)
+                yield m.t, renderer.draw(m.render_state(vehicle))
                 next_t = t + every_s
             m.apply(i, r)
-        yield m.t, renderer.render(env)
+        yield m.t, renderer.draw(m.render_state(vehicle))
     finally:
         renderer.close()

@@ -78,6 +78,8 @@ arrival ends the step, 0 after ``reset``; steps are of variable length, so a lea
 (this vehicle's distance run so far); ``messages`` and ``bytes`` (sent by this vehicle so far);
 ``dropped_oversize`` (this vehicle's messages dropped for exceeding ``max_message_bytes``). The
 reported channel's cells are ``env.unwrapped.channel`` (int array (k, 2); (0, 2) when none).
+``env.unwrapped.episode_summary()`` is the mission now as a frozen dataclass (time, found, valid,
+channel, poses, distances, messages, bytes, tracks; :mod:`channel_env.episode`), for evaluation code.
 
 ## Arguments
 See :mod:`channel_env.config` (``channel_env.default_config()``); an unknown key raises naming it.
@@ -335,6 +337,16 @@ class ChannelSearchEnv(ParallelEnv):
     @property
     def mission_time_s(self) -> float:
         return 0.0 if self.mission is None else float(self.mission.t)
+
+    def episode_summary(self):
+        """The mission now as a frozen :class:`channel_env.episode.EpisodeSummary` (time, found, valid,
+        channel, poses, per-vehicle distances, messages, bytes, tracks): the env's read surface for
+        evaluation code; policies read their own belief instead."""
+        if self.mission is None:
+            raise RuntimeError("call reset() first")
+        from channel_env.episode import summarize
+
+        return summarize(self.mission)
 
     # ----------------------------------------------------------------- rendering
     def render(self):

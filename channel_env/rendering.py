@@ -31,6 +31,10 @@ frames (a new map, e.g. ``scenario="random"``, rebuilds them).
 ``Renderer(render_mode, *, dpi=80, panel_height_in=None)``: ``render_mode`` is ``"rgb_array"`` or
 ``"human"``; ``dpi`` the resolution; ``panel_height_in`` the height of a map panel in inches
 (default: from the map's shape, about 4.5 in for a tall map).
+
+``Renderer.render(env)`` draws an env's mission; ``Renderer.draw(state)`` draws a
+:class:`channel_env.render_state.RenderState`, built from a mission or from anything else (the
+bridge's log replay), so the renderer reads no simulator object.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ import math
 import numpy as np
 
 from channel_env import grid
+from channel_env.render_state import RenderState
 
 RENDER_MODES = ("human", "rgb_array")
 
@@ -82,7 +87,7 @@ class Renderer:
         self.fig = None
         self._canvas = None
         self._key = None
-        self._mission = None
+        self._episode = None
         self._bathy = None
         self._prior_var = None
         self._belief_version = None
@@ -99,37 +104,45 @@ class Renderer:
         if m is None:
             raise RuntimeError("call reset() before render()")
         k = int(env.config.get("render_vehicle", 0))
-        key = (m.n, k, float(m.threshold_ft))
-        if self.fig is None or key != self._key or m.bathy is not self._bathy or not self._figure_alive():
-            self._build(m, k, getattr(env, "possible_agents", m.names))
+        state = RenderState.from_mission(m, k, getattr(env, "possible_agents", None))
+        return self.draw(state, fps=float(getattr(env, "metadata", {}).get("render_fps", 4) or 4))
+
+    def draw(self, s: RenderState, *, fps: float = 4.0):
+        """Draw a :class:`channel_env.render_state.RenderState`: an ``(H, W, 3)`` uint8 array
+        (``rgb_array``) or None (``human``, pausing ``1 / fps`` s)."""
+        key = (s.n, s.vehicle, float(s.threshold_ft))
+        if self.fig is None or key != self._key or s.bathy is not self._bathy or not self._figure_alive():
+            self._build(s)
             self._key = key
-            self._bathy = m.bathy
-        self._update(m, k)
+            self._bathy = s.bathy
+        self._update(s)
         if self.render_mode == "rgb_array":
-            # Blitting in three layers: the static figure (axes, ticks, colour bars, legend, truth) is
-            # drawn in full once per figure; the belief layer on top of it once per belief version; the
-            # moving artists on top of that every frame.
-            canvas = self._canvas
-            if self._bg_static is None:
-                canvas.draw()
-                self._bg_static = canvas.copy_from_bbox(self.fig.bbox)
-                self._background = None
-            if self._background is None:
-                canvas.restore_region(self._bg_static)
-                for a in self._belief_layer():
-                    self.fig.draw_artist(a)
-                self._background = canvas.copy_from_bbox(self.fig.bbox)
-            else:
-                canvas.restore_region(self._background)
-            for a in self._dynamic:
-                self.fig.draw_artist(a)
-            return np.asarray(self._canvas.buffer_rgba())[..., :3].copy()
+            return self._blit()
         import matplotlib.pyplot as plt
 
-        fps = float(getattr(env, "metadata", {}).get("render_fps", 4) or 4)
         self.fig.canvas.draw_idle()
         plt.pause(1.0 / fps)
         return None
+
+    def _blit(self) -> np.ndarray:
+        # Blitting in three layers: the static figure (axes, ticks, colour bars, legend, truth) is
+        # drawn in full once per figure; the belief layer on top of it once per belief version; the
+        # moving artists on top of that every frame.
+        canvas = self._canvas
+        if self._bg_static is None:
+            canvas.draw()
+            self._bg_static = canvas.copy_from_bbox(self.fig.bbox)
+            self._background = None
+        if self._background is None:
+            canvas.restore_region(self._bg_static)
+            for a in self._belief_layer():
+                self.fig.draw_artist(a)
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+        else:
+            canvas.restore_region(self._background)
+        for a in self._dynamic:
+            self.fig.draw_artist(a)
+        return np.asarray(self._canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
         """Release the figure (closes the window in ``human`` mode)."""
@@ -141,7 +154,7 @@ class Renderer:
         self._canvas = None
         self._key = None
         self._bathy = None
-        self._mission = None
+        self._episode = None
         self._belief_contour = None
         self._background = None
         self._bg_static = None
@@ -205,32 +218,44 @@ class Renderer:
             cbars.append(((x0 + pw + cbgap) / width, bottom / height, cbw / width, ph / height))
         return (width, height), axes, cbars
 
-    def _build(self, m, k: int, names) -> None:
-        import matplotlib as mpl
-        from matplotlib.collections import LineCollection
-        from matplotlib.colors import LogNorm, TwoSlopeNorm
-        from matplotlib.lines import Line2D
-
-        b = m.bathy
+    def _build(self, s: RenderState) -> None:
+        """The figure for a map and a team: panels, static overlays, vehicle artists, legend."""
+        b = s.bathy
         rows, cols = b.shape
-        thr = float(m.threshold_ft)
         size, axes_rects, cbar_rects = self._layout(rows, cols)
-        fig = self._new_figure(size)
-        self.fig = fig
-        self._mission = None
+        self.fig = self._new_figure(size)
+        self._episode = None
         self._belief_version = None
         self._belief_contour = None
         self._nav = np.asarray(b.navigable)
+        self._cell = float(b.cell_size_m)
+        name = s.names[s.vehicle] if s.vehicle < s.n else f"vehicle {s.vehicle}"
+        self._build_panels(b, float(s.threshold_ft), name, axes_rects, cbar_rects)
+        self._build_vehicles(b, s.n)
+        self._build_legend(s.names, s.n)
+        self.title = self.fig.suptitle("", fontsize=10, y=0.985)
+        self._dynamic = [*self.links, *(t for tr in self.tracks for t in tr), *self.channel_lines, *self.arrows,
+                         *self.dots, self.title]
+        if self.render_mode == "rgb_array":
+            for a in [*self._dynamic, *self._belief_layer()]:
+                a.set_animated(True)
+        self._background = None
+        self._bg_static = None
+
+    def _build_panels(self, b, thr: float, name: str, axes_rects, cbar_rects) -> None:
+        """The three map panels with their images and colour bars, and the truth's threshold contour."""
+        import matplotlib as mpl
+        from matplotlib.colors import LogNorm, TwoSlopeNorm
+
+        fig = self.fig
+        rows, cols = b.shape
         depth = np.asarray(b.depth_ft, dtype=float)
-        dmin = float(np.nanmin(depth))
-        dmax = float(np.nanmax(depth))
-        lo = min(0.0, dmin, thr - 1.0)
-        hi = max(dmax, thr + 1.0)
+        lo = min(0.0, float(np.nanmin(depth)), thr - 1.0)
+        hi = max(float(np.nanmax(depth)), thr + 1.0)
         self._depth_norm = TwoSlopeNorm(vcenter=thr, vmin=lo, vmax=hi)
         cmap_depth = mpl.colormaps["RdBu"].with_extremes(bad="0.8")
         cmap_var = mpl.colormaps["viridis"].with_extremes(bad="0.8")
         extent = (-0.5, cols - 0.5, rows - 0.5, -0.5)
-        name = names[k] if k < len(names) else f"vehicle {k}"
         titles = ["truth depth (ft)", f"{name} belief mean (ft)", f"{name} belief variance (ft$^2$)"]
         if abs(b.rotation_deg) > 1e-9:
             titles[0] += f"\ngrid frame, map rotated {b.rotation_deg:g} deg"
@@ -270,14 +295,19 @@ class Renderer:
         if (filled >= thr).any() and (filled < thr).any():
             self.axes[0].contour(np.arange(cols), np.arange(rows), filled, levels=[thr], colors="k",
                                  linewidths=1.0)
-        # survey polygon in grid coordinates (static)
+
+    def _build_vehicles(self, b, n: int) -> None:
+        """Per panel: the survey polygon, start and goal outlines (static), links, tracks, dots, heading
+        arrows and the channel line (moving)."""
+        import matplotlib as mpl
+        from matplotlib.collections import LineCollection
+
         poly = np.asarray(b.polygon_xy_m, dtype=float)
         uv = b.local_to_grid(poly)
         px = uv[:, 0] / b.cell_size_m - 0.5
         py = -uv[:, 1] / b.cell_size_m - 0.5
         start_segs = _outline_segments(np.asarray(b.start_mask))
         goal_segs = _outline_segments(np.asarray(b.goal_mask))
-        n = m.n
         cmap_v = mpl.colormaps["tab10"]
         self._colors = [cmap_v(i % 10) for i in range(n)]
         self.tracks, self.dots, self.arrows, self.links, self.channel_lines = [], [], [], [], []
@@ -304,6 +334,10 @@ class Renderer:
             self.arrows.append(q)
             (ch,) = ax.plot([], [], color="gold", lw=4.0, solid_capstyle="round", zorder=6, alpha=0.9)
             self.channel_lines.append(ch)
+
+    def _build_legend(self, names, n: int) -> None:
+        from matplotlib.lines import Line2D
+
         handles = [Line2D([], [], color=self._colors[i], marker="o", lw=1.3, markersize=5,
                           markeredgecolor="k", label=str(names[i]) if i < len(names) else f"v{i}")
                    for i in range(n)]
@@ -311,82 +345,48 @@ class Renderer:
                     Line2D([], [], color="limegreen", lw=2, label="goal"),
                     Line2D([], [], color="0.15", lw=1, ls="--", label="link in range"),
                     Line2D([], [], color="gold", lw=4, label="channel found")]
-        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8), fontsize=7,
-                   frameon=False, bbox_to_anchor=(0.5, 0.0), handlelength=1.8, columnspacing=1.2)
-        self.title = fig.suptitle("", fontsize=10, y=0.985)
-        self._cell = float(b.cell_size_m)
-        self._dynamic = [*self.links, *(t for tr in self.tracks for t in tr), *self.channel_lines, *self.arrows,
-                         *self.dots, self.title]
-        if self.render_mode == "rgb_array":
-            for a in [*self._dynamic, *self._belief_layer()]:
-                a.set_animated(True)
-        self._background = None
-        self._bg_static = None
+        self.fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8), fontsize=7,
+                        frameon=False, bbox_to_anchor=(0.5, 0.0), handlelength=1.8, columnspacing=1.2)
 
     # ----------------------------------------------------------------- frame
-    def _grid_xy(self, m, xy: np.ndarray) -> np.ndarray:
+    def _grid_xy(self, bathy, xy: np.ndarray) -> np.ndarray:
         """Local metres -> plot coordinates (col, row) of fractional cells."""
-        uv = m.bathy.local_to_grid(xy)
+        uv = bathy.local_to_grid(xy)
         return np.stack([uv[:, 0] / self._cell - 0.5, -uv[:, 1] / self._cell - 0.5], axis=1)
 
-    def _update(self, m, k: int) -> None:
-        if self._mission is not m:
-            self._mission = m
+    def _update(self, s: RenderState) -> None:
+        if self._episode is not s.episode or self._episode is None:
+            self._episode = s.episode
             self._belief_version = None
-            est = getattr(m.onboard[k], "estimator", None)
-            pv = getattr(est, "prior_var_ft2", None)
-            self._prior_var = float(pv) if pv else float(np.nanmax(m.onboard[k].view.var))
+            self._prior_var = float(s.prior_var_ft2)
             vmax = max(self._prior_var, 10.0 * VAR_FLOOR_FT2)
             if self.images[2].norm.vmax != vmax:
                 self.images[2].norm.vmax = vmax
                 self._bg_static = None  # the colour bar changed
-        view = m.onboard[k].view
-        nav = self._nav
-        if view.version != self._belief_version or self._belief_version is None:
-            self._belief_version = view.version
-            self._background = None
-            mean = np.asarray(view.mean, dtype=float)
-            var = np.asarray(view.var, dtype=float)
-            known = var < 0.5 * self._prior_var
-            self.images[1].set_data(np.where(nav & known, mean, np.nan))
-            self.images[2].set_data(np.where(nav, np.maximum(var, VAR_FLOOR_FT2), np.nan))
-            if self._belief_contour is not None:
-                self._belief_contour.remove()
-                self._belief_contour = None
-            thr = float(m.threshold_ft)
-            deep = (nav & (mean >= thr)).astype(float)
-            if deep.any() and not deep.all():
-                rows, cols = deep.shape
-                self._belief_contour = self.axes[1].contour(np.arange(cols), np.arange(rows), deep,
-                                                            levels=[0.5], colors="k", linewidths=1.0)
-                self._belief_contour.set_animated(self.render_mode == "rgb_array")
-        pos = self._grid_xy(m, np.asarray(m.positions(), dtype=float))
-        alive = np.asarray(getattr(m, "alive", np.ones(m.n, dtype=bool)), dtype=bool)
-        heads = np.asarray(m.h, dtype=np.int64) % 8
+        if s.belief_version != self._belief_version or self._belief_version is None:
+            self._update_belief(s)
+        n = s.n
+        pos = self._grid_xy(s.bathy, np.asarray(s.positions_xy_m, dtype=float))
+        alive = np.asarray(s.alive, dtype=bool)
+        heads = np.asarray(s.headings, dtype=np.int64) % 8
         d = grid.HEADING_OFFSETS[heads].astype(float)
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         u, v = d[:, 1] * 1.3, d[:, 0] * 1.3
         u[~alive] = 0.0
         v[~alive] = 0.0
-        try:
-            g = np.asarray(m.medium.in_range(), dtype=bool)
-        except Exception:  # a medium without positions yet
-            g = np.zeros((m.n, m.n), dtype=bool)
-        ii, jj = np.nonzero(np.triu(g, 1))
+        ii, jj = np.nonzero(np.triu(np.asarray(s.links, dtype=bool), 1))
         link_segs = np.stack([pos[ii], pos[jj]], axis=1) if len(ii) else np.zeros((0, 2, 2))
         track_xy = []
-        for i in range(m.n):
-            cells = np.asarray(m.track[i], dtype=float).reshape(-1, 2)
-            xs = np.r_[cells[:, 1], pos[i, 0]]
-            ys = np.r_[cells[:, 0], pos[i, 1]]
-            track_xy.append((xs, ys))
-        ch = m.channel
+        for i in range(n):
+            cells = np.asarray(s.tracks[i], dtype=float).reshape(-1, 2)
+            track_xy.append((np.r_[cells[:, 1], pos[i, 0]], np.r_[cells[:, 0], pos[i, 1]]))
+        ch = s.channel
         if ch is not None and len(ch):
             cc = np.asarray(ch, dtype=float).reshape(-1, 2)
             ch_x, ch_y = cc[:, 1], cc[:, 0]
         else:
             ch_x = ch_y = np.zeros(0)
-        valid = bool(m.valid()) if ch is not None else False
+        valid = bool(s.valid) if ch is not None else False
         ch_color = "gold" if valid else "red"
         facecolors = [c if a else (0.6, 0.6, 0.6, 0.5) for c, a in zip(self._colors, alive)]
         for p in range(3):
@@ -401,11 +401,31 @@ class Renderer:
             self.channel_lines[p].set_color(ch_color)
         if ch is not None:
             state = f"channel found ({'valid' if valid else 'NOT valid'} in truth)"
-        elif m.truncated:
+        elif s.truncated:
             state = "time limit, no channel"
-        elif m.done:
+        elif s.done:
             state = "mission over, no channel"
         else:
             state = "searching"
-        self.title.set_text(f"t = {m.t:7.1f} s   |   belief v{view.version} (updated {view.t_updated:.0f} s)"
+        self.title.set_text(f"t = {s.t:7.1f} s   |   belief v{s.belief_version} (updated {s.belief_updated_s:.0f} s)"
                             f"   |   {state}")
+
+    def _update_belief(self, s: RenderState) -> None:
+        nav = self._nav
+        self._belief_version = s.belief_version
+        self._background = None
+        mean = np.asarray(s.belief_mean, dtype=float)
+        var = np.asarray(s.belief_var, dtype=float)
+        known = var < 0.5 * self._prior_var
+        self.images[1].set_data(np.where(nav & known, mean, np.nan))
+        self.images[2].set_data(np.where(nav, np.maximum(var, VAR_FLOOR_FT2), np.nan))
+        if self._belief_contour is not None:
+            self._belief_contour.remove()
+            self._belief_contour = None
+        thr = float(s.threshold_ft)
+        deep = (nav & (mean >= thr)).astype(float)
+        if deep.any() and not deep.all():
+            rows, cols = deep.shape
+            self._belief_contour = self.axes[1].contour(np.arange(cols), np.arange(rows), deep,
+                                                        levels=[0.5], colors="k", linewidths=1.0)
+            self._belief_contour.set_animated(self.render_mode == "rgb_array")

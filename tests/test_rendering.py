@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import os
 import pathlib
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 import channel_env
+from channel_env.render_state import RenderState
 from channel_env.rendering import Renderer
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -98,6 +100,25 @@ def test_blitted_frame_equals_a_fresh_full_draw():
     env.close()
 
 
+def test_the_renderer_draws_a_render_state_and_reads_nothing_else():
+    # The env's frame is the drawing of the mission's RenderState; a fresh renderer given only the
+    # state draws the same frame, and a state with another belief draws another one.
+    env = _env(_map())
+    _play(env, seed=4, max_steps=12)
+    frame = env.render()
+    state = RenderState.from_mission(env.unwrapped.mission, 0, env.possible_agents)
+    assert np.array_equal(Renderer("rgb_array").draw(state), frame)
+    shallow = dataclasses.replace(state, belief_mean=np.zeros_like(state.belief_mean),
+                                  belief_version=state.belief_version + 1)
+    assert not np.array_equal(Renderer("rgb_array").draw(shallow), frame)
+    moved = dataclasses.replace(state, channel=((0, 4), (1, 4)), valid=False)
+    r = Renderer("rgb_array")
+    r.draw(moved)
+    assert "NOT valid" in r.title.get_text()
+    assert np.allclose(r.channel_lines[0].get_xydata(), [[4, 0], [4, 1]])
+    env.close()
+
+
 @pytest.mark.parametrize("rows, cols, channel", [(6, 20, (9, 10)), (30, 6, (2, 3))])
 def test_non_square_maps(rows, cols, channel):
     env = _env(_map(rows, cols, channel), n_vehicles=2)
@@ -121,8 +142,9 @@ def test_tilted_map_plots_in_grid_frame():
     assert r.axes[0].get_ylim() == pytest.approx((11.5, -0.5))
     # vehicles start on the start edge (row 0 or 1 here): plotted at their cell centres
     pos = r.dots[0].get_offsets()
-    assert np.allclose(pos[:, 1], env.mission.r)
-    assert np.allclose(pos[:, 0], env.mission.c)
+    poses = np.array(env.unwrapped.episode_summary().poses)
+    assert np.allclose(pos[:, 1], poses[:, 0])
+    assert np.allclose(pos[:, 0], poses[:, 1])
     _play(env, seed=0, max_steps=20)
     _check_frame(env.render())
     env.close()
@@ -131,18 +153,18 @@ def test_tilted_map_plots_in_grid_frame():
 def test_finished_mission_with_found_channel():
     env = _env(_map(), render_vehicle=1)
     _play(env, seed=0)
-    m = env.mission
-    assert m.done and m.channel is not None and m.valid()
+    s = env.unwrapped.episode_summary()
+    assert s.done and s.found and s.valid
     frame = env.render()
     _check_frame(frame)
     r = env._renderer
     xy = r.channel_lines[0].get_xydata()
-    assert len(xy) == len(m.channel)
-    assert np.allclose(xy[:, ::-1], np.asarray(m.channel, dtype=float))
+    assert len(xy) == len(s.channel)
+    assert np.allclose(xy[:, ::-1], np.asarray(s.channel, dtype=float))
     assert "usv_1" in r.axes[1].get_title()
     title = r.title.get_text()
     assert "found" in title and "valid" in title and "NOT" not in title
-    assert f"v{m.onboard[1].view.version}" in title
+    assert f"v{env.unwrapped.onboard('usv_1').version}" in title
     env.close()
 
 

@@ -72,7 +72,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol", choices=sorted(PROTOCOLS), default="quick",
                    help=f"{QUICK_HELP} (default); paper = 10 scenarios (paper-1..paper-10) x 1-4 vehicles x "
                         "(1 lawnmower + 5 each of pbacs, ucb, mvi) = 640 runs")
-    p.add_argument("--scenarios", nargs="+", metavar="NAME", help="replace the protocol's scenarios")
+    p.add_argument("--scenarios", nargs="+", metavar="NAME", help="replace the protocol's scenarios: built-in "
+                   "names, random:SEED, or bathymetry files (a path, read by channel_env.load_bathymetry)")
     p.add_argument("--policies", nargs="+", metavar="NAME",
                    help="replace the protocol's policies (names from agents.POLICIES, or a trained model as "
                         "ppo:PATH / maskable_ppo:PATH, e.g. maskable_ppo:baselines/models/maskable_ppo_channel.zip; "
@@ -161,10 +162,19 @@ def _learned_env(policies, explicit: dict, env: dict) -> dict:
 
 
 def _check_scenarios(names) -> str | None:
+    from baselines.execute import is_map_file, scenario_map
     from channel_env import make_scenario
 
     for name in names:
         if str(name).strip() == "random":
+            continue
+        if is_map_file(name):
+            try:
+                scenario_map(name)
+            except (OSError, ValueError, TypeError, ImportError) as e:
+                return (f"--scenarios {name}: not a bathymetry file channel_env.load_bathymetry can read ({e}); "
+                        "a file must carry its cell size (an .npz from channel_env.loaders.save_npz, a GeoTIFF, "
+                        "BAG or NetCDF grid)")
             continue
         try:
             make_scenario(name)
@@ -186,8 +196,9 @@ def _write_config(out, args, env, runs, options=None) -> str | None:
     for r in runs:
         counts[r.policy] = counts.get(r.policy, 0) + 1
     env_cfg = {k: v for k, v in make_config(env).to_dict().items() if k not in ("scenario", "n_vehicles")}
-    cfg = {"protocol": args.protocol, "scenarios": list(dict.fromkeys(r.scenario for r in runs)),
-           "policies": list(counts), "vehicles": sorted({r.vehicles for r in runs}), "runs": args.runs,
+    own = [r.key for r in build_runs(args.protocol, seed=args.seed)]
+    cfg = {"protocol": args.protocol, "custom": [r.key for r in runs] != own,
+           "scenarios": list(dict.fromkeys(r.scenario for r in runs)), "policies": list(counts), "vehicles": sorted({r.vehicles for r in runs}), "runs": args.runs,
            "runs_per_policy": counts, "n_runs": len(runs), "seed": args.seed, "env": env, "env_config": env_cfg,
            "settings": args.settings, "options": options or {},
            "policy_settings": {pol: list(policy_settings(args.settings, pol, env, options)) for pol in counts},
@@ -327,6 +338,15 @@ def main(argv=None) -> int:
 
         print(f"report: {write_report(args.out, compare=args.compare)}")
         return 0
+    env, sweeps, options, runs = _settle(p, args)
+    out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
+    if sweeps is not None:
+        return _run_sweeps(args, argv, out, env, runs, sweeps)
+    return _run(args, argv, out, env, runs, options)
+
+
+def _settle(p, args) -> tuple[dict, list | None, dict, list]:
+    """Check every argument before any run: ``(env, sweeps, options, runs)``, or ``p.error``."""
     try:
         env = {**PROTOCOL_ENV[args.protocol], **parse_env_options(args.env)}
     except ValueError as e:
@@ -385,9 +405,11 @@ def main(argv=None) -> int:
         err = check_options(task_of(next(r for r in runs if r.policy == pol), env, args.settings, options))
         if err:
             p.error(err)
-    out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
-    if sweeps is not None:
-        return _run_sweeps(args, argv, out, env, runs, sweeps)
+    return env, sweeps, options, runs
+
+
+def _run(args, argv, out, env, runs, options) -> int:
+    """Run (or resume) ``runs`` into ``out``, profile one, write the report and the console summary."""
     os.makedirs(out, exist_ok=True)
     err = _write_config(out, args, env, runs, options)
     if err:

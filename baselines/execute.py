@@ -19,7 +19,8 @@ Files in the output folder
 Resuming: the same command with the same ``--out`` loads ``results.csv`` (a torn last line from a
 crash is cut off), skips every run whose key ``(scenario, policy, vehicles, run)`` has a row, and runs
 the rest. ``channels.jsonl`` is compacted to the keys that have a row. A lock file stops two
-invocations from writing one folder at once. The rows never hold a key twice.
+invocations from writing one folder at once (``.lock``, removed when the run ends). The rows never
+hold a key twice.
 
 Threads: the pool's workers start with ``OMP_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` /
 ``MKL_NUM_THREADS`` = 1 (set before they import numpy) and each run also calls
@@ -99,6 +100,25 @@ def _policy_of(task: dict) -> tuple:
     return policy, options
 
 
+def is_map_file(name) -> bool:
+    """A scenario entry that names a bathymetry file, not a built-in map: it holds a path separator
+    or ends in an extension the loaders read (``.npz``, ``.tif``, ``.csv``, ...)."""
+    from channel_env.loaders import FORMATS
+
+    s = str(name)
+    return "/" in s or os.sep in s or os.path.splitext(s)[1].lower() in FORMATS
+
+
+def scenario_map(name):
+    """What the env takes as ``scenario`` for a benchmark scenario entry: a file's
+    :class:`channel_env.Bathymetry` (``channel_env.load_bathymetry``), else the name itself."""
+    if not is_map_file(name):
+        return name
+    from channel_env import load_bathymetry
+
+    return load_bathymetry(name)
+
+
 def check_options(task: dict) -> str | None:
     """Build the task's team once (its env reset, every vehicle's policy with the task's options):
     None, or the error naming the policy. The benchmark calls it before any run starts, so a bad
@@ -109,7 +129,8 @@ def check_options(task: dict) -> str | None:
     from agents import policy_class
     from agents.team import make_team
 
-    env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
+    env = channel_env.parallel_env(scenario=scenario_map(task["scenario"]), n_vehicles=int(task["vehicles"]),
+                                   **task["env"])
     try:
         policy, options = _policy_of(task)
         env.reset(seed=int(task["seed"]))
@@ -129,7 +150,8 @@ def run_one(task: dict) -> tuple[dict, dict]:
 
     t0 = time.perf_counter()
 
-    env = channel_env.parallel_env(scenario=task["scenario"], n_vehicles=int(task["vehicles"]), **task["env"])
+    env = channel_env.parallel_env(scenario=scenario_map(task["scenario"]), n_vehicles=int(task["vehicles"]),
+                                   **task["env"])
     try:
         policy, options = _policy_of(task)
         res = run_episode(env, policy, seed=int(task["seed"]), **options)
@@ -239,11 +261,14 @@ class ResultStore:
     # -- writing
     def open(self) -> set:
         """Lock the folder, repair torn tails, compact channels.jsonl; returns the finished keys."""
-        self._lock = open(os.path.join(self.out, ".lock"), "w")  # noqa: SIM115
+        lock_path = os.path.join(self.out, ".lock")
+        self._lock = open(lock_path, "w")  # noqa: SIM115
         try:
             import fcntl
 
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if os.fstat(self._lock.fileno()).st_ino != os.stat(lock_path).st_ino:
+                raise OSError("the lock file was removed by a finishing run")  # another has it now
         except ImportError:
             pass
         except OSError:
@@ -290,7 +315,10 @@ class ResultStore:
             _fsync(f)
 
     def close(self):
+        """Release the lock and remove the lock file (a finished folder holds none)."""
         if self._lock is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(os.path.join(self.out, ".lock"))
             self._lock.close()
             self._lock = None
 

@@ -111,6 +111,7 @@ def _coverage(out, scenarios, vehicles, speed) -> dict:
         with open(path) as f:
             cache = json.load(f)
     try:
+        from baselines.execute import scenario_map
         from channel_env import make_scenario
         from channel_env.coverage import lawnmower_time_s
     except ImportError:
@@ -126,8 +127,10 @@ def _coverage(out, scenarios, vehicles, speed) -> dict:
                 k = f"v1|{s}|{n}|{speed}|{model}"  # v1: the policy's time (coverage.py v1)
                 if k not in cache:
                     try:
-                        cache[k] = lawnmower_time_s(make_scenario(s), n, speed, model=model)
-                    except (ValueError, TypeError):
+                        b = scenario_map(s)
+                        cache[k] = lawnmower_time_s(make_scenario(b) if isinstance(b, str) else b, n, speed,
+                                                    model=model)
+                    except (OSError, ValueError, TypeError):
                         cache[k] = None
                     changed = True
                 if cache[k] is not None:
@@ -153,10 +156,13 @@ def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None) -> int:
 
     The x axis spans the vehicle counts run (so the "TO" counts, drawn inside the top of the axes,
     always sit over their bars); when nothing was drawn the caller puts a note in the axes instead.
+    Every method that ran is in the legend: labelled at its first bar, whatever the team size, or as
+    "(every run timed out)" when it has none.
     """
     width = 0.8 / max(1, len(methods))
     drawn = 0
     for i, m in enumerate(methods):
+        labelled = False
         for n in vehicles:
             x = n + (i - (len(methods) - 1) / 2) * width
             v = np.asarray(groups.get((m, n), []), float)
@@ -169,8 +175,11 @@ def _range_plot(ax, groups, methods, vehicles, cis=None, counts=None) -> int:
             ax.vlines(x, v.min(), v.max(), color=c, lw=1)
             if cis is not None and np.isfinite(cis[(m, n)]).all():
                 ax.vlines(x, *cis[(m, n)], color=c, lw=5, alpha=0.5)
-            ax.plot([x], [v.mean()], "o", color=c, label=_LABEL.get(m, m) if n == vehicles[0] else None)
+            ax.plot([x], [v.mean()], "o", color=c, label=None if labelled else _LABEL.get(m, m))
+            labelled = True
             drawn += 1
+        if not labelled:  # every run of the method timed out: still in the legend, and said so
+            ax.plot([], [], "o", color=_COLOR.get(m, "k"), label=f"{_LABEL.get(m, m)} (every run timed out)")
     ax.set_xticks(vehicles)
     ax.set_xlim(min(vehicles) - 0.6, max(vehicles) + 0.6)
     ax.set_xlabel("vehicles")
@@ -187,21 +196,9 @@ def write_report(out, compare=None) -> str:
     """Write the report files into ``out``; returns the path of ``report.md``.
 
     ``compare``: another benchmark folder to set beside this one (default: ``config.json``'s)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = os.fspath(out)
-    store = ResultStore(out)
-    rows = store.read_rows()
-    chans = store.read_channels()
-    cfg = {}
-    if os.path.exists(os.path.join(out, "config.json")):
-        with open(os.path.join(out, "config.json")) as f:
-            cfg = json.load(f)
+    rows, chans, cfg = _load(out)
     env_cfg = cfg.get("env_config", {})
-    speed = float(env_cfg.get("speed_mps", 2.4))
     rng = np.random.default_rng(int(cfg.get("seed", 0)))
     methods = _order({r["policy"] for r in rows})
     vehicles = sorted({r["vehicles"] for r in rows})
@@ -209,8 +206,50 @@ def write_report(out, compare=None) -> str:
     by = {}
     for r in rows:
         by.setdefault((r["policy"], r["vehicles"]), []).append(r)
-
+    est = env_cfg.get("estimator", "?")
     md = ["# Channel-finding benchmark", ""]
+    md += _header_lines(rows, cfg, scen, methods, vehicles)
+    md += _table1_lines(by, methods, vehicles, est)
+    summary, stats = _summary_lines(by, methods, vehicles, rng)
+    md += summary
+    md += _compare_section(out, cfg, compare, rows, methods, vehicles)
+    figs = _figures(out, rows, chans, scen, methods, vehicles, float(env_cfg.get("speed_mps", 2.4)), *stats) \
+        if rows else []
+    _geojson(out, rows, chans)
+    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs if f.endswith(".png")]
+    md += ["", "Found channels as GeoJSON (lon/lat): `channels.geojson`.", ""]
+    md += _speed(out, rows, cfg)
+    md += ["## Where this reproduction differs from the paper", "", NOTES]
+    path = os.path.join(out, "report.md")
+    with open(path, "w") as f:
+        f.write("\n".join(md) + "\n")
+    return path
+
+
+def _load(out) -> tuple[list, dict, dict]:
+    """``(rows, channels, config)`` of a benchmark folder (config ``{}`` when it has none)."""
+    store = ResultStore(out)
+    cfg = {}
+    if os.path.exists(os.path.join(out, "config.json")):
+        with open(os.path.join(out, "config.json")) as f:
+            cfg = json.load(f)
+    return store.read_rows(), store.read_channels(), cfg
+
+
+def _run_text(cfg, scen, methods, vehicles) -> str:
+    """What ran: ``protocol `quick``` for a protocol's own run list, else a custom run with its lists."""
+    proto = cfg.get("protocol", "?")
+    if not cfg.get("custom"):
+        return f"protocol `{proto}`"
+    runs = cfg.get("runs")
+    return (f"custom run (the `{proto}` protocol's env options; scenarios {', '.join(scen) or '–'}; policies "
+            f"{', '.join(methods) or '–'}; vehicles {', '.join(map(str, vehicles)) or '–'}"
+            + (f"; {runs} run{'s' * (runs != 1)} each" if runs else "") + ")")
+
+
+def _header_lines(rows, cfg, scen, methods, vehicles) -> list[str]:
+    """The estimator, settings and run lines at the top of the report."""
+    env_cfg = cfg.get("env_config", {})
     est = env_cfg.get("estimator", "?")
     est_opts = env_cfg.get("estimator_options") or {}
     est_text = f"`{est}`" + (f" with options `{json.dumps(est_opts, sort_keys=True)}`" if est_opts else
@@ -225,34 +264,41 @@ def write_report(out, compare=None) -> str:
             fusion = "the estimator's default"
     else:
         fusion = f"`{fusion}`"
-    md.append(f"**Estimator: {est_text}; fusion: {fusion}.** Every table and figure below comes from these "
-              "settings.")
-    md.append("")
+    md = [f"**Estimator: {est_text}; fusion: {fusion}.** Every table and figure below comes from these "
+          "settings.", ""]
     md += settings_lines(cfg)
-    md.append(f"{len(rows)} runs; protocol `{cfg.get('protocol', '?')}`; seed {cfg.get('seed', '?')}; "
+    md.append(f"{len(rows)} runs; {_run_text(cfg, scen, methods, vehicles)}; seed {cfg.get('seed', '?')}; "
               f"estimator `{est}`; time limit {env_cfg.get('max_time_s', '?')} s; "
               f"env options `{json.dumps(cfg.get('env', {}))}`; commit `{cfg.get('git_commit') or '?'}`.")
     md.append(f"Scenarios: {', '.join(scen) or '–'}.")
-    md += ["", f"## Table I: missions that timed out (paper / ours, estimator `{est}`)", ""]
-    t_methods = _order(set(methods) | set(METHODS))
+    return md
+
+
+def _table1_lines(by, methods, vehicles, est) -> list[str]:
+    """Table I, the paper's counts beside ours, one column pair per method that ran."""
+    md = ["", f"## Table I: missions that timed out (paper / ours, estimator `{est}`)", ""]
     md.append("| vehicles | " + " | ".join(f"{_LABEL.get(m, m)}: paper | {_LABEL.get(m, m)}: ours"
-                                          for m in t_methods) + " |")
-    md.append("|---" * (1 + 2 * len(t_methods)) + "|")
+                                          for m in methods) + " |")
+    md.append("|---" * (1 + 2 * len(methods)) + "|")
     for n in sorted(set(vehicles) | set(PAPER_TABLE1)):
         cells = []
-        for m in t_methods:
+        for m in methods:
             g = by.get((m, n), [])
             cells += [PAPER_TABLE1.get(n, {}).get(m, "–"),
                       f"{sum(r['timed_out'] for r in g)}/{len(g)}" if g else "–"]
         md.append(f"| {n} | " + " | ".join(cells) + " |")
     md += ["", "The paper's counts are over its 10 scenarios (1 lawnmower, 5 of each other method per "
            "scenario); ours are over the scenarios and runs listed above.", ""]
+    return md
 
-    md += ["## Mission times and efficiency", "",
-           "Mission times exclude timed-out runs (as the paper's figures). CI: bootstrap 95 % of the mean. "
-           "Bound: `lower_bound_s` = shortest true channel length / (vehicles x speed).", "",
-           "| method | vehicles | runs | timed out | found valid | mean time (s) | 95 % CI | range | "
-           "time on channel | time / bound | wall s / run |", "|---" * 11 + "|"]
+
+def _summary_lines(by, methods, vehicles, rng) -> tuple[list[str], tuple]:
+    """The mission-time table; returns it and ``(times, fracs, cis, tos)`` per (method, vehicles)."""
+    md = ["## Mission times and efficiency", "",
+          "Mission times exclude timed-out runs (as the paper's figures). CI: bootstrap 95 % of the mean. "
+          "Bound: `lower_bound_s` = shortest true channel length / (vehicles x speed).", "",
+          "| method | vehicles | runs | timed out | found valid | mean time (s) | 95 % CI | range | "
+          "time on channel | time / bound | wall s / run |", "|---" * 11 + "|"]
     times, fracs, cis, tos = {}, {}, {}, {}
     for m in methods:
         for n in vehicles:
@@ -275,54 +321,61 @@ def write_report(out, compare=None) -> str:
                       f"{_f(float(np.mean(fracs[(m, n)])) if t else None, '{:.1%}')} | "
                       f"{_f(float(np.mean(ratio)) if ratio else None, '{:.1f}')} | "
                       f"{_f(float(np.mean([r['wall_s'] for r in g])), '{:.1f}')} |")
+    return md, (times, fracs, cis, tos)
+
+
+def _compare_section(out, cfg, compare, rows, methods, vehicles) -> list[str]:
+    """The ``--compare`` section (empty without a folder to compare with)."""
     if compare is None and cfg.get("compare"):
         compare = os.path.join(out, cfg["compare"])  # recorded relative to the folder
         if not os.path.isdir(compare) and os.path.isdir(cfg["compare"]):
             compare = cfg["compare"]
-    if compare:
-        if not os.path.isfile(os.path.join(compare, "results.csv")):
-            raise ValueError(f"compare folder {compare!r} has no results.csv")
-        md += [""] + compare_lines(out, compare, rows, methods, vehicles)
+    if not compare:
+        return []
+    if not os.path.isfile(os.path.join(compare, "results.csv")):
+        raise ValueError(f"compare folder {compare!r} has no results.csv")
+    return [""] + compare_lines(out, compare, rows, methods, vehicles)
+
+
+def _figures(out, rows, chans, scen, methods, vehicles, speed, times, fracs, cis, tos) -> list[str]:
+    """Figures 3 and 4 and the per-map channel figures; returns the file names written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     figs = []
-    if rows:
-        cov = _coverage(out, scen, vehicles, speed)
-        fig, ax = plt.subplots(figsize=(7, 4))
-        drawn = _range_plot(ax, times, methods, vehicles, cis, tos)
-        for model, style in (("moves", "k--"), ("waypoints", "k:")):
-            if cov.get(model):
-                ns = sorted(cov[model])
-                ax.plot(ns, [cov[model][n] for n in ns], style, lw=1, marker="." if len(ns) == 1 else None,
-                        label=f"full lawnmower ({model})")
-        if not drawn:
-            _note(ax, f"no mission ended before the time limit ({len(rows)} runs, all timed out):\n"
-                      "no mission times to show")
-        ax.set_ylabel("mission time (s)")
-        ax.set_title("Mission times: mean, 95% CI, range (timeouts left out, counted as 'TO')", fontsize=9)
-        _legend(ax)
-        figs += _save(fig, out, "fig3_mission_times")
-        plt.close(fig)
-        fig, ax = plt.subplots(figsize=(7, 4))
-        if not _range_plot(ax, fracs, methods, vehicles, None, tos):
-            _note(ax, f"no run found a channel ({len(rows)} runs): no time on a channel to show")
-            ax.set_yticks([])
-        ax.set_ylabel("time on final channel / survey time")
-        ax.set_title("Time on the final channel path: mean and range (timeouts left out)", fontsize=9)
-        _legend(ax)
-        figs += _save(fig, out, "fig4_time_on_channel")
-        plt.close(fig)
-        figs += _channel_figures(out, scen, methods, rows, chans, plt)
-    _geojson(out, rows, chans)
-    md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs if f.endswith(".png")]
-    md += ["", "Found channels as GeoJSON (lon/lat): `channels.geojson`.", ""]
-    md += _speed(out, rows, cfg)
-    md += ["## Where this reproduction differs from the paper", "", NOTES]
-    path = os.path.join(out, "report.md")
-    with open(path, "w") as f:
-        f.write("\n".join(md) + "\n")
-    return path
+    cov = _coverage(out, scen, vehicles, speed)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    drawn = _range_plot(ax, times, methods, vehicles, cis, tos)
+    for model, style in (("moves", "k--"), ("waypoints", "k:")):
+        if cov.get(model):
+            ns = sorted(cov[model])
+            ax.plot(ns, [cov[model][n] for n in ns], style, lw=1, marker="." if len(ns) == 1 else None,
+                    label=f"full lawnmower ({model})")
+    if not drawn:
+        _note(ax, f"no mission ended before the time limit ({len(rows)} runs, all timed out):\n"
+                  "no mission times to show")
+    ax.set_ylabel("mission time (s)")
+    ax.set_title("Mission times: mean, 95% CI, range (timeouts left out, counted as 'TO')", fontsize=9)
+    _legend(ax)
+    figs += _save(fig, out, "fig3_mission_times")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if not _range_plot(ax, fracs, methods, vehicles, None, tos):
+        _note(ax, f"no run found a channel ({len(rows)} runs): no time on a channel to show")
+        ax.set_yticks([])
+    ax.set_ylabel("time on final channel / survey time")
+    ax.set_title("Time on the final channel path: mean and range (timeouts left out)", fontsize=9)
+    _legend(ax)
+    figs += _save(fig, out, "fig4_time_on_channel")
+    plt.close(fig)
+    figs += _channel_figures(out, scen, methods, rows, chans, plt)
+    return figs
 
 
 def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
+    from baselines.execute import scenario_map
     from channel_env import make_scenario
 
     names = []
@@ -330,8 +383,9 @@ def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
         if _is_random(s):
             continue
         try:
-            b = make_scenario(s)
-        except ValueError:
+            b = scenario_map(s)
+            b = make_scenario(b) if isinstance(b, str) else b
+        except (OSError, ValueError):
             continue
         fig, axes = plt.subplots(1, len(methods), figsize=(2.6 * len(methods), 3.6), squeeze=False)
         truth = b.true_channel()
@@ -359,7 +413,7 @@ def _channel_figures(out, scen, methods, rows, chans, plt) -> list[str]:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, facecolor="0.8")
         fig.colorbar(im, ax=axes[0].tolist(), label="true depth (ft)", shrink=0.8, pad=0.02)
         fig.suptitle(f"{s}: found channels over the true depths (deep cells outlined)", fontsize=9)
-        names += _save(fig, out, f"channels_{s}")
+        names += _save(fig, out, f"channels_{os.path.splitext(os.path.basename(s))[0]}")  # a file: its stem
         plt.close(fig)
     return names
 

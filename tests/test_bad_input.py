@@ -36,7 +36,7 @@ def test_threshold_up_to_the_deepest_cell_is_accepted():
     bathy = straight_map(depth=23.0)
     env = make_env(bathy, threshold_ft=23.0)  # the deepest cell itself: a channel of exactly 23 ft counts
     env.reset(seed=0)
-    assert env.unwrapped.mission.threshold_ft == 23.0
+    assert env.unwrapped.episode_summary().threshold_ft == 23.0
     with pytest.raises(ValueError, match=r"23\.00 ft.*0 < threshold_ft <= 23\.00"):
         make_env(bathy, threshold_ft=23.5)
 
@@ -53,8 +53,8 @@ def test_more_vehicles_than_start_cells_is_an_error_unless_placed():
     assert len(obs) == 3
     env2 = make_env(bathy, n_vehicles=2)
     env2.reset(seed=0)
-    m = env2.unwrapped.mission
-    assert len({(int(r), int(c)) for r, c in zip(m.r, m.c)}) == 2  # distinct cells, not stacked
+    poses = env2.unwrapped.episode_summary().poses
+    assert len({(r, c) for r, c, _ in poses}) == 2  # distinct cells, not stacked
 
 
 # ----------------------------------------------------------------- actions
@@ -94,7 +94,7 @@ def test_a_garbled_pbacs_message_is_counted_and_the_mission_goes_on():
     while env.agents:
         obs, _, _, _, infos = env.step(team.actions(obs, infos, u.mission_time_s))
     assert team.policies["usv_0"].garbled == 2
-    assert u.mission.valid()
+    assert u.episode_summary().valid
 
 
 def test_garbled_wire_chunks_are_counted():

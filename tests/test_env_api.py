@@ -54,9 +54,9 @@ def test_module_level_aec_env_runs():
     obs, _ = par.reset(seed=3)
     while par.agents:
         obs, _, _, _, infos = par.step({a: int(np.flatnonzero(obs[a]["action_mask"])[-1]) for a in par.agents})
-    m_aec, m_par = aec.unwrapped.mission, par.unwrapped.mission
-    assert m_aec.t == m_par.t and m_aec.channel == m_par.channel and m_aec.track == m_par.track
-    assert m_aec.t > 0
+    s_aec, s_par = aec.unwrapped.episode_summary(), par.unwrapped.episode_summary()
+    assert s_aec == s_par  # time, channel, tracks, distances, messages: every field
+    assert s_aec.mission_time_s > 0 and s_aec.done
 
 
 def test_parallel_seed_test():
@@ -183,7 +183,7 @@ def test_one_to_eight_vehicles_on_a_non_square_map():
             t_prev = t
         # the mission ended for everyone at once: a found channel (termination) or the limit (truncation)
         assert all(terms[a] for a in terms) or (all(truncs[a] for a in truncs) and t == 300.0)
-        assert len(env.unwrapped.mission.track) == n and steps > 1
+        assert len(env.unwrapped.episode_summary().tracks) == n and steps > 1
 
 
 def test_same_observation_shape_on_every_map_size():

@@ -25,8 +25,7 @@ def test_straight_run_of_k_cells_takes_exactly_k_steps():
         assert infos["usv_0"]["mission_time_s"] == pytest.approx(k * STEP, abs=1e-9)
         assert rew["usv_0"] == pytest.approx(-STEP / 1000.0, abs=1e-12)
     assert k == 14
-    m = env.unwrapped.mission
-    assert (int(m.r[0]), int(m.c[0])) == (14, 2)
+    assert env.unwrapped.episode_summary().poses[0][:2] == (14, 2)
 
 
 def test_diagonal_move_takes_sqrt2_steps():
@@ -34,8 +33,7 @@ def test_diagonal_move_takes_sqrt2_steps():
     env.reset(seed=0, options={"start_poses": [(0, 4, 4)]})
     _, _, _, _, infos = env.step({"usv_0": 0})  # ahead-left of heading 4 is heading 3 (down-right)
     assert infos["usv_0"]["mission_time_s"] == pytest.approx(math.sqrt(2) * STEP, abs=1e-9)
-    m = env.unwrapped.mission
-    assert (int(m.r[0]), int(m.c[0]), int(m.h[0])) == (1, 5, 3)
+    assert env.unwrapped.episode_summary().poses[0] == (1, 5, 3)
 
 
 def test_step_ends_at_next_arrival_and_non_deciders_get_the_idle_mask():
@@ -72,8 +70,7 @@ def test_forced_turn_at_the_goal_edge():
     obs, _ = env.reset(seed=0, options={"start_poses": [(5, 2, 4)]})
     np.testing.assert_array_equal(obs["usv_0"]["action_mask"], [0, 1, 0])
     env.step({"usv_0": 1})
-    m = env.unwrapped.mission
-    assert (int(m.r[0]), int(m.c[0]), int(m.h[0])) == (5, 1, 6)
+    assert env.unwrapped.episode_summary().poses[0] == (5, 1, 6)
 
 
 def test_mask_never_leaves_the_navigable_area_and_is_never_empty():
@@ -109,8 +106,7 @@ def test_illegal_action_falls_back_to_nearest_legal_move():
     env.reset(seed=0, options={"start_poses": [(0, 4, 4)]})  # right edge: ahead-left (down-right) is off
     _, _, _, _, infos = env.step({"usv_0": 0})
     assert infos["usv_0"]["illegal_action"] is True
-    m = env.unwrapped.mission
-    assert (int(m.r[0]), int(m.c[0]), int(m.h[0])) == (1, 4, 4)  # ahead instead
+    assert env.unwrapped.episode_summary().poses[0] == (1, 4, 4)  # ahead instead
     _, _, _, _, infos = env.step({"usv_0": 1})
     assert infos["usv_0"]["illegal_action"] is False
 

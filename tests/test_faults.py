@@ -26,25 +26,27 @@ def test_a_failed_vehicle_is_terminated_removed_and_silent():
     env = make_env(vehicle_failures={"usv_1": 60.0}, map_period_s=20.0)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
-    m = env.unwrapped.mission
+    u = env.unwrapped
     seen_term = None
-    while env.agents and m.t < 60.0 - 1e-6:
+    while env.agents and u.mission_time_s < 60.0 - 1e-6:
         obs, rew, terms, truncs, infos = env.step(random_actions(env, obs, rng))
         if terms.get("usv_1"):
-            seen_term = m.t
+            seen_term = u.mission_time_s
     # the step it fails: terminations True for it only, its obs/reward/info still there; then it is gone
     assert seen_term is not None and abs(seen_term - 60.0) < 1e-6
     assert "usv_1" in obs and "usv_1" in rew and "usv_1" in infos
     assert not terms["usv_0"] and not terms["usv_2"]
     assert env.agents == ["usv_0", "usv_2"]
-    sent = m.medium.radios[1].counts["messages_sent"]
-    pos = m.positions()[1].copy()
+    before = u.episode_summary()
     while env.agents:
         obs, *_ = env.step(random_actions(env, obs, rng))
     # it never sends again, never moves, and the others ran on to the end
-    assert m.medium.radios[1].counts["messages_sent"] == sent
-    np.testing.assert_allclose(m.positions()[1], pos)
-    assert m.t > 60.0 and m.alive.tolist() == [True, False, True]
+    after = u.episode_summary()
+    assert after.messages_per_vehicle[1] == before.messages_per_vehicle[1]
+    assert after.distance_per_vehicle_m[1] == before.distance_per_vehicle_m[1]
+    assert after.distance_per_vehicle_m[0] > before.distance_per_vehicle_m[0]
+    assert after.poses[1] == before.poses[1] and after.tracks[1] == before.tracks[1]
+    assert after.mission_time_s > 60.0 and after.alive == (True, False, True)
 
 
 def test_a_failed_vehicle_receives_nothing():
@@ -69,8 +71,8 @@ def test_every_vehicle_failing_ends_the_mission_without_a_bonus():
         total += sum(rew.values()) / len(rew)
         terminated |= {a for a, v in terms.items() if v}
         assert not any(truncs.values())
-    m = env.unwrapped.mission
-    assert m.all_failed and m.done and not m.truncated and m.channel is None
+    s = env.unwrapped.episode_summary()
+    assert s.all_failed and s.done and not s.timed_out and not s.found
     assert terminated == set(env.possible_agents)
     assert total > -1.0  # only the time penalty (a few seconds), not reward_false
 
@@ -94,7 +96,7 @@ def test_faults_leave_the_fault_free_episode_unchanged():
         rng = np.random.default_rng(0)
         for _ in range(20):
             obs, *_ = env.step(random_actions(env, obs, rng))
-        return env.unwrapped.mission.track, env.unwrapped.onboard("usv_0").mean.copy()
+        return env.unwrapped.episode_summary().tracks, env.unwrapped.onboard("usv_0").mean.copy()
 
     (t1, m1), (t2, m2) = track(), track(vehicle_failures={"usv_2": 1e5})
     assert t1 == t2 and np.array_equal(m1, m2)
@@ -115,7 +117,7 @@ def test_pbacs_releases_the_path_of_a_failed_vehicle():
         released = [t for t, k, j in ev if k == "released" and j == 0]
         assert released and released[0] > 130.0
         assert 0 not in team.policies[a].book.latest
-    assert u.mission.valid()
+    assert u.episode_summary().valid
 
 
 @pytest.mark.parametrize("policy", ["pbacs", "lawnmower", "ucb"])
@@ -123,7 +125,7 @@ def test_every_method_finishes_with_a_vehicle_failed(policy):
     env = make_env(vehicle_failures={"usv_1": 40.0})
     r = run_episode(env, policy, seed=0)
     assert r.found and r.valid and not r.timed_out
-    assert env.unwrapped.mission.alive.tolist() == [True, False, True]
+    assert list(env.unwrapped.episode_summary().alive) == [True, False, True]
 
 
 # ----------------------------------------------------------------- links
@@ -191,7 +193,7 @@ def test_pbacs_survives_a_blackout_for_all():
     env = make_env(link_blackouts=[[20.0, 400.0]])
     r = run_episode(env, "pbacs", seed=0)
     assert r.found and r.valid
-    assert env.unwrapped.mission.medium.totals()["dropped_blackout"] > 0
+    assert env.unwrapped.episode_summary().radio["dropped_blackout"] > 0
 
 
 # ----------------------------------------------------------------- sonar and navigation
@@ -286,9 +288,9 @@ def test_mdkc_consensus_goes_on_with_whoever_answers():
     rng = np.random.default_rng(0)
     u = env.unwrapped
     used_at_50 = None
-    while env.agents and u.mission.t < 400:
+    while env.agents and u.mission_time_s < 400:
         obs, *_ = env.step(random_actions(env, obs, rng))
-        if used_at_50 is None and u.mission.t >= 50:
+        if used_at_50 is None and u.mission_time_s >= 50:
             used_at_50 = u.onboard("usv_0").stats["messages_used"]
             epochs_at_50 = u.onboard("usv_0").version
     v0 = u.onboard("usv_0")

@@ -96,7 +96,8 @@ class DecentralizedEnv:
 
 
 def run_decentralized(env, policy, *, seed=0, max_steps=None, **options):
-    """Like run_episode, but the team is built through :class:`DecentralizedEnv`; returns the mission."""
+    """Like run_episode, but the team is built through :class:`DecentralizedEnv`; returns the env's
+    episode summary."""
     u = env.unwrapped
     assert u.config["illegal_action"] == "raise", "build the env with illegal_action='raise'"
     obs, infos = env.reset(seed=seed)
@@ -109,7 +110,7 @@ def run_decentralized(env, policy, *, seed=0, max_steps=None, **options):
         steps += 1
         if max_steps is not None and steps >= max_steps:
             break
-    return u.mission
+    return u.episode_summary()
 
 
 def test_proxy_blocks_ground_truth_and_others():
@@ -133,8 +134,8 @@ def test_proxy_blocks_ground_truth_and_others():
 def test_lawnmower_through_proxy():
     env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
                                    max_time_s=4000.0, illegal_action="raise")
-    m = run_decentralized(env, "lawnmower", seed=1)
-    assert m.channel is not None and m.valid()
+    s = run_decentralized(env, "lawnmower", seed=1)
+    assert s.found and s.valid
 
 
 # ----------------------------------------------------------------- strips
@@ -182,9 +183,8 @@ def test_lawnmower_no_channel_covers_everything(n):
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=n, estimator="cell_kalman", max_time_s=3000.0)
     r = run_episode(env, "lawnmower", seed=0)
     assert r.timed_out and not r.found and r.channel == []
-    m = env.unwrapped.mission
     covered = np.zeros(bathy.shape, dtype=bool)
-    for track in m.track:
+    for track in env.unwrapped.episode_summary().tracks:
         for rr, cc in track:
             covered[rr, cc] = True
     assert covered[bathy.navigable].all()
@@ -208,11 +208,11 @@ def test_lawnmower_tilted_and_noisy():
     team = make_team(env, LawnmowerPolicy, np.random.SeedSequence(3))
     while env.agents:
         obs, _, _, _, infos = env.step(team.actions(obs, infos, env.unwrapped.mission_time_s))
-    m = env.unwrapped.mission
+    tracks = env.unwrapped.episode_summary().tracks
     for i, (name, p) in enumerate(team.policies.items()):
         assert p.driver.deviations > 5  # the noise did move it off its plan
         strip = set(p.plan.cells)
-        assert len(strip & set(map(tuple, m.track[i]))) >= 0.9 * len(strip)
+        assert len(strip & set(tracks[i])) >= 0.9 * len(strip)
 
 
 def test_lawnmower_sweeps_back_after_last_lane():

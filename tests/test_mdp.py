@@ -196,5 +196,5 @@ def test_policy_options(policy, options):
 def test_policy_through_proxy(policy):
     env = channel_env.parallel_env(scenario=straight_scenario(), n_vehicles=3, estimator="cell_kalman",
                                    max_time_s=8000.0, illegal_action="raise")
-    m = run_decentralized(env, policy, seed=2)
-    assert m.channel is not None and m.valid()
+    s = run_decentralized(env, policy, seed=2)
+    assert s.found and s.valid

@@ -59,6 +59,6 @@ def test_the_gate_rejects_nothing_on_clean_data():
     env = make_env(n_vehicles=2, estimator="exact_gp")
     obs, _ = env.reset(seed=1)
     rng = np.random.default_rng(0)
-    while env.agents and env.unwrapped.mission.t < 600:
+    while env.agents and env.unwrapped.mission_time_s < 600:
         obs, *_ = env.step({a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents})
     assert sum(env.unwrapped.onboard(a).stats["outliers_rejected"] for a in env.possible_agents) == 0

@@ -52,7 +52,7 @@ def test_finds_the_straight_channel(n):
 def test_no_two_vehicles_hold_the_same_path(scenario):
     env = make_env(two_channel_map() if scenario == "two" else scenario, n=3)
     team, held = run_team(env, seed=1)
-    assert env.unwrapped.mission.valid()
+    assert env.unwrapped.episode_summary().valid
     for step in held:
         paths = [p for p in step.values() if p is not None]
         assert len(paths) == len(set(paths))
@@ -63,7 +63,7 @@ def test_no_two_vehicles_hold_the_same_path(scenario):
 def test_conflicts_resolved_without_shared_paths_on_a_random_map():
     env = make_env("random:7", n=3, max_time_s=800.0)
     team, held = run_team(env, seed=0)
-    assert env.unwrapped.mission.valid()
+    assert env.unwrapped.episode_summary().valid
     assert any(e[1] == "lost" for p in team.policies.values() for e in p.events)  # bidding was exercised
     for step in held:
         paths = [p for p in step.values() if p is not None]
@@ -73,8 +73,8 @@ def test_conflicts_resolved_without_shared_paths_on_a_random_map():
 def test_links_cut_each_vehicle_finishes_alone():
     env = make_env(n=3, comms_range_m=0.0)
     team, _ = run_team(env, seed=0)
-    m = env.unwrapped.mission
-    assert m.channel is not None and m.valid()
+    s = env.unwrapped.episode_summary()
+    assert s.found and s.valid
     for p in team.policies.values():
         assert not p.book.latest  # heard nobody
         kinds = [e[1] for e in p.events]
@@ -88,8 +88,8 @@ def test_random_maps_no_crash_no_illegal_move(seed):
         team, held = run_team(env, seed=seed)
         # the mission ran to its end (a channel, or exactly the 400 s limit), every step recorded, every
         # move legal (the env was built with illegal_action="raise") and no policy-side fix needed
-        m = env.unwrapped.mission
-        assert m.channel is not None or m.t == pytest.approx(400.0)
+        s = env.unwrapped.episode_summary()
+        assert s.found or s.mission_time_s == pytest.approx(400.0)
         assert len(held) > 10
         assert all(p.illegal_fixes == 0 for p in team.policies.values())
 
@@ -259,5 +259,5 @@ def test_pbacs_through_the_decentralization_proxy(n):
     """Built through the proxy that raises on ground truth and on other vehicles' views and radios, the
     PBACS team (sweep, bidding over the radio, path following, MDP fallback) still finds the channel."""
     from tests.test_lawnmower import run_decentralized
-    m = run_decentralized(make_env(n=n), "pbacs", seed=3)
-    assert m.channel is not None and m.valid()
+    s = run_decentralized(make_env(n=n), "pbacs", seed=3)
+    assert s.found and s.valid

@@ -115,8 +115,8 @@ def test_pursuit_through_the_decentralization_proxy(n):
     """Built through the proxy that raises on ground truth and on other vehicles' views and radios."""
     from tests.test_lawnmower import run_decentralized
 
-    m = run_decentralized(make_env(n=n), "pursuit", seed=3)
-    assert m.channel is not None and m.valid() and not m.truncated
+    s = run_decentralized(make_env(n=n), "pursuit", seed=3)
+    assert s.found and s.valid and not s.timed_out
 
 
 def test_two_channels_claims_keep_runs_apart():
@@ -134,7 +134,7 @@ def test_two_channels_claims_keep_runs_apart():
         plans += sum(bool(r) for _, r in runs)
         # runs planned on the same map epoch never share a cell
         overlaps += sum(len(a & b) for i, (ta, a) in enumerate(runs) for tb, b in runs[i + 1:] if ta == tb)
-    assert u.mission.valid()
+    assert u.episode_summary().valid
     assert plans > 0 and overlaps == 0  # a shared run would mean the claims / the split failed
     assert all(p.illegal_fixes == 0 for p in team.policies.values())
 

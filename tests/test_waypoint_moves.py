@@ -76,10 +76,11 @@ def test_a_move_lasts_the_turn_plus_the_leg():
     assert infos["usv_0"]["dt_s"] == pytest.approx(leg)
     _, _, _, _, infos = env.step({"usv_0": 1})  # up-right: 135 degrees at 30 deg/s = 4.5 s, then a diagonal
     assert infos["usv_0"]["dt_s"] == pytest.approx(4.5 + math.sqrt(2) * leg)
+    s = env.unwrapped.episode_summary()
+    assert s.poses[0] == (5, 3, 1)
+    assert s.distance_per_vehicle_m[0] == pytest.approx(20.0 + 20.0 * math.sqrt(2))  # turning runs no distance
+    # time in cells (the simulator's own account): the turn is spent on the cell the vehicle turned on
     m = env.unwrapped.mission
-    assert (int(m.r[0]), int(m.c[0]), int(m.h[0])) == (5, 3, 1)
-    assert m.distance_now()[0] == pytest.approx(20.0 + 20.0 * math.sqrt(2))  # turning runs no distance
-    # time in cells: the turn is spent on the cell the vehicle turned on
     tic = m.time_in_cells_now()[0]
     assert tic.sum() == pytest.approx(m.t) and tic[6 * 10 + 2] == pytest.approx(0.5 * leg + 4.5 + 0.5 * math.sqrt(2) * leg)
 
@@ -92,7 +93,7 @@ def test_same_seed_same_episode_with_waypoint_moves():
         out = []
         while env.agents:
             obs, r, *_ , infos = env.step(random_actions(env, obs, rng))
-            out.append((env.unwrapped.mission_time_s, tuple(env.unwrapped.mission.r)))
+            out.append((env.unwrapped.mission_time_s, env.unwrapped.episode_summary().poses))
         return out
 
     assert play(3) == play(3)

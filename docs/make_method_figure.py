@@ -40,9 +40,9 @@ def main(argv=None) -> int:
     while env.agents:
         obs, _, _, _, infos = env.step(team.actions(obs, infos, u.mission_time_s))
     frame = env.render()
-    m = u.mission
+    s = u.episode_summary()
     plt.imsave(OUT, frame)
-    print(f"{scenario}, {n} vehicles, seed {seed}: {m.t:.0f} s, channel {'valid' if m.valid() else 'NOT valid'}"
+    print(f"{scenario}, {n} vehicles, seed {seed}: {s.mission_time_s:.0f} s, channel {'valid' if s.valid else 'NOT valid'}"
           f" -> {OUT}")
     return 0
 

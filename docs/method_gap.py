@@ -38,22 +38,23 @@ def one(scenario: str, n: int, run: int, policy: str = "pursuit") -> dict:
     u = env.unwrapped
     obs, infos = env.reset(seed=seed)
     team = make_team(env, POLICIES[policy], np.random.SeedSequence([seed, 0x5EED]))
-    m = u.mission
+    s = u.episode_summary()
     first: dict = {}
-    for i in range(n):
-        first.setdefault((int(m.r[i]), int(m.c[i])), 0.0)
+    for r, c, _ in s.poses:
+        first.setdefault((r, c), 0.0)
     sweep_end = None if any(getattr(p, "mode", "") == "sweep" for p in team.policies.values()) else 0.0
     while env.agents:
         obs, _, _, _, infos = env.step(team.actions(obs, infos, u.mission_time_s))
-        for i in range(n):
-            first.setdefault((int(m.r[i]), int(m.c[i])), float(m.t))
+        s = u.episode_summary()
+        for r, c, _ in s.poses:
+            first.setdefault((r, c), s.mission_time_s)
         if sweep_end is None and any(getattr(p, "mode", "") != "sweep" for p in team.policies.values()):
-            sweep_end = float(m.t)
-    b = m.bathy
-    lb = lower_bound_s(b, n, float(u.config["speed_mps"]))
-    t_visit = max((first.get(tuple(c), np.nan) for c in (m.channel or [])), default=np.nan)
-    return {"T": float(m.t), "sweep": float(m.t) if sweep_end is None else sweep_end, "T_visit": t_visit, "lb": lb, "reach": lb * n,
-            "valid": bool(m.valid())}
+            sweep_end = s.mission_time_s
+    lb = lower_bound_s(u.bathymetry, n, float(u.config["speed_mps"]))
+    t_visit = max((first.get(tuple(c), np.nan) for c in s.channel), default=np.nan)
+    t = s.mission_time_s
+    return {"T": t, "sweep": t if sweep_end is None else sweep_end, "T_visit": t_visit, "lb": lb, "reach": lb * n,
+            "valid": s.valid}
 
 
 def main(argv=None) -> int:

@@ -53,11 +53,21 @@ POLICIES = _Registry()
 
 
 def register(name: str, spec) -> None:
-    """Register a policy: ``spec`` is a VehiclePolicy subclass or ``"module:Class"``."""
+    """Register a policy: ``spec`` is a VehiclePolicy subclass or ``"module:Class"``. The benchmark
+    carries the spec of each run's policy to its worker processes (:func:`policy_spec`), which
+    register it again, so the class must be importable there by that module name (a module on the
+    path, or the script run as ``__main__`` behind an ``if __name__ == "__main__":`` guard)."""
     if isinstance(spec, type):
         _SPECS[name] = f"{spec.__module__}:{spec.__qualname__}"
     else:
         _SPECS[name] = str(spec)
+
+
+def policy_spec(name: str) -> str:
+    """The ``"module:Class"`` a registered policy name loads."""
+    if name not in _SPECS:
+        raise ValueError(f"unknown policy {name!r}; choose one of {sorted(_SPECS)}")
+    return _SPECS[name]
 
 
 def policy_class(policy) -> type[VehiclePolicy]:
@@ -76,5 +86,5 @@ def __getattr__(name):
     raise AttributeError(name)
 
 
-__all__ = ["POLICIES", "EpisodeResult", "VehicleContext", "VehiclePolicy", "make_team", "policy_class",
+__all__ = ["POLICIES", "EpisodeResult", "VehicleContext", "VehiclePolicy", "make_team", "policy_class", "policy_spec",
            "register", "run_episode"]

@@ -66,8 +66,13 @@ def task_of(spec, env: dict, settings: str = "default", options: dict | None = N
     from baselines.protocol import policy_settings
 
     run_env, options = policy_settings(settings, spec.policy, env, options)
-    return {"scenario": spec.scenario, "policy": spec.policy, "vehicles": spec.vehicles, "run": spec.run,
+    task = {"scenario": spec.scenario, "policy": spec.policy, "vehicles": spec.vehicles, "run": spec.run,
             "seed": spec.seed, "env": run_env, "options": options}
+    if ":" not in spec.policy:  # a registered name: its class travels as "module:Class" (run-time registrations)
+        from agents import policy_spec
+
+        task["policy_spec"] = policy_spec(spec.policy)
+    return task
 
 
 def key_of(d) -> tuple:
@@ -88,6 +93,11 @@ def _policy_of(task: dict) -> tuple:
     """``(policy, options)`` for :func:`agents.run_episode`: a learned ``KIND:PATH`` becomes
     ``LearnedPolicy`` with its spec's options, the task's merged over them (the spec's own keys refused)."""
     policy, options = task["policy"], dict(task.get("options") or {})
+    if task.get("policy_spec"):  # a worker process learns a policy registered at run time in the parent
+        import agents
+
+        if policy not in agents.POLICIES:
+            agents.register(policy, task["policy_spec"])
     if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
         from baselines.rl.policy import learned_policy
 

@@ -14,15 +14,20 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
+from channel_env.onboard.estimators import Estimator, estimator_names
+from channel_env.onboard.fusion import fusion_names
 from tests.conftest import deep_equal, make_env, random_actions
 
-ESTIMATORS = ["cell_kalman", "exact_gp", "fast_gpr"]
+#: Every registered estimator (a new registration is contract-tested without editing this file).
+ESTIMATORS = estimator_names()
+#: Cheaper options where an estimator has them: the same code paths at less cost.
+CHEAP_OPTIONS = {"fast_gpr": {"n_subsets": 5}}  # 5 subsets instead of 25, 5x cheaper
 
 
 def _env(estimator, **cfg):
     cfg.setdefault("max_time_s", 400.0)
-    if estimator == "fast_gpr":           # 5 subsets instead of 25: the same code paths, 5x cheaper
-        cfg.setdefault("estimator_options", {"n_subsets": 5})
+    if estimator in CHEAP_OPTIONS:
+        cfg.setdefault("estimator_options", CHEAP_OPTIONS[estimator])
     return make_env(estimator=estimator, **cfg)
 
 
@@ -99,3 +104,66 @@ def test_observations_state_and_beliefs_in_their_spaces(estimator):
         view = env.unwrapped.onboard(a)
         assert np.isfinite(view.mean).all() and np.isfinite(view.var).all()
         assert (view.var > 0).all()
+
+
+@pytest.mark.parametrize("fusion", fusion_names())
+def test_every_registered_fusion_is_deterministic_and_finite(fusion):
+    # cell_kalman keeps it cheap; each fusion's own rounds run many times in 400 s
+    t1 = _rollout(e1 := _env("cell_kalman", fusion=fusion, n_vehicles=3), 4)
+    t2 = _rollout(_env("cell_kalman", fusion=fusion, n_vehicles=3), 4)
+    assert len(t1) == len(t2) > 20 and all(deep_equal(a, b) for a, b in zip(t1, t2))
+    for a in e1.possible_agents:
+        view = e1.unwrapped.onboard(a)
+        assert view.version > 1 and np.isfinite(view.mean).all() and (view.var > 0).all()
+
+
+class CellMeans(Estimator):
+    """A minimal binned estimator written against the base class alone: it implements only ``add`` and
+    ``estimate``, so its soundings come through the base's default ``add_cells``."""
+
+    name = "cell_means"
+    default_fusion = "share_soundings"
+    bins_cells = True
+    prior_var_ft2 = 100.0
+
+    def __init__(self, geometry, **kw):
+        super().__init__(geometry, **kw)
+        self.sum = np.zeros(geometry.n_cells)
+        self.n = np.zeros(geometry.n_cells)
+
+    def add(self, t, xy, depth_ft):
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        idx = self.geometry.xy_to_flat(xy[:, 0], xy[:, 1])
+        ok = idx >= 0
+        np.add.at(self.sum, idx[ok], np.asarray(depth_ft, float)[ok])
+        np.add.at(self.n, idx[ok], 1)
+
+    def estimate(self, t):
+        if not self.n.any():
+            return None
+        mean = np.where(self.n > 0, self.sum / np.maximum(self.n, 1), 0.0)
+        return mean, np.where(self.n > 0, self.noise_var_ft2 / np.maximum(self.n, 1), self.prior_var_ft2)
+
+
+def test_a_registered_estimator_runs_the_contract(monkeypatch):
+    import channel_env.onboard.estimators as registry
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    monkeypatch.setattr(registry, "_CLASSES", dict(registry._CLASSES))
+    registry.register_estimator("cell_means", CellMeans)
+    assert "cell_means" in registry.estimator_names() and registry.estimator_class("cell_means") is CellMeans
+    test_parallel_api_and_seed_tests("cell_means")
+    test_same_seed_same_episode_and_beliefs("cell_means")
+    test_pickling_mid_episode_continues_identically("cell_means")
+    # the base's add_cells put the soundings in their cells: the belief is the cells' sounded depths
+    env = _env("cell_means", n_vehicles=1)
+    _rollout(env, 1)
+    view = env.unwrapped.onboard("usv_0")
+    sounded = np.asarray(view.sample_count).ravel() > 0
+    depth = np.nan_to_num(env.unwrapped.bathymetry.depth_ft.ravel())
+    assert sounded.sum() > 10
+    assert np.abs(np.asarray(view.mean).ravel()[sounded] - depth[sounded]).max() < 3.0
+    with pytest.raises(TypeError, match="Estimator subclass"):
+        registry.register_estimator("nope", dict)
+    with pytest.raises(ValueError, match="module:Class"):
+        registry.register_estimator("nope", "no_colon")

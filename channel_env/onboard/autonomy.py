@@ -281,7 +281,7 @@ class OnboardAutonomy:
         np.add.at(self._count, idx, 1) if n < 64 else self._count.__iadd__(np.bincount(idx, minlength=self._count.size))
         self.n_own += n
         xy = np.column_stack((x, y))
-        if hasattr(self.estimator, "add_cells"):
+        if self.estimator.bins_cells:
             self.estimator.add_cells(idx, d)
         else:
             self.estimator.add(t, xy, d)

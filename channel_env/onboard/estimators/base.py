@@ -5,6 +5,11 @@ An estimator belongs to one vehicle. It is given the map geometry, the sonar noi
 returns its local estimate through :meth:`estimate`: ``(mean_ft, var_ft2)``, flat arrays over all
 cells (row-major), or ``None`` when it has too little data to say anything (then the fusion keeps the
 prior). ``min_interval_s`` is its intake rule (at most one own sounding per interval).
+
+An estimator that bins soundings by cell (``bins_cells = True``: ``cell_kalman``, ``exact_gp``) is
+given them as flat cell indices through :meth:`add_cells` instead, by the onboard intake and by the
+fusions; one that uses the positions inside a cell (``fast_gpr``) keeps ``bins_cells = False`` and
+gets :meth:`add`.
 """
 
 from __future__ import annotations
@@ -39,6 +44,19 @@ class Estimator(abc.ABC):
     @abc.abstractmethod
     def add(self, t: np.ndarray, xy: np.ndarray, depth_ft: np.ndarray) -> None:
         """Take accepted soundings: times (n,), local positions (n, 2) metres, depths (n,) feet."""
+
+    #: True when the estimator uses only each sounding's cell: the callers then use :meth:`add_cells`.
+    bins_cells: ClassVar[bool] = False
+
+    def add_cells(self, flat_idx: np.ndarray, depth_ft: np.ndarray) -> None:
+        """Take accepted soundings by cell: flat cell indices (n,) (``-1`` = off the grid, ignored) and
+        depths (n,) feet. This default places each at its cell's centre, time 0, through :meth:`add`;
+        an estimator with ``bins_cells = True`` overrides it with its own binned intake."""
+        idx = np.asarray(flat_idx, dtype=np.int64).ravel()
+        d = np.asarray(depth_ft, dtype=float).ravel()
+        ok = idx >= 0
+        if ok.any():
+            self.add(np.zeros(int(ok.sum())), self.geometry.centers_xy[idx[ok]], d[ok])
 
     @abc.abstractmethod
     def estimate(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:

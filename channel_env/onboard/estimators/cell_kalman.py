@@ -25,6 +25,7 @@ from channel_env.onboard.estimators.base import Estimator
 class CellKalman(Estimator):
     name = "cell_kalman"
     default_fusion = "share_soundings"
+    bins_cells = True
     min_interval_s = 0.0
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, prior_var_ft2: float = 1.0e4, **options):

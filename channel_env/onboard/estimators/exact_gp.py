@@ -107,6 +107,7 @@ def lattice_kernel(geometry, ks: float) -> np.ndarray:
 class ExactGP(Estimator):
     name = "exact_gp"
     default_fusion = "mdkc"
+    bins_cells = True
     min_interval_s = 0.5
     prior_var_ft2 = 1.0
 

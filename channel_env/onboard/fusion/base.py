@@ -21,6 +21,9 @@ import numpy as np
 
 
 class Fusion(abc.ABC):
+    """Abstract per-vehicle map fusion; see the module docstring. A subclass implements the three
+    abstract methods below and registers its name (:func:`channel_env.onboard.fusion.register_fusion`)."""
+
     name: ClassVar[str] = "abstract"
 
     def __init__(self, owner: str, geometry, radio, estimator, *, n_vehicles: int = 1,
@@ -50,10 +53,23 @@ class Fusion(abc.ABC):
         return None
 
     @abc.abstractmethod
-    def next_event_time(self) -> float: ...
+    def next_event_time(self) -> float:
+        """The next mission time (s) at which this fusion needs :meth:`send_phase` and
+        :meth:`receive_phase` called (a share, a consensus round, a map epoch); ``math.inf`` when none.
+        The host never calls the phases before it, and calls them at it (it may call them later on a
+        slow host: each phase must catch up on every period that has passed by ``t``)."""
 
     @abc.abstractmethod
-    def send_phase(self, t: float) -> None: ...
+    def send_phase(self, t: float) -> None:
+        """At event time ``t``, before any vehicle's :meth:`receive_phase`: send what is due through
+        ``self.radio`` (e.g. queued soundings, this round's information pair). Sends nothing, and
+        changes nothing, when nothing is due at ``t``."""
 
     @abc.abstractmethod
-    def receive_phase(self, t: float) -> bool: ...
+    def receive_phase(self, t: float) -> bool:
+        """At event time ``t``, after every vehicle's :meth:`send_phase`: take the messages received
+        (``self.radio.receive``), fuse them with the estimator's local estimate, and when a map epoch is
+        due set ``self.mean`` / ``self.var`` (flat over all cells); mark the teammates' sounded cells
+        (:meth:`mark_sounded`) as its messages tell. True when it
+        published a new epoch (the host then advances the belief version and runs the channel test),
+        else False."""

@@ -110,7 +110,7 @@ class ShareSoundings(Fusion):
         self._applied[m.src] = seen
         self.stats["duplicates"] += int(n - new.sum())
         if new.any():
-            if hasattr(self.estimator, "add_cells"):
+            if self.estimator.bins_cells:
                 self.estimator.add_cells(cell[new], d[new].astype(float))
             else:
                 self.estimator.add(t[new].astype(float), np.stack([x[new], y[new]], 1).astype(float),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import agents
 from agents.base import VehiclePolicy
@@ -33,3 +34,32 @@ def test_a_policy_registered_at_run_time_reaches_spawned_workers(tmp_path, monke
     here = {tuple(r[k] for k in ("vehicles", "mission_time_s", "found")) for r in ResultStore(tmp_path / "here").read_rows()}
     assert rows == here and len(rows) == 2
     assert {r["policy"] for r in ResultStore(tmp_path / "pool").read_rows()} == {"ahead_first"}
+
+
+def test_a_built_in_map_is_one_registration(monkeypatch):
+    import channel_env
+    import channel_env.maps as maps
+    from agents.runner import run_episode
+
+    monkeypatch.setattr(maps, "_BUILDERS", dict(maps._BUILDERS))
+    calls = []
+
+    def lake(tiling):
+        calls.append(tiling)
+        d = np.full((10, 6), 9.0)
+        d[:, 2] = 24.0
+        return channel_env.Bathymetry(d, cell_size_m=20.0, name="test-lake")
+
+    maps.register_scenario("test-lake", lake)
+    assert maps.scenarios()[-2:] == ["test-lake", "random"]
+    b = maps.make_scenario("test-lake")
+    assert maps.make_scenario("test-lake") is b and calls == ["aligned"]  # cached like the others
+    env = channel_env.parallel_env(scenario="test-lake", n_vehicles=2, estimator="cell_kalman")
+    res = run_episode(env, "pbacs", seed=0)
+    assert res.found and res.valid and {c for _, c in res.channel} == {2}
+    maps.register_scenario("test-lake-hidden", lake, listed=False)
+    assert "test-lake-hidden" not in maps.scenarios() and maps.make_scenario("test-lake-hidden").shape == (10, 6)
+    with pytest.raises(ValueError, match="reserved"):
+        maps.register_scenario("random:3", lake)
+    with pytest.raises(TypeError, match="callable"):
+        maps.register_scenario("x", 3)

@@ -37,7 +37,7 @@ floor_margin_ft : float, optional
     (``docs/estimators.md``). The map's name gains ``+margin<M>``.
 
 Fixed maps are cached (a :class:`~channel_env.Bathymetry` is immutable): repeated calls return the
-same object.
+same object. A new built-in map is one call, :func:`register_scenario` ``(name, builder)``.
 """
 
 from __future__ import annotations
@@ -50,12 +50,46 @@ import numpy as np
 from channel_env.bathymetry import Bathymetry
 from channel_env.maps import paper as _paper
 
-__all__ = ["scenarios", "make_scenario", "is_random", "TILINGS"]
+__all__ = ["scenarios", "make_scenario", "register_scenario", "is_random", "TILINGS"]
 
 #: Tilings :func:`make_scenario` accepts.
 TILINGS = ("aligned", "bbox", "mixed")
 
-_FIXED = (*_paper.NAMES, "charles", "test-straight")
+#: name -> (builder(tiling) -> Bathymetry, listed by :func:`scenarios`); see :func:`register_scenario`.
+_BUILDERS: dict = {}
+
+
+def register_scenario(name: str, builder, *, listed: bool = True) -> None:
+    """Register a built-in map: ``builder(tiling)`` returns its :class:`~channel_env.Bathymetry`
+    (``tiling`` ``"aligned"`` or ``"bbox"``; an untilted map may ignore it). ``listed=False``: accepted
+    by :func:`make_scenario`, not listed by :func:`scenarios` (the aligned variants). A registered map
+    is cached like the others, and the tests that run over :func:`scenarios` cover it."""
+    if not isinstance(name, str) or not name.strip() or name != name.strip():
+        raise ValueError(f"a scenario name must be a non-empty str without surrounding spaces, got {name!r}")
+    if name == "random" or name.startswith("random:"):
+        raise ValueError(f"scenario name {name!r} is reserved for the random generator")
+    if not callable(builder):
+        raise TypeError(f"scenario builder must be callable(tiling) -> Bathymetry, got {builder!r}")
+    _BUILDERS[name] = (builder, bool(listed))
+    _fixed.cache_clear()
+
+
+def _paper_map(number: int, aligned: bool, tiling: str) -> Bathymetry:
+    return _paper.paper_scenario(number, tiling, aligned=aligned)
+
+
+def _charles(tiling: str) -> Bathymetry:
+    from channel_env.maps.charles import charles
+
+    return charles()
+
+
+def _test_straight(tiling: str) -> Bathymetry:
+    from channel_env.maps.small import test_straight
+
+    return test_straight()
+
+
 #: The aligned variants (``paper-K-aligned``): accepted by :func:`make_scenario`, listed apart from
 #: :func:`scenarios` (they are not the paper protocol's maps; ``channel-bench --aligned`` adds them).
 ALIGNED = _paper.ALIGNED_NAMES
@@ -68,7 +102,7 @@ def aligned_scenarios() -> list[str]:
 
 def scenarios() -> list[str]:
     """Names of the built-in scenarios (``random:SEED`` is accepted too, for any integer SEED)."""
-    return [*_FIXED, "random"]
+    return [*(n for n, (_, listed) in _BUILDERS.items() if listed), "random"]
 
 
 def is_random(name: str) -> bool:
@@ -94,16 +128,15 @@ def _fixed(name: str, tiling: str) -> Bathymetry:
 
         b = random_bathymetry(np.random.default_rng(seed), tiling=tiling)
         return b.replace(name=name)
-    if name in _paper.NAMES or name in ALIGNED:
-        return _paper.paper_scenario(int(name.split("-")[1]), "aligned" if tiling == "mixed" else tiling,
-                                     aligned=name.endswith("-aligned"))
-    if name == "charles":
-        from channel_env.maps.charles import charles
+    return _BUILDERS[name][0]("aligned" if tiling == "mixed" else tiling)
 
-        return charles()
-    from channel_env.maps.small import test_straight
 
-    return test_straight()
+for _name in _paper.NAMES:
+    register_scenario(_name, functools.partial(_paper_map, int(_name.split("-")[1]), False))
+for _name in ALIGNED:
+    register_scenario(_name, functools.partial(_paper_map, int(_name.split("-")[1]), True), listed=False)
+register_scenario("charles", _charles)
+register_scenario("test-straight", _test_straight)
 
 
 def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: str = "aligned",
@@ -128,7 +161,7 @@ def make_scenario(name: str, *, rng: np.random.Generator | None = None, tiling: 
         from channel_env.maps.random_maps import random_bathymetry
 
         return random_bathymetry(rng, tiling=tiling)
-    if name in _FIXED or name in ALIGNED or _seed_of(name) is not None:
+    if name in _BUILDERS or _seed_of(name) is not None:
         return _fixed(name, tiling)
     valid = scenarios()
     close = difflib.get_close_matches(name, [*valid, "random:SEED"], n=3, cutoff=0.5)

@@ -5,7 +5,7 @@ Each vehicle runs this from its own context only (its belief view, its radio, it
 1. **Exploratory sweep.** One vehicle sweeps the start edge; with two, vehicle 0 the start edge and
    vehicle 1 the goal edge; vehicles 2.. equally spaced lines in between (line ``k / (n - 1)`` of the
    way from the start edge to the goal edge, ``k = 1 .. n - 2``). A sweep is a transit to the line's
-   nearer end, then the line cell by cell to its other end (:mod:`agents.pbacs_paths`).
+   nearer end, then the line cell by cell to its other end (:mod:`agents.channel_paths`).
 2. **Path exploration.** On every new map epoch (``view.version`` changes; a vehicle that has just
    finished its sweep joins at once) proposal rounds start ``gate_s`` (5.5 s) after the epoch
    (``view.t_updated``), ``wait_s`` (2 s) apart, at most ``max_rounds`` (10), driven by
@@ -60,7 +60,7 @@ import time
 import numpy as np
 
 from agents import pbacs_bidding as bid
-from agents import pbacs_paths as pp
+from agents import channel_paths as pp
 from agents.base import VehiclePolicy
 from channel_env.onboard.codec import CodecError
 

@@ -19,7 +19,7 @@ pose, its teammates' node reports and claims):
    vehicle that has not claimed yet (teammates silent for ``stale_s`` are left out), assigned to
    minimise the longest ``distance + run length``. The vehicle broadcasts its run as a claim (topic
    ``"pursuit"``, :mod:`agents.pursuit_belief`) and follows it cell by cell from its nearer end with
-   legal heading-constrained moves (:class:`agents.pbacs_paths.Follower` on the shared route search).
+   legal heading-constrained moves (:class:`agents.channel_paths.Follower` on the shared route search).
    A vehicle with nothing left on the candidate tests a *hedge*: the best path that avoids the
    candidate's open cells, so a refutation at the next epoch costs no idle time.
 
@@ -48,7 +48,7 @@ import time
 
 import numpy as np
 
-from agents import pbacs_paths as pp
+from agents import channel_paths as pp
 from agents import pursuit_belief as pb
 from agents.base import VehiclePolicy
 from channel_env import grid

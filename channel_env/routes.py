@@ -18,7 +18,7 @@ table) and answers every route question of the project:
 * :meth:`RouteGraph.route`: the actions of a least ``route + extra[g]`` route from one state.
 
 Users: the lawnmower plan (:mod:`channel_env.coverage`), PBACS's path following
-(``agents.pbacs_paths``) and the MDP's reachable-state trees (``agents.mdp``).
+(``agents.channel_paths``) and the MDP's reachable-state trees (``agents.mdp``).
 ``tests/test_routes.py`` checks the search against a brute force over action sequences.
 """
 

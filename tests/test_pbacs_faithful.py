@@ -8,7 +8,7 @@ import pytest
 import channel_env
 from agents import make_team, run_episode
 from agents import pbacs_bidding as bid
-from agents import pbacs_paths as pp
+from agents import channel_paths as pp
 from agents.pbacs import PBACSPolicy
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents import pbacs_paths as pp
+from agents import channel_paths as pp
 from channel_env import grid, make_scenario
 from channel_env.onboard import MapGeometry
 

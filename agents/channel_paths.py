@@ -1,7 +1,9 @@
-"""PBACS geometry: obstacle map, candidate paths, direction choice, sweep lines, path following.
+"""Channel paths on a vehicle's own belief: obstacle map, candidate paths, direction choice, sweep
+lines, path following (PBACS's geometry, which pursuit shares).
 
 Pure functions of a vehicle's own belief and the map geometry (no depths of the truth), used by
-:class:`agents.pbacs.PBACSPolicy`:
+:class:`agents.pbacs.PBACSPolicy` and :class:`agents.pursuit.PursuitPolicy` (its sweep line,
+traversal, route planning and path following):
 
 * :func:`variance_threshold`: ``s_th = s_min + eta (s_max - s_min)`` over the navigable cells.
 * :func:`obstacle_map`: shallow (mean < threshold) AND variance < ``s_th``; plus the ``border_cells``

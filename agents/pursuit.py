@@ -158,7 +158,7 @@ class PursuitPolicy(VehiclePolicy):
         rows = int(g.shape[0])
         line = pp.sweep_line(g, 1.0 / max(rows - 1, 1))
         n = self.ctx.n_vehicles
-        parts = pb._runs(line, n)
+        parts = pb.contiguous_runs(line, n)
         part = parts[self.ctx.index] if self.ctx.index < len(parts) else []
         if not part:
             self.mode = "pursue"

@@ -102,7 +102,7 @@ def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: f
     return out
 
 
-def _runs(cells: list, k: int) -> list[list]:
+def contiguous_runs(cells: list, k: int) -> list[list]:
     """``cells`` cut into ``k`` contiguous runs of near-equal size (some may be empty)."""
     n = len(cells)
     bounds = [round(i * n / k) for i in range(k + 1)]
@@ -124,7 +124,7 @@ def split(cells: list, positions: dict) -> dict:
     k = len(keys)
     if k == 0:
         return {}
-    runs = _runs(list(cells), k)
+    runs = contiguous_runs(list(cells), k)
     if k <= 8:
         best, best_key = None, None
         for perm in itertools.permutations(range(k)):

@@ -176,15 +176,17 @@ def mechanism() -> str:
         est = FastGPR(g, rng=np.random.default_rng(1), **opts)
         n_at = np.full(g.n_cells, -1)
         i0 = 0
+        mean = np.zeros(g.n_cells)  # the last published estimate (its frozen cells kept)
         for T in np.arange(40.0, t[-1] + 40.0, 40.0):
             j = int(np.searchsorted(t, T))
             est.add(t[i0:j], xy[i0:j], d[i0:j])
             i0 = j
             before = est.frozen.copy()
-            if est.estimate(T) is not None:
+            res = est.estimate(T)
+            if res is not None:
+                mean = res[0]
                 newly = est.frozen & ~before
                 n_at[newly] = est.last_info["N"]
-        mean = est._mean
         fz = deep & est.frozen
         ratio = mean[fz] / truth[fz]
         shallow = float(np.mean(mean[fz] < b.threshold_ft)) if fz.any() else float("nan")

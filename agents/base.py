@@ -48,9 +48,9 @@ class VehicleContext:
         return float(self.geometry.threshold_ft)
 
     def pose(self) -> tuple[int, int, int]:
-        """Own ``(row, col, heading)`` from the vehicle's navigation (onboard pose)."""
-        r, c = self.view.cell
-        return int(r), int(c), int(self.view.pose[3])
+        """Own ``(row, col, heading)`` from the vehicle's navigation (the onboard pose)."""
+        r, c, h = self.view.pose
+        return int(r), int(c), int(h)
 
 
 class VehiclePolicy(abc.ABC):

@@ -37,7 +37,7 @@ import channel_env  # noqa: E402
 PARTS = (("event loop", ("/channel_env/sim/mission.py", "/channel_env/kinematics.py", "/channel_env/frame.py",
                          "/channel_env/grid.py", "/channel_env/routes.py")),
          ("sonar intake", ("/channel_env/sim/sonar.py", "/channel_env/onboard/estimators/", "add_soundings")),
-         ("node reports", ("send_node_report", "node_report", "node_reports", "teammate_cells", "update_pose")),
+         ("node reports", ("send_node_report", "node_report", "node_reports", "teammate_cells", "update_nav")),
          ("radio", ("/channel_env/sim/radio.py", "/channel_env/onboard/radio.py", "/channel_env/onboard/codec.py",
                     "/channel_env/onboard/payloads.py")),
          ("consensus", ("/channel_env/onboard/fusion/",)),

@@ -380,8 +380,7 @@ class Backseat:
                 self._finish(t, f"channel found by {msg.src}")
 
     def _obs(self, t: float, deciding: bool) -> dict:
-        r, c = self.onboard.pose_cell
-        h = self.onboard.pose[3]
+        r, c, h = self.onboard.pose
         mates = [divmod(f, self.geometry.shape[1]) for f in self.onboard.teammate_cells]
         vec = self.builder.build(self.onboard.view, r, c, h, t, deciding, mates)
         mask = self.moves.mask[r, c, h].copy() if deciding else np.array([0, 1, 0], dtype=np.int8)
@@ -413,7 +412,7 @@ class Backseat:
 
     def _decide(self, t: float) -> None:
         r, c, h = self.target
-        self.onboard.update_pose(t, *self.centre(r, c), h, report=len(self.names) > 1)
+        self.onboard.update_nav(t, *self.centre(r, c), h, report=len(self.names) > 1)
         self.onboard.poll()
         obs = self._obs(t, True)
         self.policy.tick(obs, t)

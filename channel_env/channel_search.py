@@ -281,7 +281,7 @@ class ChannelSearchEnv(ParallelEnv):
             ob.poll()
             mates = [divmod(f, m.cols) for f in ob.teammate_cells]
             deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
-            (r, c), h = ob.pose_cell, ob.pose[3]  # the vehicle's own navigation, as the bridge has it
+            r, c, h = ob.pose  # the vehicle's own navigation, as the bridge has it
             vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates)
             mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
             out[a] = {"observation": vec, "action_mask": mask}

@@ -117,14 +117,20 @@ class BeliefView:
         return {**self._a.fusion.stats, "outliers_rejected": 0 if gate is None else gate.rejected}
 
     @property
-    def pose(self) -> tuple[float, float, float, int]:
+    def nav_fix(self) -> tuple[float, float, float, int]:
         """This vehicle's own last navigation fix: (t, x_m, y_m, heading 0-7), as NAV_X/NAV_Y give it."""
+        return self._a.nav_fix
+
+    @property
+    def pose(self) -> tuple[int, int, int]:
+        """This vehicle's pose: ``(row, col, heading)`` of its last navigation fix (row and col ``-1``
+        off the grid). *Pose* means (cell, heading) throughout the code; a position in metres is a fix."""
         return self._a.pose
 
     @property
     def cell(self) -> tuple[int, int]:
         """Grid cell ``(row, col)`` of :attr:`pose` (``(-1, -1)`` off the grid)."""
-        return self._a.pose_cell
+        return self._a.pose[:2]
 
     @property
     def teammates(self) -> dict:
@@ -209,8 +215,8 @@ class OnboardAutonomy:
         self.n_own = 0
         self._count2d = _ro(self._count.reshape(geometry.shape))
         self.teammates: dict[str, tuple[float, float, float, int]] = {}
-        self.pose: tuple[float, float, float, int] = (0.0, float("nan"), float("nan"), 0)
-        self.pose_cell: tuple[int, int] = (-1, -1)
+        self.nav_fix: tuple[float, float, float, int] = (0.0, float("nan"), float("nan"), 0)
+        self.pose: tuple[int, int, int] = (-1, -1, 0)  # (row, col, heading) of the fix
         self._teammate_flat: dict[str, int] = {}
         self._heard_version = None
         self._sounded2d = _ro(self.fusion.sounded.reshape(geometry.shape))
@@ -218,16 +224,17 @@ class OnboardAutonomy:
         self.view = BeliefView(self)
 
     # ----------------------------------------------------------------- node reports
-    def update_pose(self, t: float, x_m: float, y_m: float, heading: int, report: bool = True) -> None:
+    def update_nav(self, t: float, x_m: float, y_m: float, heading: int, report: bool = True) -> None:
         """A navigation fix of this vehicle (cell centre reached); broadcast it as a node report."""
-        self.pose = (float(t), float(x_m), float(y_m), int(heading))
-        f = self.geometry.point_to_flat(self.pose[1], self.pose[2])
-        self.pose_cell = divmod(f, self.geometry.shape[1]) if f >= 0 else (-1, -1)
+        self.nav_fix = (float(t), float(x_m), float(y_m), int(heading))
+        f = self.geometry.point_to_flat(float(x_m), float(y_m))
+        r, c = divmod(f, self.geometry.shape[1]) if f >= 0 else (-1, -1)
+        self.pose = (int(r), int(c), int(heading))
         if report:
             self.radio.send_node_report(x_m, y_m, heading)
 
     def poll(self) -> None:
-        """Take in the node reports heard since the last poll (teammates' last-heard poses)."""
+        """Take in the node reports heard since the last poll (teammates' last-heard fixes)."""
         version = getattr(self.radio, "heard_version", None)
         if version is not None and version == self._heard_version:
             return

@@ -10,7 +10,7 @@ bridge (``bridge.node_messages.MOOSRadio``) gives the same interface over MOOS N
   returned once.
 * ``wake_at(t)``: ask to be woken at simulated time ``t`` (ends an env step early when a policy asks).
 * ``now() -> float``: the current mission time in seconds.
-* ``send_node_report(x_m, y_m, heading)``: broadcast this vehicle's pose as a MOOS NODE_REPORT
+* ``send_node_report(x_m, y_m, heading)``: broadcast this vehicle's position and heading as a MOOS NODE_REPORT
   (uFldNodeComms shares these natively, outside the message codec; same range rule).
 * ``node_reports() -> dict``: the last report heard from each teammate, name -> (t, x_m, y_m, heading).
 """

@@ -131,7 +131,7 @@ class Mission:
         self.truncated = False
         report = bool(cfg["node_reports"] and n > 1)
         for i in range(n):
-            self.onboard[i].update_pose(0.0, *self.centers[self._flat(i)], int(self.h[i]), report=report)
+            self.onboard[i].update_nav(0.0, *self.centers[self._flat(i)], int(self.h[i]), report=report)
 
     # ----------------------------------------------------------------- poses
     def default_poses(self) -> list[tuple[int, int, int]]:
@@ -325,7 +325,7 @@ class Mission:
         self.deciding[i] = True
         self._moves_version += 1
         self.track[i].append((int(self.r[i]), int(self.c[i])))
-        self.onboard[i].update_pose(self.t, *self.centers[self._flat(i)], int(self.h[i]),
+        self.onboard[i].update_nav(self.t, *self.centers[self._flat(i)], int(self.h[i]),
                                     report=bool(self.cfg["node_reports"] and self.n > 1))
 
     def _run_events(self, t_ev: float, live) -> bool:

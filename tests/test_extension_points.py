@@ -1,4 +1,5 @@
-"""Extension points: a policy registered at run time runs in the benchmark's worker processes."""
+"""Extension points: registered policies (every one runs; one registered at run time reaches the
+benchmark's worker processes) and built-in maps (one registration)."""
 
 from __future__ import annotations
 
@@ -63,3 +64,19 @@ def test_a_built_in_map_is_one_registration(monkeypatch):
         maps.register_scenario("random:3", lake)
     with pytest.raises(TypeError, match="callable"):
         maps.register_scenario("x", 3)
+
+
+@pytest.mark.parametrize("policy", sorted(agents.POLICIES))
+def test_every_registered_policy_runs_a_legal_repeatable_mission(policy):
+    # run_episode raises on a masked move; the same seed must give the same mission
+    import dataclasses
+
+    import channel_env
+    from agents.runner import run_episode
+
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, estimator="cell_kalman",
+                                   max_time_s=1500.0)
+    r1, r2 = run_episode(env, policy, seed=3), run_episode(env, policy, seed=3)
+    assert r1.steps > 5 and (r1.found or r1.timed_out)
+    same = {f.name for f in dataclasses.fields(r1)} - {"wall_s"}
+    assert all(getattr(r1, k) == getattr(r2, k) for k in same)

@@ -12,7 +12,7 @@ import pytest
 from baselines import benchmark
 from baselines.execute import COLUMNS, execute
 from baselines.protocol import build_runs
-from baselines.report import write_report
+from baselines.report import _run_text, write_report
 
 TINY = ["--env", "estimator=cell_kalman", "--env", "max_time_s=600", "--no-progress", "--no-profile",
         "--workers", "1"]
@@ -58,8 +58,7 @@ def test_custom_run_says_what_ran_and_table1_has_only_its_methods(tmp_path):
     header = next(ln for ln in text.splitlines() if ln.startswith("| vehicles | "))
     assert header == "| vehicles | Lawnmower: paper | Lawnmower: ours | PBACS: paper | PBACS: ours |"
     # the protocol's own run list still says so
-    write_report(_folder(tmp_path, rows, custom=False))
-    assert "runs; protocol `quick`; seed" in (tmp_path / "report.md").read_text()
+    assert _run_text({"protocol": "quick", "custom": False}, ["paper-1"], ["pbacs"], [1]) == "protocol `quick`"
 
 
 def test_cli_records_whether_the_run_list_is_the_protocols(tmp_path):

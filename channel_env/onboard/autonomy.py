@@ -1,13 +1,16 @@
 """One vehicle's onboard autonomy: sonar intake, estimator, map fusion, belief, channel test.
 
-This is the part that runs unchanged on a vehicle computer (behind the MOOS-IvP bridge, ``bridge/``).
+This is the part that runs unchanged on a vehicle computer (behind the MOOS-IvP bridge, ``bridge/``),
+built by :meth:`OnboardAutonomy.from_config` from an :class:`~channel_env.onboard.config.OnboardConfig`
+in the env and on the vehicle alike.
 It depends only on soundings
 (``t, x_m, y_m, depth_ft, confidence``), the map geometry, and a radio
 (:class:`~channel_env.onboard.radio.Radio`); nothing from the simulator or PettingZoo.
 
 Usage::
 
-    auto = OnboardAutonomy("usv_0", geometry, radio, estimator="cell_kalman", n_vehicles=3, rng=rng)
+    auto = OnboardAutonomy.from_config("usv_0", geometry, radio, OnboardConfig(estimator="cell_kalman"),
+                                       n_vehicles=3, rng=rng)
     auto.add_soundings(t, x, y, depth_ft, confidence)     # as readings arrive
     while auto.next_event_time() <= now:                  # at the times it asks for
         t = auto.next_event_time(); auto.send_phase(t); auto.receive_phase(t)
@@ -48,6 +51,7 @@ from __future__ import annotations
 import numpy as np
 
 from channel_env import grid
+from channel_env.onboard.config import CHANNEL_TESTS, SETTINGS, OnboardConfig, OnboardConfigError
 from channel_env.onboard.estimators import make_estimator
 from channel_env.onboard.fusion import fusion_class
 from channel_env.onboard.outlier_gate import OutlierGate
@@ -135,18 +139,14 @@ class BeliefView:
         return f"BeliefView({self.name!r}, version={self.version}, t_updated={self.t_updated:g})"
 
 
-CHANNEL_TESTS = ("mean", "confident")
-
-
 def check_channel_test(rule, confidence, sounded=True) -> None:
     """Raise ``ValueError`` naming the problem for an unknown rule, a confidence outside (0.5, 1) or a
-    ``channel_sounded`` that is not a bool."""
-    if not isinstance(sounded, (bool, np.bool_)):
-        raise ValueError(f"channel_sounded must be True or False, got {sounded!r}")
-    if rule not in CHANNEL_TESTS:
-        raise ValueError(f"channel_test must be one of {CHANNEL_TESTS}, got {rule!r}")
-    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.5 < float(confidence) < 1.0:
-        raise ValueError(f"channel_confidence must be a number in (0.5, 1), got {confidence!r}")
+    ``channel_sounded`` that is not a bool (the checks of :data:`~channel_env.onboard.config.ONBOARD_SETTINGS`)."""
+    for key, v in (("channel_sounded", sounded), ("channel_test", rule), ("channel_confidence", confidence)):
+        try:
+            SETTINGS[key].check(v)
+        except ValueError as e:
+            raise OnboardConfigError(key, str(e)) from None
 
 
 def passable_cells(mean, var, navigable, threshold_ft: float, rule: str = "mean",
@@ -175,7 +175,22 @@ def _ro(a: np.ndarray) -> np.ndarray:
 
 
 class OnboardAutonomy:
-    """Per-vehicle autonomy; see the module docstring."""
+    """Per-vehicle autonomy; see the module docstring. :meth:`from_config` builds one from an
+    :class:`~channel_env.onboard.config.OnboardConfig` (the env and the bridge both do)."""
+
+    @classmethod
+    def from_config(cls, name: str, geometry, radio, config: OnboardConfig, *, n_vehicles: int = 1,
+                    rng: np.random.Generator | None = None) -> OnboardAutonomy:
+        """The one onboard builder: every setting of ``config``, the estimator's map period
+        (:meth:`~channel_env.onboard.config.OnboardConfig.fusion_kwargs`) and the sonar noise variance."""
+        if not isinstance(config, OnboardConfig):
+            raise TypeError(f"config must be an OnboardConfig, got {type(config).__name__}")
+        return cls(name, geometry, radio, estimator=config.estimator,
+                   estimator_options=dict(config.to_dict()["estimator_options"]), fusion=config.fusion,
+                   fusion_options=config.fusion_kwargs(), n_vehicles=n_vehicles,
+                   noise_var_ft2=config.noise_var_ft2, min_confidence=config.min_confidence,
+                   outlier_gate_k=config.outlier_gate_k, rng=rng, channel_test=config.channel_test,
+                   channel_confidence=config.channel_confidence, channel_sounded=config.channel_sounded)
 
     def __init__(self, name: str, geometry, radio, *, estimator: str = "cell_kalman",
                  estimator_options: dict | None = None, fusion: str | None = None,
@@ -192,8 +207,10 @@ class OnboardAutonomy:
         self.radio = radio
         self.rng = rng if rng is not None else np.random.default_rng()
         self.min_confidence = float(min_confidence)
-        if outlier_gate_k is not None and not (np.isfinite(outlier_gate_k) and outlier_gate_k > 0):
-            raise ValueError(f"outlier_gate_k must be None (off) or a finite number > 0, got {outlier_gate_k!r}")
+        try:
+            SETTINGS["outlier_gate_k"].check(outlier_gate_k)
+        except ValueError as e:
+            raise OnboardConfigError("outlier_gate_k", str(e)) from None
         self.gate = None if outlier_gate_k is None else OutlierGate(float(np.sqrt(noise_var_ft2)), outlier_gate_k)
         self.estimator = make_estimator(estimator, geometry, noise_var_ft2=noise_var_ft2, rng=self.rng,
                                         **(estimator_options or {}))

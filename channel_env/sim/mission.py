@@ -23,14 +23,13 @@ navigation jitter on each move's readings.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
 from channel_env import grid
-from channel_env.kinematics import MoveTable, default_start_poses, moves_for_config, outcome_probs
-from channel_env.onboard import MapGeometry, OnboardAutonomy
+from channel_env.kinematics import MoveTable, default_start_poses, make_moves, moves_for_config, outcome_probs
+from channel_env.onboard import MapGeometry, OnboardAutonomy, OnboardConfig
 from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
@@ -38,9 +37,9 @@ from channel_env.sim.sonar import Sonar
 TIME_EPS = 1e-9
 
 
-@functools.lru_cache(maxsize=32)
 def move_table(bathy) -> MoveTable:
-    return MoveTable(bathy.navigable)
+    """The map's heading-move table (:func:`~channel_env.kinematics.make_moves`: built once per mask)."""
+    return make_moves(bathy.navigable, "heading")
 
 
 def check_map(bathy, cfg) -> None:
@@ -113,18 +112,10 @@ class Mission:
                                   chunk_chars=cfg["chunk_chars"],
                                   max_separation_m=float(np.hypot(*bathy.shape)) * bathy.cell_size_m,
                                   faults=self.faults if self.faults.has_link_faults else None)
-        fusion_options = dict(cfg["fusion_options"])
-        if cfg["estimator"] == "cell_kalman" and (cfg["fusion"] in (None, "share_soundings")):
-            fusion_options.setdefault("map_period_s", cfg["map_period_s"])
-        self.onboard = [
-            OnboardAutonomy(name, geo, self.medium.radios[i], estimator=cfg["estimator"],
-                            estimator_options=cfg["estimator_options"], fusion=cfg["fusion"],
-                            fusion_options=fusion_options, n_vehicles=n,
-                            noise_var_ft2=max(cfg["sonar_noise_std_ft"], 1e-3) ** 2,
-                            min_confidence=cfg["min_confidence"], outlier_gate_k=cfg["outlier_gate_k"],
-                            rng=np.random.default_rng(s_onboard[i]), channel_test=cfg["channel_test"],
-                            channel_confidence=cfg["channel_confidence"], channel_sounded=cfg["channel_sounded"])
-            for i, name in enumerate(self.names)]
+        onboard_cfg = OnboardConfig.from_env_config(cfg)
+        self.onboard = [OnboardAutonomy.from_config(name, geo, self.medium.radios[i], onboard_cfg, n_vehicles=n,
+                                                    rng=np.random.default_rng(s_onboard[i]))
+                        for i, name in enumerate(self.names)]
         self.found_by: int | None = None
         self.channel: list[tuple[int, int]] | None = None
         self.done = False

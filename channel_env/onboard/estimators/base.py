@@ -4,7 +4,9 @@ An estimator belongs to one vehicle. It is given the map geometry, the sonar noi
 ``np.random.Generator``; it receives accepted soundings (own and teammates') through :meth:`add` and
 returns its local estimate through :meth:`estimate`: ``(mean_ft, var_ft2)``, flat arrays over all
 cells (row-major), or ``None`` when it has too little data to say anything (then the fusion keeps the
-prior). ``min_interval_s`` is its intake rule (at most one own sounding per interval).
+prior). ``min_interval_s`` is its intake rule (at most one own sounding per interval);
+:meth:`Estimator.map_period_options` says what the config's ``map_period_s`` sets (``cell_kalman``: the
+``share_soundings`` map epochs; the GPs' MDKC keeps its own ``round_period_s``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,20 @@ class Estimator(abc.ABC):
     default_fusion: ClassVar[str] = "mdkc"
     #: Intake: at most one own sounding per this many seconds (0 = every reading).
     min_interval_s: ClassVar[float] = 0.0
+    #: The fusions whose map epochs the config's ``map_period_s`` sets for this estimator (the fusion
+    #: option of that name); with any other fusion the period is the fusion's own option.
+    map_period_fusions: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def map_period_options(cls, fusion: str | None, map_period_s: float) -> dict:
+        """The fusion options the config's ``map_period_s`` gives this estimator under ``fusion``
+        (None = :attr:`default_fusion`): ``{"map_period_s": ...}`` for a fusion in
+        :attr:`map_period_fusions`, else ``{}``. :meth:`OnboardAutonomy.from_config
+        <channel_env.onboard.autonomy.OnboardAutonomy.from_config>` merges it under the user's
+        ``fusion_options``."""
+        if (fusion or cls.default_fusion) in cls.map_period_fusions:
+            return {"map_period_s": float(map_period_s)}
+        return {}
 
     def __init__(self, geometry: MapGeometry, *, noise_var_ft2: float = 1.0,
                  rng: np.random.Generator | None = None, **options):

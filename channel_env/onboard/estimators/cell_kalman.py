@@ -12,6 +12,8 @@ With env config ``fusion="mdkc"`` the vehicles instead fuse their cell_kalman ma
 Kalman consensus with the kernel's correlation (P = D^1/2 C D^1/2, C the RBF kernel over the cell
 centres, ks = 0.005 m^-2): no raw soundings travel, only maps.
 
+The config's ``map_period_s`` is the ``share_soundings`` map period (``map_period_fusions``).
+
 Arguments: ``prior_var_ft2`` (float, default 1e4).
 """
 
@@ -26,6 +28,7 @@ class CellKalman(Estimator):
     name = "cell_kalman"
     default_fusion = "share_soundings"
     min_interval_s = 0.0
+    map_period_fusions = ("share_soundings",)
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, prior_var_ft2: float = 1.0e4, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)

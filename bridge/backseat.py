@@ -51,7 +51,7 @@ from bridge.client import MOOSClient
 from bridge.navigation import pair_fixes, position_at
 from bridge.node_messages import MOOSRadio
 from bridge.policy_loader import load_policy
-from channel_env.kinematics import MoveTable, default_start_poses
+from channel_env.kinematics import default_start_poses, make_moves
 from channel_env.observation import ObservationBuilder
 from channel_env.onboard import OnboardAutonomy, payloads
 
@@ -87,8 +87,10 @@ class Backseat:
         self.geometry = geo = mission.geometry
         self.names = mission.names
         n = len(self.names)
-        self.moves = MoveTable(geo.navigable)
         self.speed = cfg["motion"]["speed_mps"]
+        # the policy's move model (a Heron turns in place: waypoint moves fit it); built once per map
+        self.moves = make_moves(geo.navigable, cfg["motion"]["move_model"], turn_rate_dps=cfg["motion"]["turn_rate_dps"],
+                                cell_time_s=geo.cell_size_m / self.speed)
         self.lead = cfg["motion"]["lead_distance_m"]
         self.max_time_s = cfg["mission"]["max_time_s"]
         self.draft_ft = cfg["sonar"]["draft_ft"]
@@ -103,14 +105,8 @@ class Backseat:
                                moos_to_mission=lambda t: t - (self.t0 or 0.0), heading_of=self.grid_heading,
                                teammates=[x for x in self.names if x != vehicle],
                                post_node_reports=cfg["comms"]["post_node_reports"])
-        fusion_options = dict(self.o["fusion_options"])
-        if self.o["estimator"] == "cell_kalman" and self.o["fusion"] in (None, "share_soundings"):
-            fusion_options.setdefault("map_period_s", self.o["map_period_s"])   # as the env's Mission does
-        self.onboard = OnboardAutonomy(vehicle, geo, self.radio, estimator=self.o["estimator"],
-                                       estimator_options=self.o["estimator_options"], fusion=self.o["fusion"],
-                                       fusion_options=fusion_options, n_vehicles=n,
-                                       noise_var_ft2=max(self.o["noise_std_ft"], 1e-3) ** 2,
-                                       min_confidence=self.o["min_confidence"], rng=np.random.default_rng(s_onb))
+        self.onboard = OnboardAutonomy.from_config(vehicle, geo, self.radio, mission.onboard, n_vehicles=n,
+                                                   rng=np.random.default_rng(s_onb))
         self.ctx = VehicleContext(name=vehicle, index=self.index, names=tuple(self.names), geometry=geo,
                                   moves=self.moves, view=self.onboard.view, radio=self.radio,
                                   rng=np.random.default_rng(s_pol), speed_mps=self.speed, max_time_s=self.max_time_s)
@@ -162,7 +158,9 @@ class Backseat:
         st = self.mission.vehicle(self.name)["start"]
         if st is not None:
             return tuple(st)
-        return default_start_poses(self.mission.bathymetry.start_cells, self.moves, len(self.names))[self.index]
+        # the env's default poses, which it takes from the heading-move table whatever the move model
+        return default_start_poses(self.mission.bathymetry.start_cells, make_moves(self.geometry.navigable, "heading"),
+                                   len(self.names))[self.index]
 
     # ----------------------------------------------------------------- start
     def start(self) -> None:
@@ -384,7 +382,7 @@ class Backseat:
         h = self.onboard.pose[3]
         mates = [divmod(f, self.geometry.shape[1]) for f in self.onboard.teammate_cells]
         vec = self.builder.build(self.onboard.view, r, c, h, t, deciding, mates)
-        mask = self.moves.mask[r, c, h].copy() if deciding else np.array([0, 1, 0], dtype=np.int8)
+        mask = self.moves.mask[r, c, h].copy() if deciding else self.moves.idle_mask(h)
         return {"observation": vec, "action_mask": mask}
 
     def _arrived(self) -> bool:
@@ -419,11 +417,12 @@ class Backseat:
         self.policy.tick(obs, t)
         a = int(self.policy.act(obs, t))
         mask = obs["action_mask"]
-        legal = 0 <= a < 3 and bool(mask[a])
+        n_act = self.moves.n_actions                    # the move model's check: Discrete(3) or Discrete(8)
+        legal = 0 <= a < n_act and bool(mask[a])
         if not legal:
             log.warning("%s: policy chose masked action %s at (%d, %d) h%d; taking the nearest legal one",
                         self.name, a, r, c, h)
-            a = self.moves.nearest_legal(r, c, h, min(max(a, 0), 2))
+            a = self.moves.nearest_legal(r, c, h, min(max(a, 0), n_act - 1))
         nr, nc, nh = self.moves.apply(r, c, h, a)
         self._leg_from = self.centre(r, c)
         self.target = (nr, nc, nh)

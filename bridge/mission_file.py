@@ -2,7 +2,9 @@
 
 :func:`load_mission` reads a file, :func:`parse_mission` a dict; both return a :class:`Mission`
 or raise :class:`MissionError` naming the field (``survey.cell_size_m: must be > 0, got -5``).
-Unknown keys are errors too (a typo never passes silently). Tables and keys (defaults in brackets):
+Unknown keys are errors too (a typo never passes silently). Every key's type, default and bounds are
+typed settings (:func:`_tables`, :class:`channel_env.onboard.settings.Setting`); a key the env has
+too takes the env's. Tables and keys (defaults in brackets):
 
 ``[mission]`` ``name`` ["mission"], ``seed`` [0] (policy and onboard Generators), ``max_time_s``
 [8000] (then hold), ``start_time`` ["auto": the bridge's start, floored to a multiple of
@@ -24,10 +26,13 @@ scenario when not given); ``polygon`` also bounds the waypoints of a prior/scena
 ``[policy]`` ``name`` ["pbacs"]: ``pbacs``, ``ucb``, ``mvi``, ``lawnmower``, ``random`` or
 ``KIND:PATH`` (a learned model); ``options`` [{}] keyword options of the policy.
 
-``[onboard]`` the settings a learned model was trained with: ``estimator`` ["exact_gp"],
-``estimator_options`` [{}], ``fusion`` [the estimator's], ``fusion_options`` [{}], ``map_period_s``
-[40], ``min_confidence`` [99], ``noise_std_ft`` [1], ``window`` [11], ``summary_cells`` [16] (the env config keys);
-``receive_delay_s`` [1.0]: seconds after a fusion send before its receive step, so teammates'
+``[onboard]`` the vehicle's onboard autonomy, every key the env's takes, with the env's defaults
+and checks (:class:`channel_env.onboard.config.OnboardConfig`, the one source): ``estimator``
+["exact_gp"], ``estimator_options`` [{}], ``fusion`` [the estimator's], ``fusion_options`` [{}],
+``map_period_s`` [40], ``noise_std_ft`` [1] (the env's ``sonar_noise_std_ft``), ``min_confidence``
+[99], ``outlier_gate_k`` [5; ``"off"`` for the env's None, as TOML has no null], ``channel_test`` ["mean"], ``channel_confidence`` [0.95], ``channel_sounded``
+[true]; the observation's ``window`` [11] and ``summary_cells`` [16] (what a learned model was trained
+with); ``receive_delay_s`` [1.0]: seconds after a fusion send before its receive step, so teammates'
 messages have arrived (the env's zero-latency radio needs none).
 
 ``[moos]`` ``host`` ["localhost"], ``port`` [9000], ``time_warp`` [1] (MOOSTimeWarp), ``comms_hz``
@@ -43,7 +48,9 @@ NODE_REPORT, ``hold`` STATION_KEEP, ``status`` CHANNEL_BRIDGE_STATUS, ``channel_
 
 ``[sonar]`` ``draft_ft`` [0] (depth = distance_mm / 304.8 + draft_ft). ``[motion]`` ``speed_mps``
 [2.4], ``lead_distance_m`` [8] (next waypoint posted this far before a cell centre; > the
-behaviour's capture radius). ``[safety]`` ``nav_max_age_s`` [5], ``sonar_max_age_s`` [5] (MOOS
+behaviour's capture radius), ``move_model`` ["heading"; "waypoint": the policy picks any navigable
+neighbour, as a Heron that turns in place can drive; the env's ``move_model``], ``turn_rate_dps``
+[45] (the in-place turn rate a waypoint policy plans with; the env's). ``[safety]`` ``nav_max_age_s`` [5], ``sonar_max_age_s`` [5] (MOOS
 seconds), ``log_dir`` ["bridge_logs"]. ``[arming]`` ``deploy`` [false] (post DEPLOY=true),
 ``manual_override`` [false] (post MOOS_MANUAL_OVERRIDE=false and the legacy MOOS_MANUAL_OVERIDE).
 ``[comms]`` ``max_msg_length`` [1000] (uFldNodeComms'), ``post_node_reports`` [false],
@@ -66,6 +73,8 @@ from pathlib import Path
 import numpy as np
 
 from bridge.geodesy import LocalGrid
+from channel_env.kinematics import MOVE_MODELS
+from channel_env.onboard.settings import Setting
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -84,27 +93,70 @@ _VARS = {"nav_x": "NAV_X", "nav_y": "NAV_Y", "nav_heading": "NAV_HEADING", "nav_
          "status": "CHANNEL_BRIDGE_STATUS", "channel_out": "CHANNEL_FOUND", "map_out": "CHANNEL_MAP",
          "deploy": "DEPLOY", "manual_override": "MOOS_MANUAL_OVERRIDE"}
 
-_SCHEMA = {
-    "mission": {"name": "mission", "seed": 0, "max_time_s": 8000.0, "start_time": "auto", "clock_align_s": 40.0},
-    "datum": {"lat": None, "lon": None},
-    "survey": {"polygon_latlon": None, "polygon_xy_m": None, "cell_size_m": None, "rotation_deg": 0.0,
-               "prior": None, "scenario": None, "threshold_ft": None},
-    "fleet": {"names": None},
-    "policy": {"name": "pbacs", "options": {}},
-    "onboard": {"estimator": "exact_gp", "estimator_options": {}, "fusion": None, "fusion_options": {},
-                "map_period_s": 40.0, "min_confidence": 99.0, "noise_std_ft": 1.0, "window": 11, "summary_cells": 16,
-                "receive_delay_s": 1.0},
-    "moos": {"host": "localhost", "port": 9000, "time_warp": 1.0, "comms_hz": 10.0, "client_name": "channel_bridge",
-             "timeout_s": 5.0, "backend": "python"},
-    "vars": dict(_VARS),
-    "sonar": {"draft_ft": 0.0},
-    "motion": {"speed_mps": 2.4, "lead_distance_m": 8.0},
-    "safety": {"nav_max_age_s": 5.0, "sonar_max_age_s": 5.0, "log_dir": "bridge_logs"},
-    "arming": {"deploy": False, "manual_override": False},
-    "comms": {"max_msg_length": 1000, "post_node_reports": False, "found_repeat_s": 10.0},
-    "sim": {"truth": None, "sonar_noise_std_ft": 1.0, "sonar_rate_hz": 10.0, "nav_rate_hz": 10.0,
-            "comms_range_m": 5000.0, "capture_radius_m": 3.0, "turn_rate_dps": 0.0},
-}
+
+def _env(name: str, doc: str | None = None, **changes) -> Setting:
+    """An env config key's setting (type, default, bounds: :data:`channel_env.config.ENV_SETTINGS`)."""
+    from channel_env.config import ENV_KEYS
+
+    st = ENV_KEYS[name]
+    return dataclasses.replace(st, doc=doc or st.doc, **changes)
+
+
+def _tables() -> dict[str, tuple[Setting, ...]]:
+    """Every table's keys as typed settings: the one source of the defaults and the number checks. Keys
+    the env has too take the env's setting (:data:`channel_env.config.ENV_SETTINGS`); ``[onboard]`` is
+    :data:`channel_env.onboard.config.ONBOARD_SETTINGS` plus the observation's and the bridge's own."""
+    from channel_env.onboard.config import ONBOARD_SETTINGS
+
+    S, anything = Setting, "any"
+    return {
+        "mission": (S("name", "mission", "mission name (log file names)", "str"),
+                    S("seed", 0, "policy and onboard Generators", "int", lo=0),
+                    _env("max_time_s", "then hold"),
+                    S("start_time", "auto", '"auto" or a MOOS time', anything),
+                    S("clock_align_s", 40.0, "an auto start is floored to a multiple of this", lo=0, lo_open=True)),
+        "datum": (S("lat", None, "LatOrigin", anything), S("lon", None, "LongOrigin", anything)),
+        "survey": (S("polygon_latlon", None, "[[lat, lon], ...]", anything),
+                   S("polygon_xy_m", None, "[[x, y], ...]", anything),
+                   S("cell_size_m", None, "with a polygon", lo=0, lo_open=True, none_ok=True),
+                   S("rotation_deg", 0.0, "grid rotation", lo=-360, hi=360),
+                   S("prior", None, "a bathymetry file", anything), S("scenario", None, "a built-in map", anything),
+                   S("threshold_ft", None, "channel depth threshold", none_ok=True)),
+        "fleet": (S("names", None, "vehicle names", anything),),
+        "policy": (S("name", "pbacs", "policy name or KIND:PATH", "str"), S("options", {}, "policy options", "dict")),
+        "onboard": ONBOARD_SETTINGS + (
+            _env("window"), _env("summary_cells"),
+            S("receive_delay_s", 1.0, "seconds after a fusion send before its receive step", lo=0)),
+        "moos": (S("host", "localhost", "MOOSDB host", "str"), S("port", 9000, "MOOSDB port", "int", lo=1, hi=65535),
+                 S("time_warp", 1.0, "MOOSTimeWarp", lo=0, lo_open=True),
+                 S("comms_hz", 10.0, "sync loop rate", lo=0, lo_open=True, hi=1000),
+                 S("client_name", "channel_bridge", "MOOS client name", "str"),
+                 S("timeout_s", 5.0, "socket timeout", lo=0, lo_open=True),
+                 S("backend", "python", "the MOOS client", "choice", choices=("python", "pymoos"))),
+        "vars": tuple(S(k, v, "MOOS variable", "str") for k, v in _VARS.items()),
+        "sonar": (S("draft_ft", 0.0, "transducer depth", lo=0),),
+        "motion": (_env("speed_mps"), S("lead_distance_m", 8.0, "next waypoint this far before a centre", lo=0),
+                   _env("move_model", "the policy's move model: heading or waypoint (a Heron turns in place)",
+                        kind="choice", choices=MOVE_MODELS, what=""),
+                   _env("turn_rate_dps", "in-place turn rate the planner assumes (waypoint moves)")),
+        "safety": (S("nav_max_age_s", 5.0, "hold on older NAV", lo=0, lo_open=True),
+                   S("sonar_max_age_s", 5.0, "hold on older sonar", lo=0, lo_open=True),
+                   S("log_dir", "bridge_logs", "mission logs", "str")),
+        "arming": (S("deploy", False, "post DEPLOY=true", "bool"),
+                   S("manual_override", False, "post MOOS_MANUAL_OVERRIDE=false", "bool")),
+        "comms": (S("max_msg_length", 1000, "uFldNodeComms max_msg_length", "int", lo=100),
+                  S("post_node_reports", False, "post node reports", "bool"),
+                  S("found_repeat_s", 10.0, "channel re-broadcast period", lo=0, lo_open=True)),
+        "sim": (S("truth", None, "scenario or bathymetry file", "str", none_ok=True),
+                _env("sonar_noise_std_ft"), _env("sonar_rate_hz"),
+                S("nav_rate_hz", 10.0, "NAV posts per second", lo=0, lo_open=True), _env("comms_range_m"),
+                S("capture_radius_m", 3.0, "the waypoint behaviour's capture radius", lo=0),
+                S("turn_rate_dps", 0.0, "the simulated Heron's turn rate (0: at once)", lo=0)),
+    }
+
+
+_TABLES = _tables()
+_SCHEMA = {t: {st.name: st.default for st in sts} for t, sts in _TABLES.items()}
 _VEHICLE_KEYS = {"host", "port", "start"}
 
 
@@ -119,6 +171,7 @@ class Mission:
     geometry: object              # channel_env.onboard.MapGeometry
     polygon_xy_m: np.ndarray      # waypoints must lie inside
     names: tuple[str, ...]
+    onboard: object = None        # channel_env.onboard.OnboardConfig of the [onboard] table
 
     def __getitem__(self, table: str) -> dict:
         return self.cfg[table]
@@ -144,31 +197,12 @@ def _fail(field: str, why: str):
     raise MissionError(f"{field}: {why}")
 
 
-def _num(tab, table, key, *, lo=None, lo_open=False, hi=None, integer=False):
-    v = tab[key]
-    f = f"{table}.{key}"
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        _fail(f, f"must be a finite number, got {v!r}")
-    if integer and int(v) != v:
-        _fail(f, f"must be an integer, got {v!r}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        _fail(f, f"must be {'>' if lo_open else '>='} {lo}, got {v!r}")
-    if hi is not None and v > hi:
-        _fail(f, f"must be <= {hi}, got {v!r}")
-    tab[key] = int(v) if integer else float(v)
-
-
-def _str(tab, table, key, *, allow_none=False):
-    v = tab[key]
-    if v is None and allow_none:
-        return
-    if not isinstance(v, str) or not v.strip():
-        _fail(f"{table}.{key}", f"must be a non-empty string, got {v!r}")
-
-
-def _bool(tab, table, key):
-    if not isinstance(tab[key], bool):
-        _fail(f"{table}.{key}", f"must be true or false, got {tab[key]!r}")
+def _check(tab: dict, table: str, st: Setting) -> None:
+    """One key's value through its setting's check (normalised in place), or the error naming it."""
+    try:
+        tab[st.name] = st.check(tab[st.name])
+    except ValueError as e:
+        _fail(f"{table}.{st.name}", str(e))
 
 
 def _polygon(v, field, lo_hi=None) -> np.ndarray:
@@ -201,6 +235,27 @@ def load_mission(path) -> Mission:
 
 def parse_mission(data: dict, path=None) -> Mission:
     """Validate a mission dict (the parsed TOML); see the module docstring."""
+    cfg = _merge_tables(data)
+    names = _check_fleet(cfg)
+    cfg["vehicles"] = _check_vehicles(data.get("vehicles", {}), names)
+    grid = _check_values(cfg)
+    mission = Mission(cfg, None if path is None else Path(path), grid, None, None, None, tuple(names))
+    mission.onboard = _check_onboard(cfg["onboard"])
+    _build_survey(mission, cfg["survey"])
+    if cfg["motion"]["lead_distance_m"] >= mission.geometry.cell_size_m:
+        _fail("motion.lead_distance_m", f"must be < the cell size {mission.geometry.cell_size_m:g} m, got "
+                                        f"{cfg['motion']['lead_distance_m']:g}")
+    for n, v in cfg["vehicles"].items():
+        if "start" in v:
+            r, c, h = v["start"]
+            rows, cols = mission.geometry.shape
+            if not (0 <= r < rows and 0 <= c < cols and mission.geometry.navigable[r, c] and 0 <= h < 8):
+                _fail(f"vehicles.{n}.start", f"{v['start']} is not a navigable cell with heading 0-7")
+    return mission
+
+
+def _merge_tables(data) -> dict:
+    """Each known table: its settings' defaults under the given keys; unknown tables and keys refused."""
     if not isinstance(data, dict):
         raise MissionError(f"a mission is a table of tables, got {type(data).__name__}")
     unknown = sorted(set(data) - set(_SCHEMA) - {"vehicles"})
@@ -219,21 +274,34 @@ def parse_mission(data: dict, path=None) -> Mission:
             _fail(f"{table}.{extra[0]}", "unknown key" + (f" (did you mean {hint[0]!r}?)" if hint else "")
                   + f"; keys are {sorted(defaults)}")
         cfg[table] = {**copy.deepcopy(defaults), **copy.deepcopy(given)}
-    m, s = cfg["mission"], cfg["survey"]
-    _str(m, "mission", "name")
-    _num(m, "mission", "seed", lo=0, integer=True)
-    _num(m, "mission", "max_time_s", lo=0, lo_open=True)
-    _num(m, "mission", "clock_align_s", lo=0, lo_open=True)
+    return cfg
+
+
+def _check_values(cfg) -> LocalGrid:
+    """Every typed key's check, then the keys with rules of their own; returns the datum's grid."""
+    if cfg["onboard"]["outlier_gate_k"] == "off":     # TOML has no null: "off" is the env's None
+        cfg["onboard"]["outlier_gate_k"] = None
+    for table, sts in _TABLES.items():
+        for st in sts:
+            _check(cfg[table], table, st)
+    m = cfg["mission"]
     if m["start_time"] != "auto":
-        _num(m, "mission", "start_time", lo=0)
+        _check(m, "mission", Setting("start_time", "auto", "", lo=0))
     for k in ("lat", "lon"):
         if cfg["datum"][k] is None:
             _fail(f"datum.{k}", "is required (the vehicles' LatOrigin / LongOrigin)")
-        _num(cfg["datum"], "datum", k)
+        _check(cfg["datum"], "datum", Setting(k, None, ""))
     try:
         grid = LocalGrid(cfg["datum"]["lat"], cfg["datum"]["lon"])
     except ValueError as e:
         _fail("datum", str(e))
+    for k in _VARS:
+        if any(ch.isspace() or ch in ",=" for ch in cfg["vars"][k]):
+            _fail(f"vars.{k}", f"MOOS variable names have no blanks, commas or '=': {cfg['vars'][k]!r}")
+    return grid
+
+
+def _check_fleet(cfg) -> list[str]:
     names = cfg["fleet"]["names"]
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         _fail("fleet.names", f"must be a non-empty list of vehicle names, got {names!r}")
@@ -248,89 +316,38 @@ def parse_mission(data: dict, path=None) -> Mission:
         _fail("fleet.names", f"has duplicates: {names}")
     if len(names) > 16:
         _fail("fleet.names", f"at most 16 vehicles, got {len(names)}")
-    veh = data.get("vehicles", {})
+    return names
+
+
+def _check_vehicles(veh, names) -> dict:
     if not isinstance(veh, dict):
         _fail("vehicles", "must be a table of [vehicles.NAME] tables")
+    port, host = Setting("port", None, "", "int", lo=1, hi=65535), Setting("host", None, "", "str")
     for n, v in veh.items():
         if n not in names:
             _fail(f"vehicles.{n}", f"is not in fleet.names {names}")
         if not isinstance(v, dict) or set(v) - _VEHICLE_KEYS:
             _fail(f"vehicles.{n}", f"keys are {sorted(_VEHICLE_KEYS)}")
-        if "port" in v:
-            _num(v, f"vehicles.{n}", "port", lo=1, hi=65535, integer=True)
-        if "host" in v:
-            _str(v, f"vehicles.{n}", "host")
+        for st in (port, host):
+            if st.name in v:
+                _check(v, f"vehicles.{n}", st)
         if "start" in v:
             st = v["start"]
             if not (isinstance(st, list) and len(st) == 3 and all(isinstance(x, int) and not isinstance(x, bool)
                                                                   for x in st)):
                 _fail(f"vehicles.{n}.start", f"must be [row, col, heading] integers, got {st!r}")
-    cfg["vehicles"] = copy.deepcopy(veh)
-    p = cfg["policy"]
-    _str(p, "policy", "name")
-    if not isinstance(p["options"], dict):
-        _fail("policy.options", "must be a table")
-    o = cfg["onboard"]
-    from channel_env.onboard.estimators import estimator_names
-    from channel_env.onboard.fusion import fusion_names
+    return copy.deepcopy(veh)
 
-    if o["estimator"] not in estimator_names():
-        _fail("onboard.estimator", f"{o['estimator']!r} is unknown; choose one of {estimator_names()}")
-    if o["fusion"] is not None and o["fusion"] not in fusion_names():
-        _fail("onboard.fusion", f"{o['fusion']!r} is unknown; choose one of {fusion_names()}")
-    for k in ("estimator_options", "fusion_options"):
-        if not isinstance(o[k], dict):
-            _fail(f"onboard.{k}", "must be a table")
-    _num(o, "onboard", "map_period_s", lo=0, lo_open=True)
-    _num(o, "onboard", "min_confidence", lo=0, hi=100)
-    _num(o, "onboard", "noise_std_ft", lo=0)
-    _num(o, "onboard", "receive_delay_s", lo=0)
-    _num(o, "onboard", "window", lo=1, hi=101, integer=True)
-    _num(o, "onboard", "summary_cells", lo=1, hi=128, integer=True)
-    if o["window"] % 2 == 0:
-        _fail("onboard.window", f"must be odd, got {o['window']}")
-    mo = cfg["moos"]
-    _str(mo, "moos", "host")
-    _str(mo, "moos", "client_name")
-    _num(mo, "moos", "port", lo=1, hi=65535, integer=True)
-    _num(mo, "moos", "time_warp", lo=0, lo_open=True)
-    _num(mo, "moos", "comms_hz", lo=0, lo_open=True, hi=1000)
-    _num(mo, "moos", "timeout_s", lo=0, lo_open=True)
-    if mo["backend"] not in ("python", "pymoos"):
-        _fail("moos.backend", f"must be 'python' (the built-in client) or 'pymoos', got {mo['backend']!r}")
-    for k in _VARS:
-        _str(cfg["vars"], "vars", k)
-        if any(ch.isspace() or ch in ",=" for ch in cfg["vars"][k]):
-            _fail(f"vars.{k}", f"MOOS variable names have no blanks, commas or '=': {cfg['vars'][k]!r}")
-    _num(cfg["sonar"], "sonar", "draft_ft", lo=0)
-    _num(cfg["motion"], "motion", "speed_mps", lo=0, lo_open=True)
-    _num(cfg["motion"], "motion", "lead_distance_m", lo=0)
-    for k in ("nav_max_age_s", "sonar_max_age_s"):
-        _num(cfg["safety"], "safety", k, lo=0, lo_open=True)
-    _str(cfg["safety"], "safety", "log_dir")
-    for k in ("deploy", "manual_override"):
-        _bool(cfg["arming"], "arming", k)
-    _num(cfg["comms"], "comms", "max_msg_length", lo=100, integer=True)
-    _bool(cfg["comms"], "comms", "post_node_reports")
-    _num(cfg["comms"], "comms", "found_repeat_s", lo=0, lo_open=True)
-    sm = cfg["sim"]
-    for k, lo in (("sonar_noise_std_ft", 0), ("sonar_rate_hz", 0), ("nav_rate_hz", 0), ("comms_range_m", 0),
-                  ("capture_radius_m", 0), ("turn_rate_dps", 0)):
-        _num(sm, "sim", k, lo=lo, lo_open=k in ("sonar_rate_hz", "nav_rate_hz"))
-    _str(sm, "sim", "truth", allow_none=True)
 
-    mission = Mission(cfg, None if path is None else Path(path), grid, None, None, None, tuple(names))
-    _build_survey(mission, s)
-    if cfg["motion"]["lead_distance_m"] >= mission.geometry.cell_size_m:
-        _fail("motion.lead_distance_m", f"must be < the cell size {mission.geometry.cell_size_m:g} m, got "
-                                        f"{cfg['motion']['lead_distance_m']:g}")
-    for n, v in veh.items():
-        if "start" in v:
-            r, c, h = v["start"]
-            rows, cols = mission.geometry.shape
-            if not (0 <= r < rows and 0 <= c < cols and mission.geometry.navigable[r, c] and 0 <= h < 8):
-                _fail(f"vehicles.{n}.start", f"{v['start']} is not a navigable cell with heading 0-7")
-    return mission
+def _check_onboard(o: dict):
+    """The ``[onboard]`` table as the env's onboard autonomy takes it: the same checks, from the same
+    source (:class:`channel_env.onboard.config.OnboardConfig`)."""
+    from channel_env.onboard.config import OnboardConfig, OnboardConfigError
+
+    try:
+        return OnboardConfig.from_table(o)
+    except OnboardConfigError as e:
+        _fail(f"onboard.{e.key}", e.why)
 
 
 def _build_survey(mission: Mission, s: dict) -> None:
@@ -354,9 +371,6 @@ def _build_survey(mission: Mission, s: dict) -> None:
             poly = np.column_stack(mission.grid.to_local(ll[:, 0], ll[:, 1]))
         else:
             poly = _polygon(s["polygon_xy_m"], "survey.polygon_xy_m")
-    if s["threshold_ft"] is not None:
-        _num(s, "survey", "threshold_ft")
-    _num(s, "survey", "rotation_deg", lo=-360, hi=360)
     datum = (mission.grid.lat0, mission.grid.lon0)
     try:
         if grid_src:
@@ -384,7 +398,6 @@ def _build_survey(mission: Mission, s: dict) -> None:
         else:
             if s["cell_size_m"] is None:
                 _fail("survey.cell_size_m", "is required with a polygon")
-            _num(s, "survey", "cell_size_m", lo=0, lo_open=True)
             b = _grid_over(poly, s["cell_size_m"], s["rotation_deg"], datum,
                            20.0 if s["threshold_ft"] is None else s["threshold_ft"], inside_polygon)
     except BathymetryError as e:

@@ -35,16 +35,18 @@ import sys
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
-DEFAULT_EVAL_MAPS = ("random:100", "random:105", "random:109", "random:141")
+from baselines.rl.train_config import DEFAULT_EVAL_MAPS, TRAIN_KEYS, check_train_config  # noqa: E402
+
+_D = {k: st.default for k, st in TRAIN_KEYS.items()}        # the defaults: one source (train_config)
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="channel-train", description="Train a PPO / MaskablePPO policy shared by "
                                 "every vehicle of channel_search_v0 (Stable-Baselines3).")
-    p.add_argument("--algo", choices=("ppo", "maskable_ppo"), default="maskable_ppo",
+    p.add_argument("--algo", choices=TRAIN_KEYS["algorithm"].choices, default=_D["algorithm"],
                    help="maskable_ppo (sb3-contrib; never samples a masked move; default) or ppo")
-    p.add_argument("--vehicles", type=int, default=3, help="vehicles per env copy (default 3)")
-    p.add_argument("--maps", nargs="+", default=["random"], metavar="NAME",
+    p.add_argument("--vehicles", type=int, default=_D["vehicles"], help=f"vehicles per env copy (default {_D['vehicles']})")
+    p.add_argument("--maps", nargs="+", default=list(_D["maps"]), metavar="NAME",
                    help="training maps: 'random' (a new random map every episode; default) and/or scenario "
                         "names (paper-2, random:7, ...), one drawn per episode")
     p.add_argument("--min-cell-m", type=float, default=None, metavar="M",
@@ -52,18 +54,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-maps", nargs="*", default=list(DEFAULT_EVAL_MAPS), metavar="NAME",
                    help=f"maps for the periodic evaluation, not trained on (default {' '.join(DEFAULT_EVAL_MAPS)}; "
                         "none: no evaluation)")
-    p.add_argument("--eval-every", type=int, default=20_000, metavar="STEPS", help="agent-steps between evaluations")
-    p.add_argument("--checkpoint-every", type=int, default=10_000, metavar="STEPS",
+    p.add_argument("--eval-every", type=int, default=_D["eval_every"], metavar="STEPS", help="agent-steps between evaluations")
+    p.add_argument("--checkpoint-every", type=int, default=_D["checkpoint_every"], metavar="STEPS",
                    help="agent-steps between checkpoints (model.zip is rewritten at each)")
     p.add_argument("--estimator", default=None, help="the env's estimator (default: the env's, exact_gp)")
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE", help="an env option (repeatable)")
-    p.add_argument("--timesteps", type=int, default=200_000,
+    p.add_argument("--timesteps", type=int, default=_D["timesteps"],
                    help="agent-steps of PPO (default 200000; 0 with --bc-policy: imitation only)")
     p.add_argument("--max-wall-s", type=float, default=None, metavar="S",
                    help="stop cleanly after S seconds of wall time (a final model is saved)")
-    p.add_argument("--envs", type=int, default=1,
+    p.add_argument("--envs", type=int, default=_D["envs"],
                    help="env copies; 1 runs in this process, more run one worker process each (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the model, the maps and the missions (default 0)")
+    p.add_argument("--seed", type=int, default=_D["seed"], help="seed of the model, the maps and the missions (default 0)")
     p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per sub-environment (default 512)")
     p.add_argument("--learning-rate", type=float, default=None, help="PPO learning rate (default 3e-4)")
     p.add_argument("--bc-policy", default=None, metavar="NAME",
@@ -71,12 +73,14 @@ def _parser() -> argparse.ArgumentParser:
                         "(baselines.rl.imitation); default none")
     p.add_argument("--bc-option", action="append", default=[], metavar="KEY=VALUE",
                    help="an option of --bc-policy (repeatable), e.g. sweep=false")
-    p.add_argument("--bc-episodes", type=int, default=40, help="missions of --bc-policy recorded (default 40)")
-    p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the behaviour-cloning fit (default 10)")
+    p.add_argument("--bc-episodes", type=int, default=_D["bc_episodes"],
+                   help=f"missions of --bc-policy recorded (default {_D['bc_episodes']})")
+    p.add_argument("--bc-epochs", type=int, default=_D["bc_epochs"],
+                   help=f"epochs of the behaviour-cloning fit (default {_D['bc_epochs']})")
     p.add_argument("--bc-vehicles", type=int, nargs="+", default=None, metavar="N",
                    help="team sizes of the imitation missions (clone and DAgger), taken in turn, e.g. 1 2 3 4 "
                         "(default: --vehicles; PPO and the held-out evaluation use --vehicles)")
-    p.add_argument("--dagger-iters", type=int, default=0, metavar="N",
+    p.add_argument("--dagger-iters", type=int, default=_D["dagger_iters"], metavar="N",
                    help="with --bc-policy: N DAgger rounds after the clone (its missions driven by the clone "
                         "with probability 1 - 0.5^k, labelled by the scripted policy; default 0)")
     p.add_argument("--dagger-episodes", type=int, default=None, metavar="N",
@@ -100,14 +104,6 @@ def main(argv=None) -> int:
             env = {**env, **parse_env_options([f"estimator={args.estimator}"])}
     except ValueError as e:
         p.error(f"--env: {e}")
-    if args.vehicles < 1 or args.vehicles > 16:
-        p.error("--vehicles must be between 1 and 16")
-    if args.timesteps < (0 if args.bc_policy else 1):
-        p.error("--timesteps must be >= 1 (or 0 with --bc-policy: imitation only)")
-    for name, v in (("--envs", args.envs), ("--eval-every", args.eval_every),
-                    ("--checkpoint-every", args.checkpoint_every)):
-        if v < 1:
-            p.error(f"{name} must be >= 1")
     from channel_env.maps import make_scenario
 
     for name in [*args.maps, *args.eval_maps]:
@@ -121,8 +117,6 @@ def main(argv=None) -> int:
 
         if args.bc_policy not in agents.POLICIES:
             p.error(f"--bc-policy {args.bc_policy!r} is not one of {sorted(agents.POLICIES)}")
-        if args.bc_episodes < 1 or args.bc_epochs < 1:
-            p.error("--bc-episodes and --bc-epochs must be >= 1")
         from baselines.execute import check_options
         from baselines.protocol import parse_value
 
@@ -139,19 +133,11 @@ def main(argv=None) -> int:
                                  "seed": args.seed, "env": env, "options": bc_options})
             if err:
                 p.error(f"--bc-option: not KEY=VALUE with KEY an option of {args.bc_policy} ({err})")
-        if args.dagger_iters < 0 or (args.dagger_episodes is not None and args.dagger_episodes < 1):
-            p.error("--dagger-iters must be >= 0 and --dagger-episodes >= 1")
-        if args.bc_vehicles and not all(1 <= n <= 16 for n in args.bc_vehicles):
-            p.error(f"--bc-vehicles must be team sizes between 1 and 16, got {args.bc_vehicles}")
     elif args.dagger_iters or args.bc_option or args.bc_vehicles:
         p.error("--dagger-iters, --bc-option and --bc-vehicles need --bc-policy (the scripted policy that labels "
                 "the missions)")
     if "random" in args.eval_maps:
         p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
-    try:
-        from baselines.rl.training import train
-    except ImportError as e:
-        p.error(str(e))
     cfg = {"algorithm": args.algo, "vehicles": args.vehicles, "maps": args.maps, "min_cell_m": args.min_cell_m,
            "eval_maps": args.eval_maps, "eval_seeds": [0], "eval_every": args.eval_every,
            "checkpoint_every": args.checkpoint_every, "env_options": env, "timesteps": args.timesteps,
@@ -164,6 +150,14 @@ def main(argv=None) -> int:
            "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs, "bc_vehicles": args.bc_vehicles,
            "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,
            "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
+    try:
+        cfg = check_train_config(cfg)          # the typed keys' checks (baselines.rl.train_config)
+    except ValueError as e:
+        p.error(str(e))
+    try:
+        from baselines.rl.training import train
+    except ImportError as e:
+        p.error(str(e))
     try:
         path = train(cfg)
     except ImportError as e:

@@ -316,7 +316,11 @@ def build_model(cfg: dict, venv):
 
 
 def train(cfg: dict) -> str:
-    """Run one training; returns the path of ``model.zip``. ``cfg``: see :func:`baselines.train.main`."""
+    """Run one training; returns the path of ``model.zip``. ``cfg``: the keys of
+    :data:`baselines.rl.train_config.TRAIN_SETTINGS` (defaults filled in, checked)."""
+    from baselines.rl.train_config import check_train_config
+
+    cfg = check_train_config(cfg, name=lambda k: f"training config {k!r}")
     require("torch", "stable_baselines3")
     import torch
 

@@ -80,8 +80,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicles", nargs="+", type=int, metavar="N", help="replace the vehicle counts")
     p.add_argument("--runs", type=int, metavar="R", help="runs per policy, scenario and vehicle count "
                    "(default: the protocol's: 1 lawnmower, 5 others for paper; 1 each for quick)")
+    from channel_env.config import ENV_KEYS
+
     p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
-                   help="an env option (repeatable), e.g. --env estimator=exact_gp --env comms_range_m=200")
+                   help="an env option (repeatable), e.g. --env estimator=exact_gp --env comms_range_m=200; "
+                        "'--env help' lists every key with its default and values. Keys: "
+                        + ", ".join(k for k in ENV_KEYS if k not in ("scenario", "n_vehicles")))
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/bench-YYYYmmdd-HHMMSS)")
     p.add_argument("--workers", type=int, default=provenance.cores(),
@@ -326,6 +330,11 @@ def main(argv=None) -> int:
         from baselines.report import write_report
 
         print(f"report: {write_report(args.out, compare=args.compare)}")
+        return 0
+    if "help" in args.env:
+        from channel_env.config import env_keys_help
+
+        print("env options (--env KEY=VALUE; channel_env.config):\n" + env_keys_help())
         return 0
     try:
         env = {**PROTOCOL_ENV[args.protocol], **parse_env_options(args.env)}

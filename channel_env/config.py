@@ -275,7 +275,8 @@ def env_keys_help() -> str:
     """One line per env key: ``key (default): values`` (``channel-bench --env`` lists them)."""
     from channel_env.onboard.settings import format_default
 
-    return "\n".join(f"  {st.name} ({format_default(st).strip('`')}): {st.describe()}" for st in ENV_SETTINGS)
+    return "\n".join(f"  {st.name} ({format_default(st).strip('`')}): {st.describe().replace('``', '')}"
+                     for st in ENV_SETTINGS)
 
 
 def docs_table() -> str:

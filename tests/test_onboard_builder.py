@@ -178,3 +178,53 @@ def test_a_waypoint_policy_drives_a_simulated_heron_in_the_closed_loop(tmp_path,
     for x in decides[:-1]:                                    # the last one may be cut by the find
         wx, wy = x["waypoint"]
         assert np.hypot(track[:, 0] - wx, track[:, 1] - wy).min() <= m.cfg["motion"]["lead_distance_m"] + 1.0
+
+
+def _marginal_mission(tmp_path, onboard=None):
+    """One vehicle on a 6 x 3 map of 20 m cells: a 23 ft channel down the middle column whose cell
+    (3, 1) is 19.8 ft, 0.2 ft short of the 20 ft threshold (issue 24, bug 10: cell (8, 13))."""
+    from channel_env.bathymetry import Bathymetry
+    from channel_env.loaders.arrays import save_npz
+
+    depth = np.full((6, 3), 12.0)
+    depth[:, 1] = 23.0
+    depth[3, 1] = 19.8
+    b = Bathymetry(depth, 20.0, origin_xy_m=(-30.0, 60.0), threshold_ft=20.0, name="marginal")
+    save_npz(b, tmp_path / "marginal.npz")
+    d = _mission_dict(onboard, survey={"prior": str(tmp_path / "marginal.npz")}, fleet={"names": ["abe"]},
+                      safety={"log_dir": str(tmp_path)}, motion={"lead_distance_m": 6.0})
+    del d["survey"]["polygon_latlon"], d["survey"]["cell_size_m"], d["survey"]["rotation_deg"], \
+        d["survey"]["threshold_ft"]
+    return b, parse_mission(d)
+
+
+@pytest.mark.parametrize("onboard, declared", [
+    ({}, True),                                                            # the paper's mean test
+    ({"channel_test": "confident", "estimator_options": {"calibrated": True}}, False),
+])
+def test_a_cell_just_below_the_threshold_is_a_false_channel_only_under_the_mean_test(tmp_path, onboard, declared):
+    """Bug 10's cause: 17 soundings of a 19.8 ft cell with 1 ft noise average 20.1 ft about one time in
+    five (here, exactly); the mean test then declares a channel through it, in the bridge as in the env.
+    The confident test with a calibrated variance, which the mission file now takes, does not."""
+    b, m = _marginal_mission(tmp_path, onboard)
+    bs = Backseat(m, "abe", client=_Client(), resume=False)
+    geo, rng = m.geometry, np.random.default_rng(3)
+    t, xs, ys, ds = [], [], [], []
+    for r in range(6):
+        x, y = geo.centers_xy[r * 3 + 1]
+        e = rng.standard_normal(17)
+        e = e - e.mean() + (0.3 if r == 3 else 0.0)          # that cell's 17 readings average 20.1 ft
+        t += list(1.0 + 0.5 * (17 * r + np.arange(17)))           # 0.5 s apart: the GP's intake
+        xs += list(x + rng.uniform(-8, 8, 17))
+        ys += list(y + rng.uniform(-8, 8, 17))
+        ds += list(b.depth_ft[r, 1] + e)
+    a = bs.onboard
+    assert a.add_soundings(np.array(t), np.array(xs), np.array(ys), np.array(ds), np.full(len(t), 100.0)) == len(t)
+    while a.next_event_time() <= 81.0:
+        te = a.next_event_time()
+        a.send_phase(te)
+        a.receive_phase(te)
+    assert a.version >= 1 and a.belief.mean[3, 1] > 20.0        # the belief mean is over the threshold
+    assert (a.channel is not None) == declared
+    if declared:
+        assert (3, 1) in a.channel and not b.is_valid_channel(a.channel, 20.0)

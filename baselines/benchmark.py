@@ -13,7 +13,7 @@ Examples
     The same runs on a Dask cluster (``pip install "channel-env[dist]"``).
 ``python -m baselines.benchmark --policies lawnmower maskable_ppo:baselines/models/maskable_ppo_channel.zip --out runs/rl``
     A trained model (``channel-train``; ``pip install "channel-env[rl]"``) beside the lawnmower, on
-    the paper's maps; each vehicle acts on its own observation (:mod:`baselines.rl.policy`).
+    the paper's maps; each vehicle acts on its own observation (:mod:`agents.learned`).
 ``python -m baselines.benchmark --sweep faults --runs 1 --out runs/faults``
     The fault figures (docs/faults.md): every method, 3 vehicles, success rate and mean mission time against
     message drop, comms range and the failure time of one vehicle (:mod:`baselines.sweep`).
@@ -133,26 +133,24 @@ def _check_policies(names) -> str | None:
 
 def _check_learned(spec) -> str | None:
     """A ``KIND:PATH`` learned policy: the file, its recorded config and the RL extra."""
-    from baselines.rl import RL_HINT
-    from baselines.rl.model_file import check_kind
+    from agents.learned import TORCH_HINT
+    from agents.learned_file import check_kind
 
     try:
         check_kind(spec)
     except ValueError as e:
         return str(e)
     try:
-        from baselines.rl.policy import learned_policy
-
-        learned_policy(spec)
-        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401  (inference needs torch, not SB3: agents.learned)
     except ImportError as e:
-        return f"policy {spec!r}: {RL_HINT} ({e})"
+        return f"policy {spec!r}: {TORCH_HINT} ({e})"
     return None
 
 
 def _learned_env(policies, explicit: dict, env: dict) -> dict:
     """``env`` with the recorded training config of every learned policy (or ConfigMismatch)."""
-    from baselines.rl.model_file import env_options_for, read_meta
+    from agents.learned_file import read_meta
+    from baselines.rl.model_file import env_options_for
 
     metas = {p: read_meta(p.partition(":")[2]) for p in policies if ":" in p}
     if not metas:

@@ -87,8 +87,8 @@ def _policy_of(task: dict) -> tuple:
     """``(policy, options)`` for :func:`agents.run_episode`: a learned ``KIND:PATH`` becomes
     ``LearnedPolicy`` with its spec's options, the task's merged over them (the spec's own keys refused)."""
     policy, options = task["policy"], dict(task.get("options") or {})
-    if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
-        from baselines.rl.policy import learned_policy
+    if ":" in policy:  # a learned policy KIND:PATH (agents.learned; needs torch)
+        from agents.learned import learned_policy
 
         policy, base = learned_policy(policy)
         fixed = sorted(set(options) & set(base))

@@ -38,8 +38,8 @@ def main(argv=None) -> None:
 
     import numpy as np
 
-    from baselines.rl.model_file import read_meta
-    from baselines.rl.policy import load_model
+    from agents.learned import load_model
+    from agents.learned_file import read_meta
     from baselines.rl.training import evaluate
 
     for path in args.models:

@@ -3,10 +3,13 @@
 :func:`load_policy` takes the mission's ``policy.name``: a name from ``agents.POLICIES``
 (``pbacs``, ``ucb``, ``mvi``, ``lawnmower``, ``random``) is built with ``policy.options`` exactly as
 the env's team builds it; ``KIND:PATH`` (a learned model, e.g. ``maskable_ppo:runs/model.zip``) is
-handed to ``baselines.rl.load_vehicle_policy(kind, path, ctx, **options)`` (the RL extra), which
-returns a VehiclePolicy whose ``act(obs, t)`` reads ``obs["observation"]`` (built with the mission's
-``onboard.window`` / ``summary_cells``, which must match the model's training config) and
-``obs["action_mask"]``. A missing model file or a missing RL extra is a clear error.
+handed to :func:`agents.learned.load_vehicle_policy` (``kind, path, ctx, **options``), which returns a
+:class:`~agents.learned.LearnedPolicy` whose ``act(obs, t)`` reads ``obs["observation"]`` (built with
+the mission's ``onboard.window`` / ``summary_cells``, which must match the model's training config)
+and ``obs["action_mask"]``. The vehicle needs torch, not Stable-Baselines3 nor ``baselines``: the model
+file's weights are read with ``torch.load(..., weights_only=True)`` and the network rebuilt from its
+JSON record, so loading a model runs no code from it (:mod:`agents.learned_file`). A missing model
+file, a file that is not a ``channel-train`` model of that kind, or a missing torch is a clear error.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ def split_spec(spec: str) -> tuple[str, str | None]:
 
 def check_spec(spec: str) -> None:
     """Validate without building (``channel-bridge --check``): a known scripted name, or a learned
-    spec whose model file exists and whose loader is importable."""
+    spec whose model file exists, is a ``channel-train`` model of that kind, and torch is importable."""
     kind, path = split_spec(spec)
     if path is None:
         from agents import POLICIES
@@ -42,19 +45,23 @@ def check_spec(spec: str) -> None:
 
     if not os.path.isfile(path):
         raise PolicyError(f"policy {spec!r}: no model file at {path!r}")
+    from agents.learned_file import check_kind
+
+    try:
+        check_kind(spec)
+    except ValueError as e:
+        raise PolicyError(str(e)) from None
     _learned_loader(spec)
 
 
 def _learned_loader(spec: str):
+    from agents.learned import TORCH_HINT, load_vehicle_policy
+
     try:
-        rl = importlib.import_module("baselines.rl")
-    except ImportError:
-        rl = None
-    fn = getattr(rl, "load_vehicle_policy", None)
-    if fn is None:
-        raise PolicyError(f"policy {spec!r}: learned policies need baselines.rl and the RL extra: "
-                          'pip install "channel-env[rl]"')
-    return fn
+        importlib.import_module("torch")
+    except ImportError as e:
+        raise PolicyError(f"policy {spec!r}: {TORCH_HINT} ({e})") from None
+    return load_vehicle_policy
 
 
 def load_policy(spec: str, ctx, options: dict | None = None):
@@ -62,7 +69,10 @@ def load_policy(spec: str, ctx, options: dict | None = None):
     options = dict(options or {})
     kind, path = split_spec(spec)
     if path is not None:
-        return _learned_loader(spec)(kind, path, ctx, **options)
+        try:
+            return _learned_loader(spec)(kind, path, ctx, **options)
+        except ValueError as e:  # not a model of that kind, a bad option value
+            raise PolicyError(f"policy {spec!r}: {e}") from None
     from agents import POLICIES
 
     if kind not in POLICIES:

@@ -107,7 +107,8 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from channel_env.config import MUTABLE_KEYS, make_config
 from channel_env.kinematics import vehicle_move_models
-from channel_env.observation import ObservationBuilder, observation_space
+from channel_env.observation import ObservationBuilder
+from channel_env.observation_space import observation_space
 from channel_env.sim.faults import FAULT_KEYS
 from channel_env.sim.mission import Mission, check_map
 

@@ -24,19 +24,23 @@ same onboard state, e.g. a hardware bridge, can build the same vector). Layout o
 
 ``obs["action_mask"]`` is an int8 array of the three actions (ahead-left, ahead, ahead-right).
 :func:`split_observation` cuts a vector back into its named parts.
+
+This module imports numpy only (no Gymnasium), so a vehicle's backseat computer builds the same vector
+(``bridge.backseat``); the Gymnasium ``Box`` of the vector, from :data:`CHANNEL_LIMITS`, is in the
+PettingZoo layer: :func:`channel_env.observation_space.observation_space`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from gymnasium import spaces
 
 N_CHANNELS = 7
 N_VECTOR = 13
-_LIMITS = [(-5.0, 5.0), (-3.0, 3.0), (0.0, 3.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0)]
+#: The ``(low, high)`` range of each channel (the table above).
+CHANNEL_LIMITS = [(-5.0, 5.0), (-3.0, 3.0), (0.0, 3.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0), (0.0, 1.0)]
 _UPDATE_SCALE_S = 400.0
 #: log1p(count) / 5, clipped: a table, since counts are integers (the channel saturates at e^15 readings).
-_COUNT_LUT = np.clip(np.log1p(np.arange(1 << 16)) / 5.0, *_LIMITS[2]).astype(np.float32)
+_COUNT_LUT = np.clip(np.log1p(np.arange(1 << 16)) / 5.0, *CHANNEL_LIMITS[2]).astype(np.float32)
 
 
 def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
@@ -49,16 +53,6 @@ def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
             w[k, j] = max(0.0, min(b, j + 1) - max(a, j))
         w[k] /= w[k].sum()
     return w
-
-
-def observation_space(window: int = 11, summary_cells: int = 16) -> spaces.Box:
-    """The ``Box`` of ``obs["observation"]`` for a ``window`` and ``summary_cells`` (config keys)."""
-    w2, s2 = window * window, summary_cells * summary_cells
-    low = np.concatenate([np.repeat([lo for lo, _ in _LIMITS], w2),
-                          np.repeat([lo for lo, _ in _LIMITS], s2), np.zeros(N_VECTOR)])
-    high = np.concatenate([np.repeat([hi for _, hi in _LIMITS], w2),
-                           np.repeat([hi for _, hi in _LIMITS], s2), np.ones(N_VECTOR)])
-    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 def split_observation(obs: np.ndarray, config=None, *, window: int | None = None,
@@ -128,8 +122,8 @@ class ObservationBuilder:
         inner = c["padded"][:, p:p + self.rows, p:p + self.cols]
         if c["version"] != view.version:
             thr = self.geometry.threshold_ft
-            m = np.clip((view.mean - thr) / 10.0, *_LIMITS[0])
-            v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *_LIMITS[1])
+            m = np.clip((view.mean - thr) / 10.0, *CHANNEL_LIMITS[0])
+            v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *CHANNEL_LIMITS[1])
             inner[0] = np.where(nav, m, 0.0)
             inner[1] = np.where(nav, v, 0.0)
             summary[:2] = self._pool(inner[:2])

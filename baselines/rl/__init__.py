@@ -5,27 +5,18 @@
 | :mod:`~baselines.rl.env_copy` | one env copy as per-vehicle sub-environments (numpy only; runs in workers) |
 | :mod:`~baselines.rl.vec_env` | ``ParallelVecEnv``: the SB3 ``VecEnv`` for parameter sharing, with action masks |
 | :mod:`~baselines.rl.map_pool` | ``MapPool``: an env that draws each episode's map from a fixed list |
-| :mod:`~baselines.rl.features` | ``ChannelFeatures``: the CNN feature extractor over the observation |
-| :mod:`~baselines.rl.model_file` | the model file: the SB3 zip plus the env config it was trained with |
-| :mod:`~baselines.rl.policy` | ``LearnedPolicy``: a saved model as an ``agents`` VehiclePolicy (benchmark) |
+| :mod:`~baselines.rl.features` | ``ChannelFeatures``: the CNN feature extractor over the observation (SB3) |
+| :mod:`~baselines.rl.model_file` | writing the model file: the SB3 zip plus the env config it was trained with |
 | :mod:`~baselines.rl.training` | the training run behind ``channel-train`` (callbacks, evaluation, curve) |
 
 Nothing here is imported by ``import baselines``; each module imports torch / Stable-Baselines3
-itself, and :func:`require` turns a missing extra into an install hint.
+itself, and :func:`require` turns a missing extra into an install hint. Running a saved model (the
+benchmark's ``ppo:PATH``, the bridge) is inference, in :mod:`agents.learned`: torch only, no SB3.
 """
 
 from __future__ import annotations
 
 RL_HINT = 'the RL extra is not installed: pip install "channel-env[rl]"'
-
-
-def load_vehicle_policy(kind: str, path, ctx, **options):
-    """A saved model (``kind`` ``ppo`` or ``maskable_ppo``) as one vehicle's
-    :class:`~baselines.rl.policy.LearnedPolicy` for the context ``ctx``: the entry point the hardware
-    bridge uses for a ``KIND:PATH`` policy."""
-    from baselines.rl.policy import LearnedPolicy
-
-    return LearnedPolicy(ctx, model_path=path, kind=kind, **options)
 
 
 def require(*modules: str) -> None:

@@ -30,7 +30,7 @@ def collect(policy: str, maps, *, min_cell_m, vehicles, env_options: dict, episo
     ``vehicles``: the team size, or a list of them taken in turn, mission by mission (the observation
     has the same shape for every team size, so one policy can learn from all of them).
 
-    With ``learner`` (an SB3 model) the missions are DAgger's: at each decision the vehicle makes the
+    With ``learner`` (an SB3 model or an :class:`agents.learned_net.PolicyNetwork`) the missions are DAgger's: at each decision the vehicle makes the
     scripted policy's move with probability ``beta`` and the learner's most probable legal move
     otherwise, and the scripted move is recorded either way (the scripted policy runs in the shadow
     of every vehicle and plans from the pose the vehicle is really in)."""
@@ -41,7 +41,9 @@ def collect(policy: str, maps, *, min_cell_m, vehicles, env_options: dict, episo
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta must be in [0, 1], got {beta!r}")
     if learner is not None:
-        from baselines.rl.policy import masked_action
+        from agents.learned import as_network, masked_action
+
+        learner = as_network(learner)   # the actor, once per call (the learner does not change here)
     sizes = [int(vehicles)] if np.ndim(vehicles) == 0 else [int(n) for n in vehicles]
     if not sizes or min(sizes) < 1:
         raise ValueError(f"vehicles must be a team size >= 1 or a non-empty list of them, got {vehicles!r}")
@@ -68,7 +70,7 @@ def collect(policy: str, maps, *, min_cell_m, vehicles, env_options: dict, episo
                         act_l.append(actions[a])
                         step_of.append(len(rewards))
                         if learner is not None and mix.random() >= beta:
-                            actions[a] = masked_action(learner.policy, obs[a])
+                            actions[a] = masked_action(learner, obs[a])
                 obs, rew, terms, truncs, infos = env.step(actions)
                 rewards.append(next(iter(rew.values())))
             g = np.zeros(len(rewards) + 1)

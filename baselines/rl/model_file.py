@@ -1,6 +1,8 @@
 """The model file of ``channel-train``: the Stable-Baselines3 zip plus ``channel_env.json`` inside it.
 
-``channel_env.json`` records what the model was trained with and is read without torch:
+``channel_env.json`` records what the model was trained with and is read without torch
+(:func:`agents.learned_file.read_meta`; inference reads the file there, without SB3 and without
+unpickling anything):
 
 | key | meaning |
 |---|---|
@@ -8,6 +10,7 @@
 | ``algorithm`` | ``"ppo"`` or ``"maskable_ppo"`` |
 | ``env_config`` | the env config of training (:func:`channel_env.config.make_config`), less :data:`PER_RUN_KEYS` |
 | ``observation_size`` | length of ``obs["observation"]`` |
+| ``network`` | the actor's network (:mod:`agents.learned_net`), rebuilt from it for inference |
 | ``train`` | the training run: command, seed, vehicles, maps, timesteps done, versions |
 
 :func:`env_options_for` gives the env options a benchmark must run a model with: the recorded
@@ -22,31 +25,14 @@ import json
 import os
 import zipfile
 
-META_NAME = "channel_env.json"
-FORMAT = 1
-KINDS = ("ppo", "maskable_ppo")
+from agents.learned_file import FORMAT, META_NAME
+
 #: Config keys set per run (map, team size) or only for rendering / error handling: not compared.
 PER_RUN_KEYS = ("scenario", "n_vehicles", "render_vehicle", "illegal_action")
 
 
 class ConfigMismatch(ValueError):
     """A model would run under an env config other than the one it was trained with."""
-
-
-#: Config keys renamed since a model could have been saved: old name -> new name (applied on read).
-RENAMED_KEYS = {"summary": "summary_cells"}
-#: Config keys added since a model could have been saved, with the value a model saved before them was
-#: trained under (filled in on read when missing): the fault keys at their defaults, which
-#: are the behaviour before they existed (no faults); ``outlier_gate_k`` at its default 5.0: the gate
-#: it enables changed no result on outlier-free missions (docs/faults.md), so an older model runs
-#: under the default config as before; ``channel_test`` / ``channel_confidence`` at their defaults, the
-#: paper's mean-only test, the only one before they existed; ``channel_sounded`` at its default True: on
-#: cells of 20 m and more (the shipped model's ``--min-cell-m 20``) an unsounded cell's GP mean stays far
-#: below any threshold, so the rule changed no result there (the 16 quick-protocol missions are identical).
-ADDED_KEYS = {"sonar_outlier_ft": None, "sonar_bias_ft": {}, "nav_jitter_std_m": 0.0, "outlier_gate_k": 5.0,
-              "comms_range_schedule": None, "link_blackouts": [], "vehicle_failures": {},
-              "failure_rate_per_h": 0.0, "channel_test": "mean", "channel_confidence": 0.95,
-              "channel_sounded": True}
 
 
 def recorded_config(config) -> dict:
@@ -67,51 +53,6 @@ def write_meta(path, meta: dict) -> None:
             z.writestr(info, data)
         z.writestr(META_NAME, json.dumps({"format": FORMAT, **meta}, indent=2, default=str))
     os.replace(tmp, path)
-
-
-def read_meta(path) -> dict:
-    """The ``channel_env.json`` of a model file; ``ValueError`` naming the problem otherwise."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ValueError(f"model file {path!r} does not exist")
-    try:
-        with zipfile.ZipFile(path) as z:
-            if META_NAME not in z.namelist():
-                raise ValueError(f"{path!r} has no {META_NAME}: not a channel-train model (train one with "
-                                 "channel-train, or add the env config with baselines.rl.model_file.write_meta)")
-            meta = json.loads(z.read(META_NAME))
-    except zipfile.BadZipFile:
-        raise ValueError(f"{path!r} is not a model zip file") from None
-    if meta.get("format") != FORMAT:
-        raise ValueError(f"{path!r}: {META_NAME} format {meta.get('format')!r}, this version reads {FORMAT}")
-    cfg = meta.get("env_config", {})
-    for old, new in RENAMED_KEYS.items():
-        if old in cfg and new not in cfg:
-            cfg[new] = cfg.pop(old)
-    if cfg:
-        for k, v in ADDED_KEYS.items():
-            cfg.setdefault(k, v)
-    return meta
-
-
-def parse_spec(spec: str) -> tuple[str, str]:
-    """``"ppo:PATH"`` -> ``("ppo", PATH)``; ``ValueError`` for another kind or no path."""
-    kind, sep, path = str(spec).partition(":")
-    if not sep or not path:
-        raise ValueError(f"learned policy {spec!r} must be KIND:PATH with KIND one of {list(KINDS)}")
-    if kind not in KINDS:
-        raise ValueError(f"learned policy {spec!r}: unknown kind {kind!r}; choose one of {list(KINDS)}")
-    return kind, path
-
-
-def check_kind(spec: str) -> dict:
-    """Parse ``spec``, read its model's metadata and check the kind matches the algorithm trained."""
-    kind, path = parse_spec(spec)
-    meta = read_meta(path)
-    if meta.get("algorithm") != kind:
-        raise ValueError(f"{spec!r}: the model was trained with {meta.get('algorithm')!r}; "
-                         f"use {meta.get('algorithm')}:{path}")
-    return meta
 
 
 def mismatches(trained: dict, config: dict) -> list[str]:

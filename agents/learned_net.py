@@ -87,8 +87,9 @@ class ChannelEncoder(nn.Module):
 
     def __init__(self, *, window: int, summary: int, features_dim: int, channels: int, n_mask: int):
         super().__init__()
-        add_channel_layers(self, window=window, summary=summary, features_dim=features_dim, channels=channels,
-                           n_mask=n_mask)
+        with torch.random.fork_rng(devices=[]):   # weights are loaded next: leave the global RNG alone
+            add_channel_layers(self, window=window, summary=summary, features_dim=features_dim,
+                               channels=channels, n_mask=n_mask)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return encode(self, x, mask)
@@ -112,11 +113,12 @@ class PolicyNetwork(nn.Module):
                                                     features_dim=spec["features_dim"], channels=spec["channels"],
                                                     n_mask=spec["n_mask"])
         layers, last = [], int(spec["features_dim"])
-        for n in spec["pi"]:
-            layers += [nn.Linear(last, int(n)), ACTIVATIONS[spec["activation"]]()]
-            last = int(n)
-        self.policy_net = nn.Sequential(*layers)
-        self.action_net = nn.Linear(last, int(spec["n_actions"]))
+        with torch.random.fork_rng(devices=[]):   # (as in ChannelEncoder)
+            for n in spec["pi"]:
+                layers += [nn.Linear(last, int(n)), ACTIVATIONS[spec["activation"]]()]
+                last = int(n)
+            self.policy_net = nn.Sequential(*layers)
+            self.action_net = nn.Linear(last, int(spec["n_actions"]))
         self.observation_size = observation_size(spec["window"], spec["summary"])
         self._passes = DISTRIBUTIONS[spec["distribution"]]
         self.eval()

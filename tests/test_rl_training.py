@@ -18,7 +18,8 @@ pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
 pytest.importorskip("stable_baselines3", reason="the rl extra (stable-baselines3) is not installed")
 
 import channel_env  # noqa: E402
-from baselines.rl.model_file import ConfigMismatch, env_options_for, read_meta  # noqa: E402
+from agents.learned_file import read_meta  # noqa: E402
+from baselines.rl.model_file import ConfigMismatch, env_options_for  # noqa: E402
 from tests.conftest import straight_map  # noqa: E402
 
 CHEAP = {"estimator": "cell_kalman", "max_time_s": 300.0}
@@ -73,12 +74,12 @@ def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
 def test_each_imitation_stage_is_saved_with_its_config_and_acts(trained):
     # Breaks if a stage file is missing, lacks its env config, cannot act in a mission, or holds the same
     # weights as another stage or as the final model (a snapshot taken at the wrong time or not at all).
-    from baselines.rl.policy import load_model
+    from agents.learned import load_model
     from baselines.rl.training import evaluate
 
     out = os.path.dirname(trained)
     assert sorted(os.listdir(os.path.join(out, "stages"))) == ["clone.zip", "dagger_1.zip"]
-    weights = {"final": load_model("maskable_ppo", trained).policy.state_dict()}
+    weights = {"final": load_model("maskable_ppo", trained).state_dict()}
     for stage in ("clone", "dagger_1"):
         path = os.path.join(out, "stages", f"{stage}.zip")
         meta = read_meta(path)
@@ -86,7 +87,7 @@ def test_each_imitation_stage_is_saved_with_its_config_and_acts(trained):
         model = load_model("maskable_ppo", path)
         (row,) = evaluate(model, ["test-straight"], 2, dict(CHEAP))
         assert row["found"] and row["valid"]
-        weights[stage] = model.policy.state_dict()
+        weights[stage] = model.state_dict()
     key = "action_net.weight"
     for a, b in (("clone", "dagger_1"), ("dagger_1", "final"), ("clone", "final")):
         assert not np.allclose(weights[a][key].numpy(), weights[b][key].numpy()), (a, b)
@@ -120,7 +121,7 @@ def test_bc_missions_take_the_team_sizes_in_turn():
 
 def test_dagger_missions_are_driven_by_the_learner_and_labelled_by_the_scripted_policy(trained):
     from baselines.rl.imitation import collect
-    from baselines.rl.policy import load_model
+    from agents.learned import load_model
 
     model = load_model("maskable_ppo", trained)
     kw = dict(min_cell_m=None, vehicles=2, env_options=dict(CHEAP), episodes=1, seed=3, gamma=0.9)
@@ -146,11 +147,11 @@ def test_imitation_only_run_saves_the_clone_as_the_model(tmp_path):
     assert meta["train"]["timesteps_done"] == 0 and meta["train"]["bc"]["policy"] == "pursuit"
     assert meta["train"]["bc"]["options"] == {"sweep": False} and meta["train"]["bc"]["vehicles"] == [2]
     assert not os.path.exists(os.path.join(tmp_path, "maskable_ppo", "checkpoints"))
-    from baselines.rl.policy import load_model, masked_action
+    from agents.learned import load_model, masked_action
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
     obs, _ = env.reset(seed=0)
-    a = masked_action(load_model("maskable_ppo", path).policy, obs["usv_0"])
+    a = masked_action(load_model("maskable_ppo", path), obs["usv_0"])
     assert obs["usv_0"]["action_mask"][a] == 1
 
 
@@ -233,7 +234,7 @@ def test_saved_model_acts_in_the_benchmark_each_vehicle_on_its_own_observation(t
 
 def test_learned_policy_never_picks_a_masked_move(trained):
     from agents.runner import run_episode
-    from baselines.rl.policy import LearnedPolicy
+    from agents.learned import LearnedPolicy
 
     # run_episode sets illegal_action="raise": a masked move would raise.
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
@@ -269,7 +270,7 @@ def test_benchmark_uses_the_models_config_and_refuses_a_mismatch(trained, tmp_pa
 
 def test_observation_size_mismatch_is_a_clear_error(trained):
     from agents.runner import run_episode
-    from baselines.rl.policy import LearnedPolicy
+    from agents.learned import LearnedPolicy
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, window=7, **CHEAP)
     with pytest.raises(ValueError, match="trained on"):
@@ -298,7 +299,7 @@ def test_shipped_model_is_small_records_the_default_config_and_acts():
     # benchmark's scripted rows use them), refused under another config, and it runs a short mission.
     from agents.runner import run_episode
     from baselines.rl.model_file import mismatches
-    from baselines.rl.policy import LearnedPolicy
+    from agents.learned import LearnedPolicy
     from channel_env.config import default_config
 
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "baselines", "models",
@@ -315,9 +316,9 @@ def test_shipped_model_is_small_records_the_default_config_and_acts():
 
 
 def test_sampled_moves_follow_the_softmax_of_the_legal_logits(trained):
-    from baselines.rl.policy import load_model, masked_logits, sampled_action
+    from agents.learned import load_model, masked_logits, sampled_action
 
-    policy = load_model("maskable_ppo", trained).policy
+    policy = load_model("maskable_ppo", trained)
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
     obs, _ = env.reset(seed=0)
     o = {**obs["usv_0"], "action_mask": np.array([1, 1, 0], dtype=np.int8)}
@@ -339,7 +340,7 @@ def test_sampled_moves_follow_the_softmax_of_the_legal_logits(trained):
 
 def test_sampling_learned_policy_is_the_same_episode_for_the_same_seed(trained):
     from agents.runner import run_episode
-    from baselines.rl.policy import LearnedPolicy
+    from agents.learned import LearnedPolicy
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
     runs = [run_episode(env, LearnedPolicy, seed=3, model_path=trained, kind="maskable_ppo", temperature=1.0)

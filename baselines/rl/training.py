@@ -44,6 +44,7 @@ import numpy as np
 
 from baselines import provenance
 from baselines.rl import require
+from baselines.rl.progress import TrainProgress, rollout_note, rollout_steps, summary
 
 #: The packages a model file names.
 _RL_PACKAGES = ("channel-env", "numpy", "gymnasium", "pettingzoo", "torch", "stable_baselines3", "sb3_contrib")
@@ -72,12 +73,14 @@ def _limit_blas_threads() -> None:
 
 
 def evaluate(model, maps, n_vehicles: int, env_options: dict, seeds=(0,), temperature: float = 0.0) -> list[dict]:
-    """One episode per map and seed with ``model`` acting for every vehicle (deterministic; with
-    ``temperature`` > 0 sampled, see :class:`baselines.rl.policy.LearnedPolicy`)."""
+    """One episode per map and seed with ``model`` (an SB3 model or an :class:`agents.learned_net.PolicyNetwork`)
+    acting for every vehicle (deterministic; with ``temperature`` > 0 sampled, see
+    :class:`agents.learned.LearnedPolicy`)."""
     import channel_env
+    from agents.learned import LearnedPolicy, as_network
     from agents.runner import run_episode
-    from baselines.rl.policy import LearnedPolicy
 
+    model = as_network(model)   # the actor, copied once for every mission below
     rows = []
     for name in maps:
         env = channel_env.parallel_env(scenario=name, n_vehicles=n_vehicles, **env_options)
@@ -134,6 +137,24 @@ def _plot_stages(ax, rows, bc_json=None) -> None:
     ax.set(xlabel="stage", ylabel="mission time (s)", title="held-out maps: imitation stages")
 
 
+def _plot_training_episodes(ax, rows, steps: int) -> str | None:
+    """The training episodes' mission times; with none, a note saying why the panel is empty (returned)."""
+    ax.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
+    if not rows:
+        note = (f"no training episode ended in the {steps:,} agent-steps of PPO\n(a mission lasted longer than "
+                "the run)" if steps else "no training episodes\n(no PPO: timesteps 0)")
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center", fontsize=8)
+        return note
+    x = np.array([float(r["timesteps"]) for r in rows])
+    y = np.array([float(r["mission_time_s"]) for r in rows])
+    ax.plot(x, y, ".", alpha=0.3, label="episode")
+    k = max(1, min(20, len(y) // 5))
+    if len(y) >= k:
+        ax.plot(x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), "-", label=f"mean of {k}")
+    ax.legend()
+    return None
+
+
 def plot_learning_curve(out, path=None, title: str = "") -> str:
     """``learning_curve.png`` from ``eval.csv`` and ``train_episodes.csv`` of the run folder ``out``."""
     import matplotlib
@@ -159,18 +180,11 @@ def plot_learning_curve(out, path=None, title: str = "") -> str:
     if not axes:
         return _save_figure(fig, path, title)
     a1, a2 = axes
+    rows = []
     if os.path.exists(tp):
         with open(tp) as f:
             rows = list(csv.DictReader(f))
-        if rows:
-            x = np.array([float(r["timesteps"]) for r in rows])
-            y = np.array([float(r["mission_time_s"]) for r in rows])
-            a1.plot(x, y, ".", alpha=0.3, label="episode")
-            k = max(1, min(20, len(y) // 5))
-            if len(y) >= k:
-                a1.plot(x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), "-", label=f"mean of {k}")
-            a1.legend()
-    a1.set(xlabel="agent-steps", ylabel="mission time (s)", title="training episodes")
+    _plot_training_episodes(a1, rows, max((int(r["timesteps"]) for r in erows), default=0))
     if erows:
         steps = sorted({int(r["timesteps"]) for r in erows})
         mean = [np.mean([float(r["mission_time_s"]) for r in erows if int(r["timesteps"]) == s]) for s in steps]
@@ -201,22 +215,16 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
     from baselines.rl.model_file import write_meta
 
     class Run(BaseCallback):
-        """Checkpoints, evaluation, episode log, progress bar and the wall-clock budget."""
+        """Checkpoints, evaluation, episode log, progress display and the wall-clock budget."""
 
         def _on_training_start(self):
             self.next_ckpt = cfg["checkpoint_every"]
             self.next_eval = cfg["eval_every"]
-            self.bar = None
-            if cfg["progress"]:
-                try:
-                    from tqdm import tqdm
-
-                    self.bar = tqdm(total=cfg["timesteps"], unit="step", smoothing=0.05)
-                except ImportError:
-                    self.bar = None
-            self.last_print = 0
+            total = rollout_steps(cfg["timesteps"], self.model.n_steps, self.model.n_envs)
+            self.progress = TrainProgress(total) if cfg["progress"] else None
+            self.episodes = self.found = 0
             self.returns = np.zeros(self.training_env.num_envs)
-            self.last_eval = None
+            self.last_eval, self.eval_rows = None, []
             self.evaluate()
 
         def save(self):
@@ -236,7 +244,7 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
             self.last_eval = self.num_timesteps
             if not cfg["eval_maps"]:
                 return
-            rows = _evaluate_to_csv(self.model, cfg, out, t_start, self.num_timesteps, "ppo")
+            rows = self.eval_rows = _evaluate_to_csv(self.model, cfg, out, t_start, self.num_timesteps, "ppo")
             times = [r["mission_time_s"] for r in rows]
             self.logger.record("eval/mission_time_s", float(np.mean(times)))
             self.logger.record("eval/timeouts", int(sum(r["timed_out"] for r in rows)))
@@ -253,14 +261,15 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
                            "mission_time_s": info.get("mission_time_s"), "team_return": float(self.returns[a]),
                            "timed_out": bool(info.get("TimeLimit.truncated")), "valid": bool(info.get("valid"))}
                     _append_csv(os.path.join(out, "train_episodes.csv"), row)
+                    self.episodes += 1
+                    self.found += row["valid"]
+                    if self.progress is not None:
+                        self.progress.episode(row["valid"])
                     self.logger.record_mean("mission/time_s", float(row["mission_time_s"]))
                     self.logger.record_mean("mission/valid", float(row["valid"]))
             self.returns[dones] = 0.0
-            if self.bar is not None:
-                self.bar.update(self.num_timesteps - self.bar.n)
-            elif self.num_timesteps - self.last_print >= 10_000:
-                print(f"{self.num_timesteps} agent-steps, {time.time() - t_start:.0f} s", flush=True)
-                self.last_print = self.num_timesteps
+            if self.progress is not None:
+                self.progress.update(self.num_timesteps)
             if self.num_timesteps >= self.next_ckpt:
                 self.save()
                 self.next_ckpt += cfg["checkpoint_every"]
@@ -274,8 +283,8 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
             return True
 
         def _on_training_end(self):
-            if self.bar is not None:
-                self.bar.close()
+            if self.progress is not None:
+                self.progress.close()
 
     return Run()
 
@@ -315,11 +324,101 @@ def build_model(cfg: dict, venv):
                 tensorboard_log=tb, verbose=0, **hp)
 
 
+def _collect(model, cfg: dict, episodes: int, seed: int, **dagger):
+    """Imitation missions of the run's scripted policy (:func:`baselines.rl.imitation.collect`)."""
+    from baselines.rl.imitation import collect
+
+    return collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"],
+                   vehicles=cfg.get("bc_vehicles") or [cfg["vehicles"]], env_options=cfg["env_options"],
+                   episodes=episodes, seed=seed, gamma=model.gamma, options=cfg.get("bc_options"), **dagger)
+
+
+def _after_stage(model, cfg: dict, out: str, meta: dict, t_start: float, stage: str) -> list[dict]:
+    """Save an imitation stage (``stages/STAGE.zip``) and evaluate it on the held-out maps."""
+    _save_stage(model, out, meta, stage.replace(" ", "_"), t_start)
+    return _evaluate_to_csv(model, cfg, out, t_start, 0, stage) if cfg["eval_maps"] else []
+
+
+def _clone(model, cfg: dict, out: str, meta: dict, t_start: float):
+    """The behaviour-cloning stage: ``(data, history, eval rows)``."""
+    from baselines.rl.imitation import pretrain
+
+    t0 = time.time()
+    data = _collect(model, cfg, cfg["bc_episodes"], cfg["seed"])
+    print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
+          f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
+    history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
+    return data, history, _after_stage(model, cfg, out, meta, t_start, "clone")
+
+
+def _dagger_round(model, cfg: dict, out: str, meta: dict, t_start: float, k: int, data: dict):
+    """DAgger round ``k`` (0-based; Ross et al. 2011): missions where the clone drives with probability
+    1 - beta, beta = 0.5^(k+1), labelled by the scripted policy; refit on everything so far.
+    Returns ``(data, round record, history, eval rows)``."""
+    from baselines.rl.imitation import merge, pretrain
+
+    t1, beta = time.time(), 0.5 ** (k + 1)
+    new = _collect(model, cfg, cfg["dagger_episodes"], cfg["seed"] + 1000 * (k + 1), learner=model, beta=beta)
+    data = merge(data, new)
+    print(f"dagger {k + 1}/{cfg['dagger_iters']}: beta {beta:g}, {len(new['action'])} decisions from "
+          f"{new['episodes']} missions (mean {new['mean_mission_time_s']:.0f} s); refit on "
+          f"{len(data['action'])}", flush=True)
+    h = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"] + k + 1)
+    record = {"beta": beta, "episodes": new["episodes"], "decisions": int(len(new["action"])),
+              "mean_mission_time_s": new["mean_mission_time_s"], "final": h[-1], "wall_s": time.time() - t1}
+    return data, record, h, _after_stage(model, cfg, out, meta, t_start, f"dagger {k + 1}")
+
+
+def _warm_start(model, cfg: dict, out: str, meta: dict, t_start: float) -> list[dict]:
+    """The imitation stages (clone, then ``dagger_iters`` DAgger rounds), recorded in ``meta`` and
+    ``bc.json``; the warm-started model saved as ``model.zip``. Returns the last stage's eval rows."""
+    from baselines.rl.model_file import write_meta
+
+    t0 = time.time()
+    data, history, rows = _clone(model, cfg, out, meta, t_start)
+    rounds = []
+    for k in range(cfg.get("dagger_iters", 0)):
+        data, record, h, rows = _dagger_round(model, cfg, out, meta, t_start, k, data)
+        rounds.append(record)
+        history += h
+    meta["train"]["bc"] = {"policy": cfg["bc_policy"], "options": cfg.get("bc_options") or {},
+                           "vehicles": cfg.get("bc_vehicles") or [cfg["vehicles"]],
+                           "episodes": data["episodes"],
+                           "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
+                           "demo_mean_mission_time_s": data["mean_mission_time_s"],
+                           "dagger": rounds, "final": history[-1] if history else None,
+                           "wall_s": time.time() - t0}
+    with open(os.path.join(out, "bc.json"), "w") as f:
+        json.dump(meta["train"]["bc"] | {"history": history}, f, indent=2)
+    # the warm-started model is usable on its own: save it before PPO (a run cut off later keeps it)
+    model.save(os.path.join(out, "model.zip"))
+    write_meta(os.path.join(out, "model.zip"), {**meta, "train": {**meta["train"], "timesteps_done": 0,
+                                                                 "wall_s": time.time() - t_start}})
+    return rows
+
+
+def _run_ppo(model, cfg: dict, out: str, meta: dict, t_start: float):
+    """PPO for ``cfg["timesteps"]`` (rounded up to whole rollouts, said first): the callback."""
+    note = rollout_note(cfg["timesteps"], model.n_steps, model.n_envs, cfg["vehicles"], cfg["envs"])
+    if note:
+        print(note, flush=True)
+    cb = _callback(cfg, out, meta, t_start)
+    try:
+        model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
+    except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
+        print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
+    cb.save()
+    if cb.last_eval != model.num_timesteps:
+        cb.evaluate()  # the curve's last point is the final model
+    return cb
+
+
 def train(cfg: dict) -> str:
     """Run one training; returns the path of ``model.zip``. ``cfg``: see :func:`baselines.train.main`."""
     require("torch", "stable_baselines3")
     import torch
 
+    from agents.learned_net import PolicyNetwork
     from baselines.rl.model_file import recorded_config, write_meta
     from channel_env.config import make_config
 
@@ -330,75 +429,24 @@ def train(cfg: dict) -> str:
     env_cfg = make_config({**cfg["env_options"], "n_vehicles": cfg["vehicles"]})
     t_start = time.time()
     venv = make_venv(cfg)
+    cb, rows = None, []
     try:
         model = build_model(cfg, venv)
         meta = {"algorithm": cfg["algorithm"], "env_config": recorded_config(env_cfg),
                 "observation_size": int(venv.observation_space["observation"].shape[0]),
+                "network": PolicyNetwork.from_sb3(model.policy).spec,
                 "train": {"command": cfg.get("command"), "seed": cfg["seed"], "vehicles": cfg["vehicles"],
                           "maps": [str(m) for m in cfg["maps"]], "min_cell_m": cfg["min_cell_m"],
                           "envs": cfg["envs"], "timesteps": cfg["timesteps"], "eval_maps": cfg["eval_maps"],
                           "hyperparameters": {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})},
                           "python": sys.version.split()[0], "versions": provenance.versions(_RL_PACKAGES)}}
         if cfg.get("bc_policy"):
-            from baselines.rl.imitation import collect, merge, pretrain
-
-            t0 = time.time()
-            bc_vehicles = cfg.get("bc_vehicles") or [cfg["vehicles"]]
-            data = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=bc_vehicles,
-                           env_options=cfg["env_options"], episodes=cfg["bc_episodes"], seed=cfg["seed"],
-                           gamma=model.gamma, options=cfg.get("bc_options"))
-            print(f"bc: {len(data['action'])} decisions from {data['episodes']} {cfg['bc_policy']} missions "
-                  f"(mean {data['mean_mission_time_s']:.0f} s) in {time.time() - t0:.0f} s", flush=True)
-            history = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"])
-            _save_stage(model, out, meta, "clone", t_start)
-            if cfg["eval_maps"]:
-                _evaluate_to_csv(model, cfg, out, t_start, 0, "clone")
-            rounds = []
-            for k in range(cfg.get("dagger_iters", 0)):
-                # DAgger (Ross et al. 2011): missions where the clone drives with probability 1 - beta,
-                # beta = 0.5^(k+1), labelled by the scripted policy; refit on everything so far
-                t1, beta = time.time(), 0.5 ** (k + 1)
-                new = collect(cfg["bc_policy"], cfg["maps"], min_cell_m=cfg["min_cell_m"], vehicles=bc_vehicles,
-                              env_options=cfg["env_options"], episodes=cfg["dagger_episodes"],
-                              seed=cfg["seed"] + 1000 * (k + 1), gamma=model.gamma, learner=model, beta=beta,
-                              options=cfg.get("bc_options"))
-                data = merge(data, new)
-                print(f"dagger {k + 1}/{cfg['dagger_iters']}: beta {beta:g}, {len(new['action'])} decisions from "
-                      f"{new['episodes']} missions (mean {new['mean_mission_time_s']:.0f} s); refit on "
-                      f"{len(data['action'])}", flush=True)
-                h = pretrain(model, data, epochs=cfg["bc_epochs"], seed=cfg["seed"] + k + 1)
-                rounds.append({"beta": beta, "episodes": new["episodes"], "decisions": int(len(new["action"])),
-                               "mean_mission_time_s": new["mean_mission_time_s"], "final": h[-1],
-                               "wall_s": time.time() - t1})
-                history += h
-                _save_stage(model, out, meta, f"dagger_{k + 1}", t_start)
-                if cfg["eval_maps"]:
-                    _evaluate_to_csv(model, cfg, out, t_start, 0, f"dagger {k + 1}")
-            meta["train"]["bc"] = {"policy": cfg["bc_policy"], "options": cfg.get("bc_options") or {},
-                                   "vehicles": bc_vehicles,
-                                   "episodes": data["episodes"],
-                                   "decisions": int(len(data["action"])), "epochs": cfg["bc_epochs"],
-                                   "demo_mean_mission_time_s": data["mean_mission_time_s"],
-                                   "dagger": rounds, "final": history[-1] if history else None,
-                                   "wall_s": time.time() - t0}
-            with open(os.path.join(out, "bc.json"), "w") as f:
-                json.dump(meta["train"]["bc"] | {"history": history}, f, indent=2)
-            del data
-            # the warm-started model is usable on its own: save it before PPO (a run cut off later keeps it)
-            model.save(os.path.join(out, "model.zip"))
-            write_meta(os.path.join(out, "model.zip"), {**meta, "train": {**meta["train"], "timesteps_done": 0,
-                                                                         "wall_s": time.time() - t_start}})
+            rows = _warm_start(model, cfg, out, meta, t_start)
         with open(os.path.join(out, "train_config.json"), "w") as f:
             json.dump({k: v for k, v in cfg.items()}, f, indent=2, default=str)
         if cfg["timesteps"] > 0:
-            cb = _callback(cfg, out, meta, t_start)
-            try:
-                model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
-            except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
-                print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
-            cb.save()
-            if cb.last_eval != model.num_timesteps:
-                cb.evaluate()  # the curve's last point is the final model
+            cb = _run_ppo(model, cfg, out, meta, t_start)
+            rows = cb.eval_rows
         else:  # imitation only (timesteps 0): the warm-started model is the model
             model.save(os.path.join(out, "model.zip"))
     finally:
@@ -409,4 +457,6 @@ def train(cfg: dict) -> str:
     write_meta(path, m)
     plot_learning_curve(out, title=f"{cfg['algorithm']}, {cfg['vehicles']} vehicles, seed {cfg['seed']}, "
                                    f"estimator {env_cfg['estimator']}")
+    print(summary(wall_s=time.time() - t_start, steps=int(model.num_timesteps), episodes=cb.episodes if cb else 0,
+                  found=cb.found if cb else 0, eval_rows=rows, max_time_s=env_cfg["max_time_s"]), flush=True)
     return path

@@ -82,7 +82,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--dagger-episodes", type=int, default=None, metavar="N",
                    help="missions per DAgger round (default: --bc-episodes)")
     p.add_argument("--out", default=None, help="output folder (default runs/train-YYYYmmdd-HHMMSS)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress display (default: a tqdm bar with the progress extra, else a line on stderr every 30 s)")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
     return p
 

@@ -11,8 +11,8 @@ pytest.importorskip("sb3_contrib", reason="the rl extra (sb3-contrib) is not ins
 
 import channel_env  # noqa: E402
 from agents import policy_class  # noqa: E402
-from agents.team import make_team  # noqa: E402
 from agents.learned import LearnedPolicy  # noqa: E402
+from agents.team import make_team  # noqa: E402
 from bridge.policy_loader import check_spec, load_policy  # noqa: E402
 
 MODEL = Path(__file__).resolve().parents[1] / "baselines" / "models" / "maskable_ppo_channel.zip"

@@ -120,8 +120,8 @@ def test_bc_missions_take_the_team_sizes_in_turn():
 
 
 def test_dagger_missions_are_driven_by_the_learner_and_labelled_by_the_scripted_policy(trained):
-    from baselines.rl.imitation import collect
     from agents.learned import load_model
+    from baselines.rl.imitation import collect
 
     model = load_model("maskable_ppo", trained)
     kw = dict(min_cell_m=None, vehicles=2, env_options=dict(CHEAP), episodes=1, seed=3, gamma=0.9)
@@ -233,8 +233,8 @@ def test_saved_model_acts_in_the_benchmark_each_vehicle_on_its_own_observation(t
 
 
 def test_learned_policy_never_picks_a_masked_move(trained):
-    from agents.runner import run_episode
     from agents.learned import LearnedPolicy
+    from agents.runner import run_episode
 
     # run_episode sets illegal_action="raise": a masked move would raise.
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
@@ -269,8 +269,8 @@ def test_benchmark_uses_the_models_config_and_refuses_a_mismatch(trained, tmp_pa
 
 
 def test_observation_size_mismatch_is_a_clear_error(trained):
-    from agents.runner import run_episode
     from agents.learned import LearnedPolicy
+    from agents.runner import run_episode
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, window=7, **CHEAP)
     with pytest.raises(ValueError, match="trained on"):
@@ -297,9 +297,9 @@ def test_action_masks_reach_maskable_ppo():
 def test_shipped_model_is_small_records_the_default_config_and_acts():
     # The model shipped with the package (docs/rl.md): <= 5 MB, trained under the env defaults (the
     # benchmark's scripted rows use them), refused under another config, and it runs a short mission.
+    from agents.learned import LearnedPolicy
     from agents.runner import run_episode
     from baselines.rl.model_file import mismatches
-    from agents.learned import LearnedPolicy
     from channel_env.config import default_config
 
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "baselines", "models",
@@ -339,8 +339,8 @@ def test_sampled_moves_follow_the_softmax_of_the_legal_logits(trained):
 
 
 def test_sampling_learned_policy_is_the_same_episode_for_the_same_seed(trained):
-    from agents.runner import run_episode
     from agents.learned import LearnedPolicy
+    from agents.runner import run_episode
 
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, **CHEAP)
     runs = [run_episode(env, LearnedPolicy, seed=3, model_path=trained, kind="maskable_ppo", temperature=1.0)

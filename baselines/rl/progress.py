@@ -32,7 +32,7 @@ def rollout_note(requested: int, n_steps: int, n_envs: int, vehicles: int, copie
         return None
     per = int(n_steps) * int(n_envs)
     return (f"PPO: --timesteps {requested:,} runs {done:,} agent-steps: Stable-Baselines3 collects whole rollouts "
-            f"of n_steps {n_steps} x {n_envs} sub-environments ({vehicles} vehicles x {copies} env "
+            f"of n_steps {n_steps} x {n_envs} sub-environments ({vehicles} vehicle{'s' if vehicles != 1 else ''} x {copies} env "
             f"cop{'y' if copies == 1 else 'ies'}) = {per:,} agent-steps, {done // per} of them")
 
 

@@ -98,8 +98,8 @@ def _policy_of(task: dict) -> tuple:
 
         if policy not in agents.POLICIES:
             agents.register(policy, task["policy_spec"])
-    if ":" in policy:  # a learned policy KIND:PATH (baselines.rl; needs the rl extra)
-        from baselines.rl.policy import learned_policy
+    if ":" in policy:  # a learned policy KIND:PATH (agents.learned; needs torch)
+        from agents.learned import learned_policy
 
         policy, base = learned_policy(policy)
         fixed = sorted(set(options) & set(base))

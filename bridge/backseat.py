@@ -4,16 +4,18 @@ waypoints out.
 :class:`Backseat` runs on the vehicle's payload computer (or beside a simulation), as a MOOS client
 of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
 
-1. mail in: NAV_X / NAV_Y / NAV_HEADING / NAV_SPEED, PING_DISTANCE (mm) and PING_CONFIDENCE (%;
-   paired by time stamp, depth = distance_mm / 304.8 + draft_ft, placed at the navigation position
-   interpolated to the ping's time), the incoming node-message variable (radio chunks), NODE_REPORT.
-   Garbled or non-finite values are logged and ignored.
+1. mail in: NAV_X / NAV_Y (paired by nearest stamp) / NAV_HEADING / NAV_SPEED, PING_DISTANCE (mm)
+   and PING_CONFIDENCE (%) (:mod:`bridge.intake`: depth = distance_mm / 304.8 + draft_ft, placed at
+   the navigation position interpolated to the ping's time; outside ``sonar.min_range_m`` ..
+   ``max_range_m`` refused), the incoming node-message variable (radio chunks), NODE_REPORT.
+   Garbled or non-finite values are logged (clipped) and ignored, and counted.
 2. the onboard autonomy (:class:`channel_env.onboard.OnboardAutonomy`, unchanged): soundings, then
    its fusion events at the times it asks for (``send_phase`` at the event time, ``receive_phase``
    ``onboard.receive_delay_s`` later so teammates' messages have arrived), the channel test on each
    map epoch.
 3. safety: navigation or sonar older than ``safety.*_max_age_s`` (MOOS seconds) means hold, and the
-   status variable says why; fresh data resumes.
+   status variable says why; fresh data resumes. A hold is posted and logged when it starts or its
+   cause changes; while it lasts, the status (with the age) is re-posted every ``HOLD_REPEAT_S``.
 4. the policy (:func:`bridge.policy_loader.load_policy`): ``tick`` every exchange; at each cell (when
    the vehicle is within ``motion.lead_distance_m`` of the current target's centre, or past it along
    the leg; its position is the last fix carried forward at NAV_SPEED along NAV_HEADING to now, at
@@ -31,13 +33,16 @@ Every sounding and decision is appended to the mission log (:mod:`bridge.safety`
 bridge reads it back and resumes (own soundings, mission clock, last target, a found channel); a new
 mission renames an old log aside (:func:`bridge.safety.set_aside`).
 
+Start: the first connection is retried with backoff until the MOOSDB answers
+(:func:`bridge.client.connect_retrying`). A resumed bridge takes its pose (the last decision's cell
+and heading), its counters and soundings from the log.
+
 Mission clock: ``t = MOOSTime - t0`` where ``t0`` is ``mission.start_time`` or the bridge's start
 floored to ``mission.clock_align_s``, so every vehicle's fusion rounds fall at the same MOOS times.
 """
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import time
@@ -47,8 +52,8 @@ import numpy as np
 
 from agents.base import VehicleContext
 from bridge import safety
-from bridge.client import MOOSClient
-from bridge.navigation import pair_fixes, position_at
+from bridge.client import MOOSClient, connect_retrying
+from bridge.intake import Intake
 from bridge.node_messages import MOOSRadio
 from bridge.policy_loader import load_policy
 from channel_env.kinematics import MoveTable, default_start_poses
@@ -58,7 +63,7 @@ from channel_env.onboard import OnboardAutonomy, payloads
 log = logging.getLogger("bridge.backseat")
 
 FOUND_TOPIC = "found"
-MM_PER_FT = 304.8
+HOLD_REPEAT_S = 30.0     # mission seconds between status re-posts of a lasting hold
 
 
 def _encode_cells(cells) -> str:
@@ -123,15 +128,16 @@ class Backseat:
         self.log_path = Path(log_path) if log_path else log_dir / f"{cfg['mission']['name']}_{vehicle}.jsonl"
         self._resume = resume
         # state
-        self.nav = collections.deque(maxlen=256)      # (moos t, x, y)
-        self.nav_heading = math.nan
-        self.nav_speed = math.nan
-        self._conf: dict[float, float] = {}
-        self._last_conf = (-math.inf, math.nan)
+        sn = cfg["sonar"]
+        self.intake = Intake(self.v, t0=lambda: self.t0 or 0.0, draft_ft=self.draft_ft, name=vehicle,
+                             range_m=(sn["min_range_m"], sn["max_range_m"]), seen=self.staleness.seen,
+                             record=self._record_bad)
         self.target: tuple[int, int, int] | None = None
         self._leg_from: np.ndarray | None = None
         self.started = False
         self.hold_reason: str | None = None
+        self.hold_detail: str | None = None
+        self._hold_said_t = -math.inf
         self._held_posted: bool | None = None
         self.last_wpt: str | None = None
         self.done_reason: str | None = None
@@ -140,9 +146,21 @@ class Backseat:
         self._pending_rx: float | None = None
         self._next_found_tx = math.inf
         self.decisions = 0
-        self.ignored = 0
         self.log: safety.MissionLog | None = None
         self.timing = {"steps": 0, "step_s": 0.0}
+
+    @property
+    def nav(self):
+        """The navigation track, ``(moos t, x, y)`` fixes."""
+        return self.intake.nav
+
+    @property
+    def ignored(self) -> int:
+        return self.intake.counts["ignored"]
+
+    @property
+    def out_of_range(self) -> int:
+        return self.intake.counts["out_of_range"]
 
     # ----------------------------------------------------------------- clock and frames
     def now(self) -> float:
@@ -167,7 +185,8 @@ class Backseat:
     # ----------------------------------------------------------------- start
     def start(self) -> None:
         cfg = self.mission.cfg
-        self.client.connect()
+        vc = self.mission.vehicle(self.name)
+        connect_retrying(self.client, what=f"{self.name} ({vc['host']}:{vc['port']})")
         for k in ("nav_x", "nav_y", "nav_heading", "nav_speed", "ping_distance", "ping_confidence",
                   "node_message_in", "node_report_in"):
             self.client.register(self.v[k])
@@ -210,6 +229,13 @@ class Backseat:
         n = self.onboard.add_soundings(s["t"], s["x"], s["y"], s["d"], s["c"]) if s["t"].size else 0
         self.target = tuple(prior["last_target"]) if prior["last_target"] else self.start_pose()
         self.started = prior["last_target"] is not None
+        if (d := prior["last_decide"]) is not None:      # the pose of the last decision, as _decide set it
+            r, c = d["cell"]
+            self.onboard.update_pose(t, *self.centre(r, c), int(d["heading"]), report=False)
+            self._leg_from = self.centre(r, c)
+        k = prior["counts"]
+        self.decisions = k["decisions"]
+        self.intake.counts.update(ignored=k["ignored"], out_of_range=k["out_of_range"])
         self.log.write("resume", t, soundings=int(s["t"].size), accepted=int(n), target=list(self.target),
                        t_last=prior["t_last"])
         log.info("%s: resumed from %s (%d soundings, target %s)", self.name, self.log_path, s["t"].size, self.target)
@@ -219,24 +245,34 @@ class Backseat:
 
     # ----------------------------------------------------------------- outputs
     def _status(self, t: float, what: str) -> None:
-        msg = f"vehicle={self.name},state={what},t={t:.1f},decisions={self.decisions}"
+        msg = (f"vehicle={self.name},state={what},t={t:.1f},decisions={self.decisions},ignored={self.ignored},"
+               f"out_of_range={self.out_of_range}")
         if self.hold_reason:
-            msg += f",hold=\"{self.hold_reason}\""
+            msg += f",hold=\"{self.hold_detail or self.hold_reason}\""
         self.client.notify(self.v["status"], msg)
+        self._hold_said_t = t
 
-    def _set_hold(self, reason: str | None, t: float) -> None:
+    def _set_hold(self, reason: str | None, t: float, detail: str | None = None, level: int = logging.WARNING) -> None:
+        """Hold for ``reason`` (None: run). Posted and logged on a change of ``reason``; ``detail``
+        (the reason with ages) is re-posted in the status every HOLD_REPEAT_S while it holds."""
         held = reason is not None
         if held != self._held_posted:
             self.client.notify(self.v["hold"], "true" if held else "false")
             self._held_posted = held
             if self.log is not None and (held or self.hold_reason is not None):
-                self.log.write("hold" if held else "resume", t, reason=reason or "")
+                self.log.write("hold" if held else "resume", t, reason=detail or reason or "")
+        self.hold_detail = detail
         if reason != self.hold_reason:
             self.hold_reason = reason
             if held:
-                log.warning("%s: HOLD at t=%.1f: %s", self.name, t, reason)
+                log.log(level, "%s: HOLD at t=%.1f: %s", self.name, t, detail or reason)
+            elif self.log is not None:
+                log.info("%s: running again at t=%.1f", self.name, t)
             if self.log is not None:
                 self._status(t, "hold" if held else "running")
+        elif held and self.log is not None and t - self._hold_said_t >= HOLD_REPEAT_S:
+            log.info("%s: still holding at t=%.1f: %s", self.name, t, detail or reason)
+            self._status(t, "hold")
 
     def _post_target(self, t: float) -> bool:
         r, c, _ = self.target
@@ -255,63 +291,19 @@ class Backseat:
     def _finish(self, t: float, reason: str, post: bool = True) -> None:
         self.done_reason = reason
         self.log.write("end", t, reason=reason)
-        self._set_hold(reason, t)
+        self._set_hold(reason, t, level=logging.INFO if self.channel is not None else logging.WARNING)
 
     # ----------------------------------------------------------------- inputs
-    def _ignore(self, m, why: str) -> None:
-        self.ignored += 1
+    def _record_bad(self, what: str, why: str, count: str) -> None:
         if self.log is not None:
-            self.log.write("ignored", self.now(), what=m.key, why=why)
-        log.warning("%s: ignored %s (%s)", self.name, m.key, why)
+            self.log.write("ignored", self.now(), what=what, why=why, count=count)
 
     def _take_mail(self, mail) -> list[tuple]:
-        v = self.v
-        xs, ys, pings = {}, {}, []
+        radio_in = (self.v["node_message_in"], self.v["node_report_in"])
         for m in mail:
-            k = m.key
-            if k in (v["node_message_in"], v["node_report_in"]):
+            if m.key in radio_in:
                 self.radio.on_mail(m)
-                continue
-            if k in (v["nav_x"], v["nav_y"], v["nav_heading"], v["nav_speed"], v["ping_distance"], v["ping_confidence"]):
-                if m.data_type != "D" or not safety.finite(m.dval, m.time):
-                    self._ignore(m, f"not a finite double: {m.value!r}")
-                    continue
-                if k == v["nav_x"]:
-                    xs[m.time] = m.dval
-                elif k == v["nav_y"]:
-                    ys[m.time] = m.dval
-                elif k == v["nav_heading"]:
-                    self.nav_heading = m.dval
-                elif k == v["nav_speed"]:
-                    self.nav_speed = m.dval
-                elif k == v["ping_confidence"]:
-                    self._conf[m.time] = m.dval
-                    self._last_conf = (m.time, m.dval)
-                elif k == v["ping_distance"]:
-                    if m.dval < 0:
-                        self._ignore(m, f"negative distance {m.dval}")
-                        continue
-                    pings.append((m.time, m.dval))
-        # NAV_X and NAV_Y come as pairs with one time stamp (iM300 / the simulator); an unpaired
-        # one pairs with the other's latest value.
-        for fix in pair_fixes(xs, ys, self.nav[-1] if self.nav else None):
-            self.nav.append(fix)
-            self.staleness.seen("nav", fix[0])
-        out = []
-        for t, d in sorted(pings):
-            conf = self._conf.pop(t, None)
-            if conf is None and abs(self._last_conf[0] - t) <= 1.0:
-                conf = self._last_conf[1]
-            if conf is None:
-                conf = 0.0
-            pos = position_at(self.nav, t)
-            if pos is None:
-                continue
-            self.staleness.seen("sonar", t)
-            out.append((t - self.t0, pos[0], pos[1], d / MM_PER_FT + self.draft_ft, conf))
-        if len(self._conf) > 256:
-            self._conf.clear()
-        return out
+        return self.intake.take(mail)
 
     # ----------------------------------------------------------------- the loop
     def _feed(self, snd: list, before: float) -> list:
@@ -353,8 +345,8 @@ class Backseat:
             self.client.notify(self.v["channel_out"], f"by={self.name},t={te:.1f},cells={_encode_cells(self.channel)}")
             g = self.geometry
             self.client.notify(self.v["map_out"], f"by={self.name},rows={g.shape[0]},cols={g.shape[1]},"
-                               f"threshold_ft={g.threshold_ft:g},mean_ft_f4={safety._b64(b.mean)},"
-                               f"var_ft2_f4={safety._b64(b.var)}")
+                               f"threshold_ft={g.threshold_ft:g},mean_ft_f4={safety.b64(b.mean)},"
+                               f"var_ft2_f4={safety.b64(b.var)}")
             self._broadcast_found(te)
             self._finish(te, "channel found")
 
@@ -395,9 +387,10 @@ class Backseat:
         # Where the vehicle is now: the last fix carried forward along NAV_HEADING at NAV_SPEED (at
         # most 2 s), so mail latency does not let it reach the capture radius before the next post.
         dt = min(max(self.client.moos_time() - t_nav, 0.0), 2.0)
-        if dt > 0 and math.isfinite(self.nav_speed) and math.isfinite(self.nav_heading):
-            h = math.radians(self.nav_heading)
-            p = p + self.nav_speed * dt * np.array([math.sin(h), math.cos(h)])
+        spd, hdg = self.intake.nav_speed, self.intake.nav_heading
+        if dt > 0 and math.isfinite(spd) and math.isfinite(hdg):
+            h = math.radians(hdg)
+            p = p + spd * dt * np.array([math.sin(h), math.cos(h)])
         r, c, _ = self.target
         goal = self.centre(r, c)
         d = goal - p
@@ -430,7 +423,7 @@ class Backseat:
         self.decisions += 1
         x, y = self.centre(nr, nc)
         self.log.write("decide", t, cell=[r, c], heading=h, action=a, legal=legal, target=[nr, nc, nh],
-                       waypoint=[round(float(x), 2), round(float(y), 2)])
+                       waypoint=[round(float(x), 2), round(float(y), 2)], t_post=round(self.now(), 3))
         self._post_target(t)
 
     def step(self) -> None:
@@ -452,8 +445,9 @@ class Backseat:
             if t >= self.max_time_s:
                 self._finish(t, "max_time")
             else:
-                stale = self.staleness.stale(self.client.moos_time())
-                self._set_hold(("stale " + ", ".join(stale)) if stale else None, t)
+                ages = self.staleness.ages(self.client.moos_time())
+                self._set_hold("stale " + ", ".join(ages) if ages else None, t,
+                               "stale " + ", ".join(self.staleness.stale(self.client.moos_time())) if ages else None)
         if self.done_reason is None and self.hold_reason is None:
             if self._arrived():
                 self.started = True

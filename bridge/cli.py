@@ -8,6 +8,11 @@
     channel-bridge --simulate mission.toml --lockstep       # the same, reproducible (a stepped clock)
     channel-bridge --replay mission.toml LOG... --out f.png # logs -> the env's renderer
 
+``--simulate`` prints a short summary (``--json``: the whole result as JSON) and writes the logs
+under ``runs/bridge-<mission>-<time>/`` (``--log-dir DIR``), never beside the mission file.
+``--mission`` waits for a MOOSDB that is not up yet (retrying with backoff, saying so); Ctrl-C stops
+it cleanly at any time.
+
 Exit status: 0 done (or valid), 2 a bad mission file or argument, 3 the MOOSDB refused the name,
 1 anything else. ``python -m bridge`` is the same program.
 """
@@ -18,6 +23,8 @@ import argparse
 import json
 import logging
 import sys
+import time
+from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
                    "run repeats exactly on any machine and takes no longer than the machine needs")
     p.add_argument("--moosdb", metavar="PATH", help="--simulate: run a real MOOSDB binary per vehicle "
                    "(loopback) instead of the built-in stand-in")
+    p.add_argument("--json", action="store_true", help="--simulate: print the whole result as JSON")
+    p.add_argument("--log-dir", metavar="DIR", help="--simulate: the mission logs' folder (default "
+                   "runs/bridge-<mission>-<time>/)")
     p.add_argument("logs", nargs="*", help="--replay: log files (one per vehicle, fleet order)")
     p.add_argument("--truth", help="--replay: truth bathymetry (scenario or file) for the depth panel")
     p.add_argument("--out", default="replay.png", help="--replay: image of the last frame (.png) or an "
@@ -77,12 +87,35 @@ def _simulate(a) -> int:
     from bridge.mission_file import load_mission
 
     m = load_mission(a.simulate)
-    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb, lockstep=a.lockstep)
-    row = r.as_row()
-    print(json.dumps(row, indent=1, default=str))
+    log_dir = a.log_dir or Path("runs") / f"bridge-{m.cfg['mission']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
+    r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb, lockstep=a.lockstep,
+                  log_dir=Path(log_dir).resolve())
+    if a.json:
+        print(json.dumps(r.as_row(), indent=1, default=str))
+    else:
+        print(summary(m, r, log_dir))
+    return 1 if r.errors else 0
+
+
+def summary(m, r, log_dir) -> str:
+    """A few lines a person reads: the outcome, the traffic, each vehicle's end, the logs."""
+    how = f"warp {r.time_warp:g}" + (", lockstep" if r.lockstep else "")
+    head = f"{len(m.names)} vehicle(s) ({', '.join(m.names)}), {m.cfg['policy']['name']}, {how}: "
+    if r.found:
+        cells = ":".join(f"{a},{b}" for a, b in r.channel)
+        head += (f"channel found by {r.found_by} at {r.mission_time_s:.1f} s mission time, "
+                 f"{'valid' if r.valid else 'NOT valid'} against the truth\n  {len(r.channel)} cells: "
+                 f"{cells if len(cells) <= 100 else cells[:100] + '...'}")
+    else:
+        head += f"no channel found by {r.mission_time_s:.1f} s mission time"
+    lines = [head,
+             f"  {r.decisions} decisions, {r.distance_m:,.0f} m run, {r.messages} messages ({r.chunks} chunks, "
+             f"{r.bytes:,} B), {r.wall_s:.1f} s wall, bridge step {r.step_ms:.1f} ms",
+             "  " + "; ".join(f"{n}: {why}" for n, why in r.reasons.items()),
+             f"  logs: {log_dir}"]
     if r.errors:
-        return 1
-    return 0
+        lines.append("  ERRORS: " + "; ".join(r.errors))
+    return "\n".join(lines)
 
 
 def _replay(a) -> int:
@@ -94,10 +127,10 @@ def _replay(a) -> int:
         raise SystemExit(f"--replay needs one log per vehicle ({list(m.names)}), got {len(a.logs)}")
     truth = None
     if a.truth:
-        from bridge.fleet import _truth_of
+        from bridge.fleet import truth_of
 
         m.cfg["sim"]["truth"] = a.truth
-        truth = _truth_of(m, None)
+        truth = truth_of(m)
     frames = list(replay(dict(zip(m.names, a.logs)), m.bathymetry, m.geometry.threshold_ft, truth=truth))
     if a.out.endswith(".gif"):
         try:
@@ -140,10 +173,10 @@ def main(argv=None) -> int:
         try:
             reason = b.run()
         except KeyboardInterrupt:
-            reason = "interrupted"
+            reason = "interrupted (Ctrl-C)" if b.log is not None else "interrupted (Ctrl-C) before the MOOSDB answered"
         finally:
             b.close()
-        print(f"{a.vehicle}: {reason}; log {b.log_path}")
+        print(f"{a.vehicle}: {reason}; log {b.log_path if b.log is not None else '(none written)'}")
         return 0
     except (MissionError, PolicyError) as e:
         print(f"channel-bridge: {e}", file=sys.stderr)

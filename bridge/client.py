@@ -14,6 +14,9 @@ Connection loss (a socket error, a closed connection, a garbled reply, or no rep
 ``timeout_s``): the client reconnects with exponential backoff (``backoff_s`` doubling up to
 ``max_backoff_s``; ``max_retries`` None = forever), registers its variables again and re-sends the
 outbox. A poison ``K`` reply (the name is taken) raises :class:`MOOSNameTaken` and is never retried.
+:func:`connect_retrying` is the first connection of any client (this one, the pymoos backend): a
+MOOSDB that is not up yet (pAntler may start the bridge first) is tried again with the same backoff,
+each try logged, until it answers (or ``max_wait_s``); Ctrl-C stops it (KeyboardInterrupt).
 """
 
 from __future__ import annotations
@@ -181,3 +184,26 @@ class MOOSClient:
             elif m.type == wire.NOTIFY:
                 mail.append(m)
         return mail
+
+
+def connect_retrying(client, *, backoff_s: float = 0.5, max_backoff_s: float = 10.0, max_wait_s: float | None = None,
+                     sleep=time.sleep, monotonic=time.monotonic, what: str = "") -> int:
+    """``client.connect()`` until it succeeds (see the module docstring); returns the number of failed
+    tries. Raises MOOSNameTaken at once, MOOSError when ``max_wait_s`` (wall seconds) has passed."""
+    delay, tries, w0 = float(backoff_s), 0, monotonic()
+    while True:
+        try:
+            client.connect()
+            if tries:
+                log.warning("%s: MOOSDB answered after %d failed tries", what or "client", tries)
+            return tries
+        except MOOSNameTaken:
+            raise
+        except MOOSError as e:
+            tries += 1
+            if max_wait_s is not None and monotonic() - w0 + delay > max_wait_s:
+                raise MOOSError(f"{e}; gave up after {tries} tries in {monotonic() - w0:.1f} s") from None
+            log.warning("%s: %s; is the MOOSDB up? trying again in %.1f s (try %d; Ctrl-C stops)",
+                        what or "client", e, delay, tries)
+        sleep(delay)
+        delay = min(2 * delay, max_backoff_s)

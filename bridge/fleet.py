@@ -128,7 +128,8 @@ class FleetResult:
         return dataclasses.asdict(self)
 
 
-def _truth_of(mission, truth):
+def truth_of(mission, truth=None):
+    """The simulated world's map: ``truth`` if given, else ``sim.truth``, else the survey's scenario or prior."""
     if truth is not None:
         return truth
     spec = mission.cfg["sim"]["truth"]
@@ -172,28 +173,37 @@ def _start_moosdb(path: str, warp: float) -> tuple[subprocess.Popen, int]:
     raise RuntimeError(f"MOOSDB {path} did not listen on port {port} within 10 s")
 
 
-def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budget_s: float = 600.0,
-              log_dir=None, seed: int | None = None, heron_hz: float = 50.0, moosdb: str | None = None,
-              lockstep: bool = False) -> FleetResult:
-    """See the module docstring. ``truth`` (a Bathymetry in the mission's local frame) defaults to
-    ``sim.truth`` or the survey's scenario/prior; ``time_warp`` to ``moos.time_warp``. ``moosdb``: the
-    path of a real MOOSDB binary to run one per vehicle instead of the stand-ins (with
-    :class:`~bridge.standin_db.NodeCommsRelay` between them); CI never needs it. ``lockstep``: one
-    thread, a stepped clock, a reproducible run (see the module docstring)."""
-    if lockstep and moosdb is not None:
-        raise ValueError("lockstep needs the stand-in MOOSDBs: a real MOOSDB (moosdb=) keeps its own clock")
-    if not (math.isfinite(heron_hz) and heron_hz > 0):
-        raise ValueError(f"heron_hz must be a positive number, got {heron_hz!r}")
+@dataclasses.dataclass
+class _Fleet:
+    """What one simulated run is made of (run_fleet's parts)."""
+    mission: object
+    truth: object
+    warp: float
+    clock: object
+    dbs: dict
+    procs: list
+    comms: object
+    bridges: dict = dataclasses.field(default_factory=dict)
+    herons: dict = dataclasses.field(default_factory=dict)
+
+
+def _prepare(mission, truth, time_warp, seed, log_dir):
+    """A private copy of the mission with the run's warp, seed and log folder; the truth map."""
     mission = copy.copy(mission)
     mission.cfg = cfg = copy.deepcopy(mission.cfg)
-    truth = _truth_of(mission, truth)
+    truth = truth_of(mission, truth)
     warp = float(time_warp if time_warp is not None else cfg["moos"]["time_warp"])
     cfg["moos"]["time_warp"] = warp
     if seed is not None:
         cfg["mission"]["seed"] = int(seed)
     if log_dir is not None:
         cfg["safety"]["log_dir"] = str(log_dir)
-    names = mission.names
+    return mission, truth, warp
+
+
+def _start_dbs(mission, warp, moosdb, lockstep) -> _Fleet:
+    """One MOOSDB per vehicle (stand-ins, or real ones from ``moosdb``) and the node comms between them."""
+    cfg, names = mission.cfg, mission.names
     dbs, procs = {}, []
     clock = SteppedClock() if lockstep else SimClock() if moosdb is None else time.time
     if moosdb is None:
@@ -212,44 +222,50 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
                                max_msg_length=cfg["comms"]["max_msg_length"])
         comms.start()
     cfg["mission"]["start_time"] = clock() * warp
-    rng = np.random.SeedSequence([cfg["mission"]["seed"], 0x4E40]).spawn(len(names))
+    return _Fleet(mission, None, warp, clock, dbs, procs, comms)
+
+
+def _add_vehicles(f: _Fleet, real_db: bool, nav_stamp_jitter_s: float) -> None:
+    """A bridge and a simulated Heron at its start cell for every vehicle."""
+    cfg, names, warp, clock = f.mission.cfg, f.mission.names, f.warp, f.clock
     mo = cfg["moos"]
-    bridges = {n: Backseat(mission, n, resume=False, client=None if moosdb else
-                           MOOSClient(mo["client_name"], "127.0.0.1", cfg["vehicles"][n]["port"],
-                                      time_warp=warp, timeout_s=mo["timeout_s"], clock=clock))
-               for n in names}
-    herons = {}
+    f.bridges = {n: Backseat(f.mission, n, resume=False, client=None if real_db else
+                             MOOSClient(mo["client_name"], "127.0.0.1", cfg["vehicles"][n]["port"],
+                                        time_warp=warp, timeout_s=mo["timeout_s"], clock=clock))
+                 for n in names}
+    seeds = np.random.SeedSequence([cfg["mission"]["seed"], 0x4E40]).spawn(len(names))
+    stamp_seeds = np.random.SeedSequence([cfg["mission"]["seed"], 0x57A3]).spawn(len(names))
     sm = cfg["sim"]
     for i, n in enumerate(names):
-        r, c, h = bridges[n].start_pose()
-        herons[n] = SimulatedHeron(n, MOOSClient(f"sim_heron_{n}", "127.0.0.1", cfg["vehicles"][n]["port"],
-                                                 time_warp=warp, clock=clock),
-                                   truth, bridges[n].centre(r, c), (45.0 * h - mission.geometry.rotation_deg) % 360,
-                                   rng=np.random.default_rng(rng[i]), vars=cfg["vars"], draft_ft=cfg["sonar"]["draft_ft"],
-                                   sonar_rate_hz=sm["sonar_rate_hz"], noise_std_ft=sm["sonar_noise_std_ft"],
-                                   nav_rate_hz=sm["nav_rate_hz"], capture_radius_m=sm["capture_radius_m"],
-                                   turn_rate_dps=sm["turn_rate_dps"], armed=not cfg["arming"]["deploy"])
-    errors: list = []
-    reasons: dict = {}
-    w0 = time.monotonic()
-    if lockstep:
-        _run_lockstep(clock, herons, bridges, 1.0 / heron_hz, cfg["moos"]["comms_hz"] / heron_hz,
-                      wall_budget_s, errors, reasons)
-    else:
-        _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons)
-    wall = time.monotonic() - w0
-    for b in bridges.values():
+        b = f.bridges[n]
+        r, c, h = b.start_pose()
+        f.herons[n] = SimulatedHeron(
+            n, MOOSClient(f"sim_heron_{n}", "127.0.0.1", cfg["vehicles"][n]["port"], time_warp=warp, clock=clock),
+            f.truth, b.centre(r, c), (45.0 * h - f.mission.geometry.rotation_deg) % 360,
+            rng=np.random.default_rng(seeds[i]), vars=cfg["vars"], draft_ft=cfg["sonar"]["draft_ft"],
+            sonar_rate_hz=sm["sonar_rate_hz"], noise_std_ft=sm["sonar_noise_std_ft"], nav_rate_hz=sm["nav_rate_hz"],
+            capture_radius_m=sm["capture_radius_m"], turn_rate_dps=sm["turn_rate_dps"],
+            armed=not cfg["arming"]["deploy"], nav_stamp_jitter_s=nav_stamp_jitter_s,
+            stamp_rng=np.random.default_rng(stamp_seeds[i]))
+
+
+def _shut_down(f: _Fleet, errors: list) -> None:
+    for b in f.bridges.values():
         b.close()
-    for h in herons.values():
+    for h in f.herons.values():
         h.client.close()
-    for db in dbs.values():
+    for db in f.dbs.values():
         db.stop()
-    if procs:
-        comms.stop()
-        errors.extend(comms.errors)
-        for p in procs:
+    if f.procs:
+        f.comms.stop()
+        errors.extend(f.comms.errors)
+        for p in f.procs:
             p.terminate()
             p.wait(5.0)
+
+
+def _result(f: _Fleet, wall: float, errors: list, reasons: dict, lockstep: bool) -> FleetResult:
+    bridges, herons = f.bridges, f.herons
     finder = next((b for b in bridges.values() if b.found_by == b.name), None)
     heard = next((b for b in bridges.values() if b.channel is not None), None)
     src = finder or heard
@@ -259,18 +275,50 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
     else:
         t_found = max((b.now() for b in bridges.values()), default=math.nan)
     radios = [b.radio.counts for b in bridges.values()]
+    steps = max(1, sum(b.timing["steps"] for b in bridges.values()))
+    thr = f.mission.geometry.threshold_ft
     return FleetResult(
-        found=src is not None, valid=bool(channel) and bool(truth.is_valid_channel(channel, mission.geometry.threshold_ft)),
+        found=src is not None, valid=bool(channel) and bool(f.truth.is_valid_channel(channel, thr)),
         mission_time_s=float(t_found), channel=channel, found_by=src.found_by if src else None, reasons=reasons,
         decisions=sum(b.decisions for b in bridges.values()),
         distance_m=float(sum(h.distance_m for h in herons.values())),
         messages=sum(r["messages_sent"] for r in radios), chunks=sum(r["chunks_sent"] for r in radios),
-        bytes=sum(r["bytes_sent"] for r in radios), comms=dict(comms.stats), wall_s=wall, time_warp=warp,
-        step_ms=1e3 * sum(b.timing["step_s"] for b in bridges.values()) / max(1, sum(b.timing["steps"]
-                                                                                     for b in bridges.values())),
+        bytes=sum(r["bytes_sent"] for r in radios), comms=dict(f.comms.stats), wall_s=wall, time_warp=f.warp,
+        step_ms=1e3 * sum(b.timing["step_s"] for b in bridges.values()) / steps,
         capture_idle_s=float(sum(h.capture_idle_s for h in herons.values())),
         logs={n: str(b.log_path) for n, b in bridges.items()}, errors=errors,
-        stalled_wall_s=float(getattr(clock, "stalled_s", 0.0)), lockstep=bool(lockstep))
+        stalled_wall_s=float(getattr(f.clock, "stalled_s", 0.0)), lockstep=bool(lockstep))
+
+
+def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budget_s: float = 600.0,
+              log_dir=None, seed: int | None = None, heron_hz: float = 50.0, moosdb: str | None = None,
+              lockstep: bool = False, nav_stamp_jitter_s: float = 0.05) -> FleetResult:
+    """See the module docstring. ``truth`` (a Bathymetry in the mission's local frame) defaults to
+    ``sim.truth`` or the survey's scenario/prior; ``time_warp`` to ``moos.time_warp``. ``moosdb``: the
+    path of a real MOOSDB binary to run one per vehicle instead of the stand-ins (with
+    :class:`~bridge.standin_db.NodeCommsRelay` between them); CI never needs it. ``lockstep``: one
+    thread, a stepped clock, a reproducible run (see the module docstring). ``nav_stamp_jitter_s``
+    (MOOS seconds): the Herons stamp NAV_X / NAV_Y / NAV_HEADING / NAV_SPEED separately, each up to this
+    much after the fix, as a real driver does (0: one stamp, as uSimMarine)."""
+    if lockstep and moosdb is not None:
+        raise ValueError("lockstep needs the stand-in MOOSDBs: a real MOOSDB (moosdb=) keeps its own clock")
+    if not (math.isfinite(heron_hz) and heron_hz > 0):
+        raise ValueError(f"heron_hz must be a positive number, got {heron_hz!r}")
+    mission, truth, warp = _prepare(mission, truth, time_warp, seed, log_dir)
+    f = _start_dbs(mission, warp, moosdb, lockstep)
+    f.truth = truth
+    _add_vehicles(f, moosdb is not None, nav_stamp_jitter_s)
+    errors: list = []
+    reasons: dict = {}
+    w0 = time.monotonic()
+    if lockstep:
+        _run_lockstep(f.clock, f.herons, f.bridges, 1.0 / heron_hz, mission.cfg["moos"]["comms_hz"] / heron_hz,
+                      wall_budget_s, errors, reasons)
+    else:
+        _run_threads(f.herons, f.bridges, heron_hz, wall_budget_s, errors, reasons)
+    wall = time.monotonic() - w0
+    _shut_down(f, errors)
+    return _result(f, wall, errors, reasons, lockstep)
 
 
 def _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons) -> None:

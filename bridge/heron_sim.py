@@ -10,7 +10,11 @@ waypoint and station-keep behaviours + the Ping sonar driver + pNodeReporter:
 * ``<hold var> = true`` stops it (station keeping); it moves only while armed (``DEPLOY`` true and
   ``MOOS_MANUAL_OVERRIDE`` false, or ``armed=True``);
 * it posts NAV_X, NAV_Y, NAV_HEADING, NAV_SPEED at ``nav_rate_hz`` and PING_DISTANCE (mm) /
-  PING_CONFIDENCE (%) at ``sonar_rate_hz`` on a global clock, each stamped with its own MOOS time:
+  PING_CONFIDENCE (%) at ``sonar_rate_hz`` on a global clock, each stamped with its own MOOS time.
+  With ``nav_stamp_jitter_s`` > 0 each NAV_* of one fix gets its own stamp, the fix's time plus
+  U(0, jitter) drawn from ``stamp_rng``, as a driver that posts them in separate ``Notify`` calls
+  gives (iM300: each takes ``MOOSTime()`` when called); 0 gives them one stamp (uSimMarine).
+  The ping:
   distance = (true depth of the cell under it + N(0, noise) - draft) x 304.8, confidence 100 (0 and
   no distance off the map); and NODE_REPORT_LOCAL with every navigation post.
 
@@ -60,7 +64,12 @@ class SimulatedHeron:
                  rng: np.random.Generator, vars: dict, draft_ft: float = 0.0, sonar_rate_hz: float = 10.0,
                  noise_std_ft: float = 1.0, nav_rate_hz: float = 10.0, capture_radius_m: float = 3.0,
                  turn_rate_dps: float = 0.0, armed: bool = True, dt_max_s: float = 0.05,
-                 report_var: str = "NODE_REPORT_LOCAL"):
+                 report_var: str = "NODE_REPORT_LOCAL", nav_stamp_jitter_s: float = 0.0,
+                 stamp_rng: np.random.Generator | None = None):
+        if not (math.isfinite(nav_stamp_jitter_s) and nav_stamp_jitter_s >= 0):
+            raise ValueError(f"nav_stamp_jitter_s must be a number >= 0, got {nav_stamp_jitter_s!r}")
+        self.jitter = float(nav_stamp_jitter_s)
+        self.stamp_rng = stamp_rng if stamp_rng is not None else rng
         self.name, self.client, self.truth = name, client, truth
         self.x, self.y = (float(v) for v in start_xy)
         self.hdg = float(start_heading_deg)
@@ -130,10 +139,11 @@ class SimulatedHeron:
 
     def _post_nav(self, t: float) -> None:
         c = self.client
-        c.notify(self.v["nav_x"], self.x, t)
-        c.notify(self.v["nav_y"], self.y, t)
-        c.notify(self.v["nav_heading"], self.hdg % 360.0, t)
-        c.notify(self.v["nav_speed"], self.spd, t)
+        dt = self.stamp_rng.uniform(0.0, self.jitter, 4) if self.jitter > 0 else np.zeros(4)
+        c.notify(self.v["nav_x"], self.x, t + dt[0])
+        c.notify(self.v["nav_y"], self.y, t + dt[1])
+        c.notify(self.v["nav_heading"], self.hdg % 360.0, t + dt[2])
+        c.notify(self.v["nav_speed"], self.spd, t + dt[3])
         c.notify(self.report_var, format_node_report(self.name, self.x, self.y, self.hdg % 360.0, self.spd, t), t)
 
     def _ping(self, t: float) -> None:

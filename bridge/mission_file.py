@@ -41,7 +41,9 @@ WPT_UPDATE (PATH_UPDATES in the authors' apps), ``node_message_out`` NODE_MESSAG
 NODE_REPORT, ``hold`` STATION_KEEP, ``status`` CHANNEL_BRIDGE_STATUS, ``channel_out`` CHANNEL_FOUND,
 ``map_out`` CHANNEL_MAP, ``deploy`` DEPLOY, ``manual_override`` MOOS_MANUAL_OVERRIDE.
 
-``[sonar]`` ``draft_ft`` [0] (depth = distance_mm / 304.8 + draft_ft). ``[motion]`` ``speed_mps``
+``[sonar]`` ``draft_ft`` [0] (depth = distance_mm / 304.8 + draft_ft), ``min_range_m`` [0.5],
+``max_range_m`` [100] (a PING_DISTANCE outside them is refused and counted: the Ping's range; set 30
+for the first-generation Ping). ``[motion]`` ``speed_mps``
 [2.4], ``lead_distance_m`` [8] (next waypoint posted this far before a cell centre; > the
 behaviour's capture radius). ``[safety]`` ``nav_max_age_s`` [5], ``sonar_max_age_s`` [5] (MOOS
 seconds), ``log_dir`` ["bridge_logs"]. ``[arming]`` ``deploy`` [false] (post DEPLOY=true),
@@ -97,7 +99,7 @@ _SCHEMA = {
     "moos": {"host": "localhost", "port": 9000, "time_warp": 1.0, "comms_hz": 10.0, "client_name": "channel_bridge",
              "timeout_s": 5.0, "backend": "python"},
     "vars": dict(_VARS),
-    "sonar": {"draft_ft": 0.0},
+    "sonar": {"draft_ft": 0.0, "min_range_m": 0.5, "max_range_m": 100.0},
     "motion": {"speed_mps": 2.4, "lead_distance_m": 8.0},
     "safety": {"nav_max_age_s": 5.0, "sonar_max_age_s": 5.0, "log_dir": "bridge_logs"},
     "arming": {"deploy": False, "manual_override": False},
@@ -303,6 +305,8 @@ def parse_mission(data: dict, path=None) -> Mission:
         if any(ch.isspace() or ch in ",=" for ch in cfg["vars"][k]):
             _fail(f"vars.{k}", f"MOOS variable names have no blanks, commas or '=': {cfg['vars'][k]!r}")
     _num(cfg["sonar"], "sonar", "draft_ft", lo=0)
+    _num(cfg["sonar"], "sonar", "min_range_m", lo=0)
+    _num(cfg["sonar"], "sonar", "max_range_m", lo=cfg["sonar"]["min_range_m"], lo_open=True)
     _num(cfg["motion"], "motion", "speed_mps", lo=0, lo_open=True)
     _num(cfg["motion"], "motion", "lead_distance_m", lo=0)
     for k in ("nav_max_age_s", "sonar_max_age_s"):

@@ -3,7 +3,9 @@
 * :func:`inside_polygon` - the fence: the bridge never posts a waypoint outside the survey polygon
   (it holds instead and says so).
 * :class:`Staleness` - navigation or sonar older than the configured age (MOOS seconds) means hold.
-* :func:`finite` - garbled or non-finite values are logged and ignored, never used.
+* :func:`finite` - garbled or non-finite values are logged and ignored, never used; :func:`clip` -
+  what is logged of a bad value is at most ``CLIP_CHARS`` characters, saying how long it was.
+* :func:`b64` / :func:`unb64` - float32 arrays as base64 text (the log's map epochs, ``CHANNEL_MAP``).
 * :class:`MissionLog` - every sounding, decision, map epoch, hold and channel appended to a JSON
   Lines file and flushed at once (decisions and epochs also fsync'd), so a crash loses nothing;
   :func:`read_log` gives what a restarted bridge resumes from (its own soundings, its last target,
@@ -14,8 +16,9 @@
 
 Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mission, seed, t0),
 ``s`` (sounding: x, y, depth_ft, conf), ``decide`` (cell, heading, action, target [r, c, h], waypoint
-[x, y]), ``epoch`` (version, mean and var as base64 float32), ``hold`` / ``resume`` (reason),
-``ignored`` (what, why), ``channel`` (cells, by), ``end`` (reason).
+[x, y], ``t_post``: the mission time the waypoint went out, after the policy's computation), ``epoch``
+(version, mean and var as base64 float32), ``hold`` / ``resume`` (reason), ``ignored`` (what, why,
+count: ``ignored`` or ``out_of_range``), ``channel`` (cells, by), ``end`` (reason).
 """
 
 from __future__ import annotations
@@ -59,8 +62,18 @@ def finite(*values) -> bool:
         return False
 
 
+CLIP_CHARS = 120
+
+
+def clip(text, n: int = CLIP_CHARS) -> str:
+    """``text`` (any value: its ``str``) cut to ``n`` characters, with how many it had."""
+    s = str(text)
+    return s if len(s) <= n else f"{s[:n]}... ({len(s):,} characters)"
+
+
 class Staleness:
-    """Last-seen MOOS times of the watched inputs; :meth:`stale` names the ones too old."""
+    """Last-seen MOOS times of the watched inputs; :meth:`stale` names the ones too old,
+    :meth:`ages` gives ``{name: age_s}`` of the same ones (inf: never seen)."""
 
     def __init__(self, max_age: dict[str, float]):
         self.max_age = dict(max_age)
@@ -70,16 +83,21 @@ class Staleness:
         if t > self.last[what]:
             self.last[what] = t
 
+    def ages(self, now: float) -> dict[str, float]:
+        return {w: now - self.last[w] for w, a in self.max_age.items() if now - self.last[w] > a}
+
     def stale(self, now: float) -> list[str]:
         return [f"{w} {'never seen' if self.last[w] == -math.inf else f'{now - self.last[w]:.1f} s old'}"
                 for w, a in self.max_age.items() if now - self.last[w] > a]
 
 
-def _b64(a) -> str:
+def b64(a) -> str:
+    """A float array as base64 of little-endian float32."""
     return base64.b64encode(np.asarray(a, "<f4").tobytes()).decode("ascii")
 
 
-def _unb64(s: str, shape) -> np.ndarray:
+def unb64(s: str, shape) -> np.ndarray:
+    """The inverse of :func:`b64`, reshaped."""
     return np.frombuffer(base64.b64decode(s), "<f4").astype(float).reshape(shape)
 
 
@@ -106,7 +124,7 @@ class MissionLog:
                        c=round(float(a[4]), 2))
 
     def epoch(self, t, version, mean, var) -> None:
-        self.write("epoch", t, version=int(version), mean=_b64(mean), var=_b64(var))
+        self.write("epoch", t, version=int(version), mean=b64(mean), var=b64(var))
 
     def close(self) -> None:
         if not self._f.closed:
@@ -128,7 +146,8 @@ def set_aside(path) -> Path | None:
 
 def read_log(path) -> dict:
     """What a log holds: ``records`` (all, in order; a torn last line is skipped), ``soundings``
-    (arrays t, x, y, d, c), ``last_target`` ([r, c, h] or None), ``channel`` (cells or None),
+    (arrays t, x, y, d, c), ``last_target`` ([r, c, h] or None), ``last_decide`` (its record),
+    ``counts`` (decisions, ignored and out-of-range inputs, for a resumed status), ``channel`` (cells or None),
     ``start`` (the first start record or None), ``t_last``."""
     recs = []
     path = Path(path)
@@ -144,7 +163,10 @@ def read_log(path) -> dict:
     dec = [r for r in recs if r["k"] == "decide"]
     ch = [r for r in recs if r["k"] == "channel"]
     st = [r for r in recs if r["k"] == "start"]
+    ign = [r.get("count", "ignored") for r in recs if r["k"] == "ignored"]
     return {"records": recs, "soundings": snd, "last_target": dec[-1]["target"] if dec else None,
+            "last_decide": dec[-1] if dec else None,
+            "counts": {"decisions": len(dec), "ignored": ign.count("ignored"), "out_of_range": ign.count("out_of_range")},
             "channel": [tuple(c) for c in ch[-1]["cells"]] if ch else None, "start": st[0] if st else None,
             "t_last": recs[-1]["t"] if recs else None}
 
@@ -206,7 +228,7 @@ class ReplayMission:
             self._pos[i] = self._centers[r * self.bathy.shape[1] + c]
         elif k == "epoch":
             v = self.onboard[i].view
-            v.mean, v.var = _unb64(rec["mean"], self.bathy.shape), _unb64(rec["var"], self.bathy.shape)
+            v.mean, v.var = unb64(rec["mean"], self.bathy.shape), unb64(rec["var"], self.bathy.shape)
             v.version, v.t_updated = rec["version"], rec["t"]
         elif k == "channel":
             self.channel = [tuple(c) for c in rec["cells"]]

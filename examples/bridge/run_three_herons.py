@@ -51,9 +51,9 @@ def main():
     e = run_episode(env, m.cfg["policy"]["name"], seed=m.cfg["mission"]["seed"])
     print(f"env:    found={e.found} valid={e.valid} mission_time={e.mission_time_s:.1f} s decisions={e.decisions} "
           f"messages={e.messages} ({e.bytes} B)")
-    from bridge.fleet import _truth_of
+    from bridge.fleet import truth_of
 
-    frames = list(replay(r.logs, m.bathymetry, m.geometry.threshold_ft, truth=_truth_of(m, None)))
+    frames = list(replay(r.logs, m.bathymetry, m.geometry.threshold_ft, truth=truth_of(m)))
     import matplotlib.image
 
     matplotlib.image.imsave(a.out, frames[-1][1])

@@ -14,12 +14,13 @@ def small():
     return b, MapGeometry.from_bathymetry(b)
 
 
-def test_matches_sklearn(small):
+@pytest.mark.parametrize("form", ["local", "dense"])
+def test_matches_sklearn(small, form):
     sk = pytest.importorskip("sklearn.gaussian_process")
     from sklearn.gaussian_process.kernels import RBF
     b, g = small
     rng = np.random.default_rng(3)
-    est = ExactGP(g, ks=0.005)
+    est = ExactGP(g, ks=0.005, form=form)
     idx = rng.integers(0, g.n_cells, 300)
     xy = g.centers_xy[idx] + rng.uniform(-3, 3, (300, 2))
     est.add(np.arange(300.0), xy, rng.normal(15, 4, 300))
@@ -66,16 +67,17 @@ def _dense_posterior(g, est):
     return C[:, cells] @ W[:, -1], 1.0 - np.einsum("ij,ji->i", C[:, cells], W[:, :-1])
 
 
-@pytest.mark.parametrize("scenario", ["paper-1", "charles"])
-def test_incremental_equals_batch_over_a_mission(scenario):
-    """Many small Kalman updates (every 40 s of a full lawnmower pass, with folds) = one dense solve."""
+@pytest.mark.parametrize("scenario,form", [("paper-1", "dense"), ("charles", "dense"), ("charles", "local")])
+def test_incremental_equals_batch_over_a_mission(scenario, form):
+    """Many small updates (every 40 s of a full lawnmower pass; the dense form with folds, the local
+    form with its windows' factors growing) = one dense solve."""
     b = channel_env.make_scenario(scenario)
     g = MapGeometry.from_bathymetry(b)
     assert np.abs(lattice_kernel(g, 0.005) - kernel_matrix(g.centers_xy, 0.005)).max() < 1e-12
     t, xy = boustrophedon(g)
     d, _ = soundings(b, g, xy, np.random.default_rng(0))
     t, xy, d = thin_half_second(t, xy, d)
-    est = ExactGP(g)
+    est = ExactGP(g, form=form)
     i0 = 0
     for T in np.arange(40.0, t[-1] + 40.0, 40.0):
         j = np.searchsorted(t, T)
@@ -89,4 +91,8 @@ def test_incremental_equals_batch_over_a_mission(scenario):
     m2, v2 = _dense_posterior(g, est)
     assert np.abs(mean - m2).max() < 1e-6
     assert np.abs(var - v2).max() < 1e-6
-    assert np.abs(np.diag(est.covariance()) - var).max() < 1e-9
+    if form == "dense":
+        assert np.abs(np.diag(est.covariance()) - var).max() < 1e-9
+    else:
+        with pytest.raises(ValueError, match="form='dense'"):
+            est.covariance()

@@ -64,12 +64,21 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from channel_env.onboard.estimators._exact_gp_local import LocalGP
 from channel_env.onboard.estimators.base import Estimator
 
 _TINY = 1e-150      # below this a value is set to 0: keeps products out of (very slow) subnormals
 #: ``calibrated=True``'s signal variance: ((26 - 6) / 4)^2 ft^2, the paper fields' documented depth range.
 CALIBRATED_SIGNAL_VAR_FT2 = 25.0
 
+
+#: The default limit on the map size (both forms); the dense form also needs ``m <= dense_max_cells``.
+MAX_CELLS = 10 ** 6
+#: Largest map the dense form takes (memory ``8 m^2`` bytes per vehicle: 288 MB at 6000 cells).
+DENSE_MAX_CELLS = 6000
+#: The local form needs ``ks h^2`` at least this (neighbour correlation <= 0.61); below, the dense form.
+LOCAL_MIN_KH2 = 0.5
+FORMS = ("auto", "local", "dense")
 
 #: The authors' kernel, ``ks`` in m^-2, on their 20 m cells: ``ks h^2 = 2``, neighbour correlation exp(-2).
 AUTHORS_KS, AUTHORS_CELL_M = 0.005, 20.0
@@ -112,7 +121,8 @@ class ExactGP(Estimator):
 
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
                  length_m: float | None = None, noise_var: float | str = 0.1, fold_cols: int = 64,
-                 max_cells: int = 6000, signal_var_ft2: float = 1.0, prior_mean_ft: float | str = 0.0,
+                 max_cells: int = MAX_CELLS, form: str = "auto", dense_max_cells: int = DENSE_MAX_CELLS,
+                 tile: int | None = None, halo: int | None = None, signal_var_ft2: float = 1.0, prior_mean_ft: float | str = 0.0,
                  calibrated: bool = False, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if not isinstance(calibrated, bool):
@@ -142,8 +152,28 @@ class ExactGP(Estimator):
         if not self.ks > 0 or not noise_var > 0:
             raise ValueError("ks and noise_var must be > 0")
         m = geometry.n_cells
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         if m > int(max_cells):
-            raise ValueError(f"exact_gp keeps an m x m covariance; {m} cells > max_cells={max_cells}")
+            raise ValueError(f"exact_gp: {m} cells > max_cells={max_cells} (the map is larger than this estimator "
+                             "is tested for; raise estimator_options['max_cells'] or coarsen cell_size_m)")
+        kh2 = self.ks * float(geometry.cell_size_m) ** 2
+        self.kh2 = kh2
+        if form == "auto":
+            if kh2 >= LOCAL_MIN_KH2:
+                form = "local"
+            elif m <= int(dense_max_cells):
+                form = "dense"
+            else:
+                raise ValueError(
+                    f"exact_gp on {m} cells of {geometry.cell_size_m:g} m with ks={self.ks:g} m^-2: the kernel spans "
+                    f"many cells (ks h^2 = {kh2:.3g} < {LOCAL_MIN_KH2}), so only the dense form is exact, and "
+                    f"{m} cells > dense_max_cells={dense_max_cells} (memory 8 m^2 bytes); use the default grid-relative "
+                    "kernel (ks=None), a coarser cell_size_m, or raise estimator_options['dense_max_cells']")
+        if form == "dense" and m > int(dense_max_cells):
+            raise ValueError(f"exact_gp form='dense' keeps an m x m covariance; {m} cells > "
+                             f"dense_max_cells={dense_max_cells} (use form='local')")
+        self.form = form
         if int(fold_cols) < 1:
             raise ValueError(f"fold_cols must be >= 1, got {fold_cols}")
         self.noise_var = float(noise_var)
@@ -160,6 +190,10 @@ class ExactGP(Estimator):
         self._ones = np.zeros(m)                 # the same posterior for data all 1 (prior-mean weight)
         self._var = np.full(m, self.signal_var_ft2)
         self.n_updates = 0
+        self._local = None
+        if form == "local":
+            self._local = LocalGP(geometry.shape, kh2, self.signal_var_ft2, tile=tile, halo=halo)
+            self._mean, self._ones, self._var = self._local.mean0, self._local.ones, self._local.var
 
     def add(self, t, xy, depth_ft) -> None:
         xy = np.asarray(xy, float).reshape(-1, 2)
@@ -213,6 +247,14 @@ class ExactGP(Estimator):
         self._dirty = False
         if S.size == 0:
             return
+        if self._local is not None:
+            y = self._ps[S] / self._pn[S]
+            R = self.noise_var / self._pn[S]
+            self._pn[S] = 0.0
+            self._ps[S] = 0.0
+            self._local.add(S, y, R, self._bins)
+            self.n_updates += 1
+            return
         m = self.geometry.n_cells
         if self._sigma0 is None:
             self._sigma0 = lattice_kernel(self.geometry, self.ks)
@@ -248,8 +290,14 @@ class ExactGP(Estimator):
             self._k = 0
         self.n_updates += 1
 
+    def _bins(self, flat: np.ndarray):
+        """(count, total, noise variance) of these cells: the local form rebuilds a window from them."""
+        return self.count[flat], self.total[flat], self.noise_var
+
     def covariance(self) -> np.ndarray:
-        """The full posterior covariance at the cell centres (m x m; tests, diagnostics)."""
+        """The full posterior covariance at the cell centres (m x m; the dense form only: tests, diagnostics)."""
+        if self._local is not None:
+            raise ValueError("exact_gp: covariance() needs form='dense' (the local form keeps no m x m matrix)")
         if self._dirty:
             self._update()
         if self._sigma0 is None:

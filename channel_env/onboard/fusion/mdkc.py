@@ -54,7 +54,10 @@ Arguments: ``round_period_s`` (40), ``iteration_gap_s`` (3), ``n_iterations`` (N
 ``max_age_s`` (6), ``q`` (0.0005), ``ks`` (None = the estimator's ``ks``, else 0.005 m^-2),
 ``iterate_on`` ("consensus" | "own"), ``adapt_iterations`` (True), ``min_eigenvalue`` (1e-3: the nugget rule below),
 ``dense_max_cells`` (6000), ``strip_cells`` (32: a block axis wider than this is fused in overlapping
-strips, cost linear in the width; a large value fuses any grid as one band, as before v2).
+strips, cost linear in the width; a large value fuses any grid as one band, as before v2), ``local``
+(True: on a large map only rectangles around the cells where the estimates differ from their far field
+are fused, the rest takes the closed form; :mod:`~channel_env.onboard.fusion.local_fusion`; maps the
+size of the paper's are always fused whole; False fuses every map whole).
 
 Every grid (cells of 1 m to 50 m): the correlation ``C`` of a fine lattice is numerically singular
 (neighbour correlation ``exp(-ks h^2)``: 0.88 for 5 m cells at ks = 0.005 m^-2, 0.995 for 1 m; its
@@ -78,6 +81,7 @@ from channel_env.onboard import payloads
 from channel_env.onboard.codec import CodecError
 from channel_env.onboard.fusion.base import Fusion
 from channel_env.onboard.fusion.kernel_precision import MIN_EIGENVALUE, STRIP_CELLS, kernel_precision
+from channel_env.onboard.fusion.local_fusion import fuse_local, fusion_halo
 
 TOPIC = "mdkc"
 #: Iterations per round by default: one per vehicle (the authors' rule) up to the paper's largest team.
@@ -96,7 +100,7 @@ class MDKC(Fusion):
                  max_age_s: float = 6.0, q: float = 0.0005, ks: float | None = None,
                  iterate_on: str = "consensus", min_eigenvalue: float = MIN_EIGENVALUE,
                  dense_max_cells: int = 6000, strip_cells: int = STRIP_CELLS, adapt_iterations: bool = True,
-                 **options):
+                 local: bool = True, **options):
         super().__init__(owner, geometry, radio, estimator, n_vehicles=n_vehicles, rng=rng, **options)
         for k, v in (("round_period_s", round_period_s), ("iteration_gap_s", iteration_gap_s),
                      ("max_age_s", max_age_s)):
@@ -132,6 +136,10 @@ class MDKC(Fusion):
         if not isinstance(adapt_iterations, (bool, np.bool_)):
             raise ValueError(f"adapt_iterations must be True or False, got {adapt_iterations!r}")
         self.adapt_iterations = bool(adapt_iterations)
+        if not isinstance(local, (bool, np.bool_)):
+            raise ValueError(f"local must be True or False, got {local!r}")
+        self.local = bool(local)
+        self._halo = fusion_halo(self.ks * float(geometry.cell_size_m) ** 2) if self.local else 0
         self.min_eigenvalue = float(min_eigenvalue)
         self.dense_max_cells = int(dense_max_cells)
         self.strip_cells = int(strip_cells)
@@ -156,6 +164,12 @@ class MDKC(Fusion):
             self._kp = kernel_precision(tuple(g.shape), g.cell_size_m, self.ks, self.min_eigenvalue,
                                         self.dense_max_cells, self.strip_cells)
         return self._kp
+
+    def _sub_kp(self, shape):
+        """The structure of a rectangle of the map (the local fusion's; cached by shape)."""
+        g = self.geometry
+        return kernel_precision(tuple(shape), g.cell_size_m, self.ks, self.min_eigenvalue, self.dense_max_cells,
+                                self.strip_cells)
 
     # ------------------------------------------------------------------ schedule
     def _time(self, rnd: int, it: int) -> float:
@@ -206,7 +220,10 @@ class MDKC(Fusion):
             zs = np.vstack([z0] + [f["z"].astype(float) for f in fresh])
             vs = np.vstack([v0] + [np.maximum(f["var"].astype(float), 1e-12) for f in fresh])
             w = np.array([1.0] + [1.0 / max(1, int(f["mu"][0])) for f in fresh])
-            self._z, self._v = self.kp.fuse(zs, vs, w, rtol=1e-8)
+            if self.local:
+                self._z, self._v = fuse_local(self.kp, zs, vs, w, self._sub_kp, self._halo, rtol=1e-8)
+            else:
+                self._z, self._v = self.kp.fuse(zs, vs, w, rtol=1e-8)
             self._fresh_this_round += len(fresh)
             self.stats["fusions"] += 1
             self.stats["messages_used"] += len(fresh)

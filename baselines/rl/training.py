@@ -1,8 +1,11 @@
 """The training run behind ``channel-train`` (:func:`train`): PPO / MaskablePPO with parameter sharing.
 
-Every vehicle of every env copy is one sub-environment of a :class:`~baselines.rl.vec_env.ParallelVecEnv`
-(one copy runs in the training process; with ``envs > 1`` each copy runs in its own worker process),
-wrapped in SB3's ``VecMonitor``. The maps come from a :class:`~baselines.rl.map_pool.MapPool`. The
+Every vehicle of every mission is one sub-environment, wrapped in SB3's ``VecMonitor``. When the
+config is one the vector core runs (:func:`vector_supported`: one map entry, ``cell_kalman``, heading
+moves) the ``envs`` missions are stepped together in this process by
+:class:`~baselines.rl.vector_vec_env.VectorVecEnv`; otherwise by a
+:class:`~baselines.rl.vec_env.ParallelVecEnv` (one copy runs in the training process; with ``envs > 1``
+each copy runs in its own worker process), its maps from a :class:`~baselines.rl.map_pool.MapPool`. The
 policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`.
 
 Files in the output folder
@@ -247,7 +250,7 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
             self.returns += rewards
             venv = self.training_env.unwrapped
             for j, a in enumerate(venv.offsets):
-                if dones[a]:
+                if dones[a] and infos[a].get("mission_over", True):  # not a vehicle failing alone
                     info = infos[a]
                     row = {"timesteps": self.num_timesteps, "wall_s": round(time.time() - t_start, 1),
                            "mission_time_s": info.get("mission_time_s"), "team_return": float(self.returns[a]),
@@ -280,13 +283,41 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
     return Run()
 
 
+def vector_supported(cfg: dict) -> str | None:
+    """Why the vector core cannot run this :func:`train` config (None: it can): it needs one map entry
+    (a scenario name, ``"random"`` or a ``Bathymetry``), no ``min_cell_m`` filter, and an env config in
+    :func:`channel_env.vector.check_vector_config`'s set (``cell_kalman``, heading moves)."""
+    from channel_env.config import make_config
+    from channel_env.vector import check_vector_config
+
+    if len(cfg["maps"]) != 1:
+        return f"{len(cfg['maps'])} training maps (the vector core plays one map entry)"
+    if cfg["min_cell_m"] is not None:
+        return "a min_cell_m filter on the random maps"
+    try:
+        check_vector_config(make_config({**cfg["env_options"], "n_vehicles": cfg["vehicles"]}))
+    except ValueError as e:
+        return str(e)
+    return None
+
+
 def make_venv(cfg: dict):
-    """The training ``ParallelVecEnv`` (wrapped in ``VecMonitor``) of a :func:`train` config."""
+    """The training ``VecEnv`` (wrapped in ``VecMonitor``) of a :func:`train` config: the vector core's
+    :class:`~baselines.rl.vector_vec_env.VectorVecEnv` (``envs`` missions stepped together in this
+    process) whenever :func:`vector_supported` allows it, else a ``ParallelVecEnv`` (``envs`` copies, one
+    worker process each when more than one)."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from baselines.rl.map_pool import MapPool
     from baselines.rl.vec_env import ParallelVecEnv
 
+    if vector_supported(cfg) is None:
+        from baselines.rl.vector_vec_env import VectorVecEnv
+
+        entry = cfg["maps"][0]
+        entry = entry.strip() if isinstance(entry, str) else entry
+        return VecMonitor(VectorVecEnv(cfg["envs"], scenario=entry, n_vehicles=cfg["vehicles"],
+                                       **cfg["env_options"]))
     fn = functools.partial(MapPool, cfg["maps"], min_cell_m=cfg["min_cell_m"], n_vehicles=cfg["vehicles"],
                            **cfg["env_options"])
     venv = ParallelVecEnv([fn] * cfg["envs"], processes=cfg["envs"] > 1)

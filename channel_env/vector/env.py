@@ -203,6 +203,25 @@ class VectorChannelEnv:
         self._started = True
         return self._out_obs(), infos
 
+    def reset_at(self, b: int, seed=None, options=None):
+        """Reset mission ``b`` alone (for callers that reset missions themselves, e.g. TorchRL with
+        ``autoreset_mode="disabled"``); returns its new observation rows (``[N, D]``, ``[N, A]``) and infos row."""
+        if not self._started:
+            raise RuntimeError("reset() the batch once before reset_at()")
+        if not 0 <= int(b) < self.num_envs:
+            raise IndexError(f"mission {b} does not exist (num_envs {self.num_envs})")
+        b = int(b)
+        env = self.envs[b]
+        obs, env_infos = env.reset(seed=seed, options=options)
+        self._write_obs(b, obs)
+        infos = self._new_infos()
+        self._write_infos(infos, b, env, env_infos)
+        self._ended[b] = False
+        self._ret[b] = 0.0
+        self._len[b] = 0
+        return ({"observation": self._obs[b].copy(), "action_mask": self._mask[b].copy()},
+                {k: v[b] for k, v in infos.items()})
+
     def step(self, actions):
         """Step every mission once; see the module docstring (spaces, infos, autoreset)."""
         if not self._started:

@@ -62,7 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-wall-s", type=float, default=None, metavar="S",
                    help="stop cleanly after S seconds of wall time (a final model is saved)")
     p.add_argument("--envs", type=int, default=1,
-                   help="env copies; 1 runs in this process, more run one worker process each (default 1)")
+                   help="missions stepped together by the vector core (channel_env.vector) when the config is one "
+                        "it runs (one --maps entry, no --min-cell-m, cell_kalman, heading moves); otherwise env "
+                        "copies: 1 runs in this process, more run one worker process each (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the model, the maps and the missions (default 0)")
     p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per sub-environment (default 512)")
     p.add_argument("--learning-rate", type=float, default=None, help="PPO learning rate (default 3e-4)")

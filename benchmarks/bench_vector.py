@@ -1,7 +1,8 @@
 """Throughput of the vector core against B, beside MPE and VMAS; and end-to-end MaskablePPO training.
 
 Usage: ``python benchmarks/bench_vector.py [--B 1 16 256 4096] [--seconds 3] [--no-mpe] [--no-vmas]
-[--train] [--train-envs 16] [--train-timesteps 6144] [--csv FILE]``.
+[--train] [--train-envs 16] [--train-timesteps 6144] [--csv FILE] [--plot PNG]``;
+``--plot PNG --from-csv FILE`` redraws the figure from a CSV without measuring.
 
 For each B it prints agent-decisions/s of :class:`channel_env.vector.VectorChannelEnv` (``paper-1``,
 N = 3 vehicles, ``cell_kalman``, random legal actions from the masks, observations built; a decision is
@@ -180,6 +181,31 @@ def train_throughput(envs: int, timesteps: int) -> None:
           f"policy and PPO updates {1 - spent['env'] / wall:.0%} (goal >= 3000 agent-steps/s)", flush=True)
 
 
+def plot(rows: list[dict], path: str) -> None:
+    """Log-log throughput against B: ours, MPE and VMAS (what the CSV of a run holds)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = {"ours": "channel_env.vector (agent-decisions/s)", "mpe": "mpe2 simple_spread_v4 (agent-steps/s)",
+              "vmas": "VMAS simple_spread, CPU (agent-steps/s)"}
+    for w, label in labels.items():
+        pts = [(int(r["B"]), float(r[f"{w}_rate"])) for r in rows if r.get(f"{w}_rate") not in (None, "")]
+        if pts:
+            ax.plot(*zip(*pts), marker="o", label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("B (missions / envs stepped together)")
+    ax.set_ylabel("per second, one core")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--B", type=int, nargs="+", default=[1, 16, 256, 4096])
@@ -190,8 +216,16 @@ def main(argv=None) -> None:
     p.add_argument("--train-envs", type=int, default=16)
     p.add_argument("--train-timesteps", type=int, default=6144)
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    p.add_argument("--plot", default=None, metavar="PNG", help="draw the log-log figure")
+    p.add_argument("--from-csv", default=None, metavar="FILE", help="with --plot: redraw from this CSV, no runs")
     p.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
+    if a.from_csv:
+        import csv
+
+        with open(a.from_csv) as f:
+            plot(list(csv.DictReader(f)), a.plot or "vector_throughput.png")
+        return
     if a.child:
         _child(a.child[0], int(a.child[1]), float(a.child[2]))
         return
@@ -225,6 +259,8 @@ def main(argv=None) -> None:
             w = csv.DictWriter(f, fieldnames=keys)
             w.writeheader()
             w.writerows(rows)
+    if a.plot:
+        plot(rows, a.plot)
     if a.train:
         train_throughput(a.train_envs, a.train_timesteps)
 

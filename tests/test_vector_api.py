@@ -84,6 +84,10 @@ def test_autoreset_disabled_keeps_ended_missions_ended_until_reset():
     assert done.all()
     obs, infos = v.reset()
     assert infos["alive"].all() and obs["observation"].any()
+    from gymnasium.vector import AutoresetMode
+
+    assert v.metadata["autoreset_mode"] is AutoresetMode.DISABLED
+    assert VectorChannelEnv(1, **CHEAP).metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
 
 
 def test_a_failed_vehicle_is_masked_while_its_mission_goes_on():

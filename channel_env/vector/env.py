@@ -64,7 +64,8 @@ per map epoch whatever the batching (train on them with the multiprocess
 
 Arguments
 ---------
-``num_envs`` (B >= 1), ``autoreset_mode`` (``"same_step"`` default, or ``"disabled"``), ``copy``
+``num_envs`` (B >= 1), ``autoreset_mode`` (``"same_step"`` default, or ``"disabled"``; ``metadata["autoreset_mode"]``
+holds Gymnasium's ``AutoresetMode`` of it), ``copy``
 (default True: returned arrays are fresh; False: views into buffers that the next call overwrites),
 ``**config``: the env's config (:func:`channel_env.default_config`), checked by
 :func:`channel_env.config.make_config` and :func:`check_vector_config`.
@@ -75,6 +76,7 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from channel_env.channel_search import ChannelSearchEnv
 from channel_env.config import make_config
@@ -100,7 +102,7 @@ def check_vector_config(cfg) -> None:
 class VectorChannelEnv:
     """See the module docstring."""
 
-    metadata = {"autoreset_mode": "same_step"}
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs: int, *, autoreset_mode: str = "same_step", copy: bool = True, **config):
         if not isinstance(num_envs, numbers.Integral) or isinstance(num_envs, bool) or num_envs < 1:
@@ -115,7 +117,8 @@ class VectorChannelEnv:
         self.num_envs = B = int(num_envs)
         self.autoreset_mode = autoreset_mode
         self.copy = bool(copy)
-        self.metadata = {"autoreset_mode": autoreset_mode}
+        self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP if autoreset_mode == "same_step"
+                         else AutoresetMode.DISABLED}
         self.envs = [ChannelSearchEnv(**config) for _ in range(B)]
         first = self.envs[0]
         self.possible_agents = list(first.possible_agents)

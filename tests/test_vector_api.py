@@ -106,3 +106,19 @@ def test_a_failed_vehicle_is_masked_while_its_mission_goes_on():
             seen = True
             break
     assert seen
+
+
+def test_the_benchmark_script_runs_and_draws_its_figure(tmp_path):
+    # Not a timing test: the bench's own measuring function and figure on a tiny run, so the script cannot rot.
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench_vector.py"
+    spec = importlib.util.spec_from_file_location("bench_vector", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.run_ours(2, 0.0)
+    assert out["steps"] >= 2 and out["rate"] > 0
+    bench.plot([{"B": 1, "ours_rate": 10.0, "mpe_rate": 20.0}, {"B": 4, "ours_rate": 30.0, "mpe_rate": 20.0}],
+               str(tmp_path / "f.png"))
+    assert (tmp_path / "f.png").stat().st_size > 1000

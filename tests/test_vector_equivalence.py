@@ -33,23 +33,22 @@ def _loaded_map():
 
 
 CASES = [
-    # (id, config, num_envs, steps)
-    ("straight-1", {"scenario": "test-straight", "n_vehicles": 1}, 6, 60),
-    ("straight-2", {"scenario": "test-straight", "n_vehicles": 2}, 6, 50),
-    ("straight-3-faults", {"scenario": "test-straight", "n_vehicles": 3, **FAULTS}, 4, 50),
+    # (id, config, num_envs, steps, at least this many missions compared)
+    ("straight-1", {"scenario": "test-straight", "n_vehicles": 1}, 6, 60, 22),
+    ("straight-2", {"scenario": "test-straight", "n_vehicles": 2}, 6, 50, 12),
+    ("straight-3-faults", {"scenario": "test-straight", "n_vehicles": 3, **FAULTS}, 4, 50, 8),
     ("straight-4-faults-mdkc", {"scenario": "test-straight", "n_vehicles": 4, "fusion": "mdkc",
-                                **FAULTS, "vehicle_failures": {"usv_2": 30.0}}, 3, 40),
-    ("paper-3", {"scenario": "paper-3", "n_vehicles": 3, "max_time_s": 100.0}, 3, 30),
+                                **FAULTS, "vehicle_failures": {"usv_2": 30.0}}, 3, 40, 5),
+    ("paper-3", {"scenario": "paper-3", "n_vehicles": 3, "max_time_s": 100.0}, 3, 30, 5),
     ("paper-1-4-faults", {"scenario": "paper-1", "n_vehicles": 4, "max_time_s": 120.0, **FAULTS,
                           "link_blackouts": [[20.0, 60.0]], "comms_range_schedule": [[50.0, 40.0]],
-                          "sonar_bias_ft": {"usv_1": 0.5}, "nav_jitter_std_m": 2.0}, 3, 30),
-    ("random-2", {"scenario": "random", "n_vehicles": 2, "max_time_s": 100.0}, 4, 24),
+                          "sonar_bias_ft": {"usv_1": 0.5}, "nav_jitter_std_m": 2.0}, 3, 30, 6),
+    ("random-2", {"scenario": "random", "n_vehicles": 2, "max_time_s": 100.0}, 4, 24, 6),
     ("random-3-faults", {"scenario": "random", "n_vehicles": 3, "max_time_s": 100.0, **FAULTS,
-                         "actuation_noise": True}, 4, 24),
-    ("loaded-1", {"scenario": "loaded", "n_vehicles": 1, "max_time_s": 200.0}, 4, 60),
-    ("loaded-2-faults", {"scenario": "loaded", "n_vehicles": 2, "max_time_s": 200.0, **FAULTS}, 4, 60),
+                         "actuation_noise": True}, 4, 24, 6),
+    ("loaded-1", {"scenario": "loaded", "n_vehicles": 1, "max_time_s": 200.0}, 4, 60, 11),
+    ("loaded-2-faults", {"scenario": "loaded", "n_vehicles": 2, "max_time_s": 200.0, **FAULTS}, 4, 60, 19),
 ]
-MISSIONS: dict[str, int] = {}
 
 
 def _config(cfg):
@@ -131,16 +130,13 @@ def run_case(cfg, B, steps, seed):
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_vector_missions_equal_the_pettingzoo_env(case):
-    name, cfg, B, steps = case
+    name, cfg, B, steps, at_least = case
     n, partial = run_case(_config(cfg), B, steps, seed=11 * len(name))
-    MISSIONS[name] = n
-    assert n > B  # missions ended and reset themselves within the steps
+    assert n >= at_least > B  # missions ended and reset themselves within the steps, as many as counted below
     if cfg.get("vehicle_failures") and cfg["n_vehicles"] > 1:
         assert partial > 0  # a vehicle failed while its mission went on: the masked rows were compared
 
 
-def test_at_least_100_missions_were_compared():
-    # Runs after the cases above (file order); breaks when the cases shrink below the 100 missions.
-    if len(MISSIONS) < len(CASES):
-        pytest.skip("run with the whole file: counts the missions of the cases above")
-    assert sum(MISSIONS.values()) >= 100, MISSIONS
+def test_the_cases_compare_at_least_100_missions():
+    # Each case asserts its own count, so the total holds however the cases are split across workers.
+    assert sum(c[4] for c in CASES) >= 100

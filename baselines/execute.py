@@ -28,7 +28,10 @@ Threads: the pool's workers start with ``OMP_NUM_THREADS`` / ``OPENBLAS_NUM_THRE
 ``lower_bound_s`` = ``L / (vehicles * speed_mps)``, ``L`` = the polyline length in metres of the
 shortest true channel (``grid.path_length_cells(bathy.true_channel(threshold)) * cell_size_m``): the
 team must sound every cell of some true channel and together cover at least ``L``. NaN when the map
-has no true channel.
+has no true channel. ``bound_s`` (a tighter bound: also the shortest route to a goal-edge channel cell,
+rounded up to a map epoch) and ``oracle_s`` (a feasible plan of a team that knows the truth):
+:mod:`baselines.bounds`. A ``results.csv`` written before those two columns (:data:`LEGACY_COLUMNS`)
+is read with them NaN (the report computes them) and, when a run resumes into it, rewritten with them.
 """
 
 from __future__ import annotations
@@ -42,10 +45,14 @@ import time
 import traceback
 
 COLUMNS = ("scenario", "policy", "vehicles", "run", "seed", "found", "valid", "mission_time_s", "timed_out",
-           "time_on_channel_frac", "distance_m", "messages", "bytes", "lower_bound_s", "wall_s")
+           "time_on_channel_frac", "distance_m", "messages", "bytes", "lower_bound_s", "bound_s", "oracle_s",
+           "wall_s")
+#: The columns before ``bound_s`` and ``oracle_s`` (2026-12-22): still read.
+LEGACY_COLUMNS = tuple(c for c in COLUMNS if c not in ("bound_s", "oracle_s"))
 _INT_COLS = ("vehicles", "run", "seed", "messages", "bytes")
 _BOOL_COLS = ("found", "valid", "timed_out")
-_FLOAT_COLS = ("mission_time_s", "time_on_channel_frac", "distance_m", "lower_bound_s", "wall_s")
+_FLOAT_COLS = ("mission_time_s", "time_on_channel_frac", "distance_m", "lower_bound_s", "bound_s", "oracle_s",
+               "wall_s")
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
                 "NUMEXPR_NUM_THREADS")
 DIST_HINT = 'Dask is not installed: pip install "channel-env[dist]"'
@@ -126,6 +133,7 @@ def run_one(task: dict) -> tuple[dict, dict]:
     _limit_threads()
     import channel_env
     from agents.runner import run_episode
+    from baselines.bounds import mission_bounds
 
     t0 = time.perf_counter()
 
@@ -136,6 +144,7 @@ def run_one(task: dict) -> tuple[dict, dict]:
         u = env.unwrapped
         bathy, thr = u.mission.bathy, u.mission.threshold_ft
         lb = lower_bound_s(bathy, int(task["vehicles"]), float(u.config["speed_mps"]), thr)
+        bounds = mission_bounds(u.mission, poses=u.mission.default_poses())  # run_episode's reset poses
     finally:
         env.close()
     lonlat = []
@@ -148,7 +157,7 @@ def run_one(task: dict) -> tuple[dict, dict]:
            "mission_time_s": res.mission_time_s, "timed_out": res.timed_out,
            "time_on_channel_frac": res.time_on_channel_frac, "distance_m": res.distance_m,
            "messages": res.messages, "bytes": res.bytes, "lower_bound_s": lb,
-           "wall_s": time.perf_counter() - t0}
+           "bound_s": bounds["bound_s"], "oracle_s": bounds["oracle_s"], "wall_s": time.perf_counter() - t0}
     rec = {k: row[k] for k in ("scenario", "policy", "vehicles", "run", "seed", "found", "valid",
                                "mission_time_s")}
     rec["map"] = bathy.name
@@ -174,7 +183,7 @@ def parse_row(raw: dict) -> dict:
     for k in _BOOL_COLS:
         out[k] = raw[k] == "True"
     for k in _FLOAT_COLS:
-        out[k] = float(raw[k])
+        out[k] = float(raw[k]) if k in raw else math.nan  # a legacy file lacks bound_s / oracle_s
     return out
 
 
@@ -213,7 +222,7 @@ class ResultStore:
             reader = csv.DictReader(f)
             if reader.fieldnames is None:
                 return []
-            if tuple(reader.fieldnames) != COLUMNS:
+            if tuple(reader.fieldnames) not in (COLUMNS, LEGACY_COLUMNS):
                 raise ValueError(f"{self.csv_path} has columns {reader.fieldnames}, expected {list(COLUMNS)}; "
                                  "use a new --out")
             rows, seen = [], set()
@@ -225,6 +234,10 @@ class ResultStore:
                     seen.add(key_of(row))
                     rows.append(row)
             return rows
+
+    def _legacy(self) -> bool:
+        with open(self.csv_path, newline="") as f:
+            return tuple(next(csv.reader(f), ())) == LEGACY_COLUMNS
 
     def read_channels(self) -> dict:
         out = {}
@@ -253,6 +266,14 @@ class ResultStore:
         _cut_torn_tail(self.csv_path)
         _cut_torn_tail(self.jsonl_path)
         rows = self.read_rows()
+        if rows and self._legacy():  # resuming into a file without bound_s / oracle_s: add them (NaN)
+            tmp = self.csv_path + ".tmp"
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(COLUMNS)
+                w.writerows([_fmt(r[c]) for c in COLUMNS] for r in rows)
+                _fsync(f)
+            os.replace(tmp, self.csv_path)
         done = {key_of(r) for r in rows}
         chans = self.read_channels()
         keep = [chans[k] for k in (key_of(r) for r in rows) if k in chans]

@@ -5,7 +5,8 @@ Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` 
 
 * ``report.md``: Table I of the paper side by side with ours (missions timed out per method and
   vehicle count); a summary per method and vehicle count (mean mission time with a bootstrap 95 %
-  confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``);
+  confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``, /
+  ``bound_s`` and / ``oracle_s`` (:mod:`baselines.bounds`; computed here for older ``results.csv``));
   speed (wall time per run measured on the machine and load recorded in ``config.json``, no
   extrapolation to other protocols; the per-component profile); notes on where the reproduction differs.
 * ``fig3_mission_times.{png,svg}``: mean (marker), bootstrap 95 % CI (thick bar) and range (thin bar)
@@ -35,6 +36,7 @@ import os
 
 import numpy as np
 
+from baselines.bounds import fill_rows
 from baselines.execute import ResultStore
 from baselines.protocol import METHODS
 from baselines.report_compare import LABEL as _LABEL
@@ -183,6 +185,12 @@ def _note(ax, text):
             bbox={"facecolor": "0.95", "edgecolor": "0.6"})
 
 
+def _mean_ratio(rows, col):
+    """Mean of ``mission_time_s / col`` over the rows where ``col`` is known (None when none is)."""
+    r = [x["mission_time_s"] / x[col] for x in rows if math.isfinite(x.get(col, math.nan)) and x[col] > 0]
+    return float(np.mean(r)) if r else None
+
+
 def write_report(out, compare=None) -> str:
     """Write the report files into ``out``; returns the path of ``report.md``.
 
@@ -200,6 +208,7 @@ def write_report(out, compare=None) -> str:
     if os.path.exists(os.path.join(out, "config.json")):
         with open(os.path.join(out, "config.json")) as f:
             cfg = json.load(f)
+    rows = fill_rows(rows, cfg)  # bound_s / oracle_s of rows written before those columns
     env_cfg = cfg.get("env_config", {})
     speed = float(env_cfg.get("speed_mps", 2.4))
     rng = np.random.default_rng(int(cfg.get("seed", 0)))
@@ -250,9 +259,13 @@ def write_report(out, compare=None) -> str:
 
     md += ["## Mission times and efficiency", "",
            "Mission times exclude timed-out runs (as the paper's figures). CI: bootstrap 95 % of the mean. "
-           "Bound: `lower_bound_s` = shortest true channel length / (vehicles x speed).", "",
+           "Bounds (mean of each run's ratio): `lower_bound_s` = shortest true channel length / (vehicles x "
+           "speed); `bound_s` = no team finishes earlier (also the shortest route to a goal-edge channel cell, "
+           "rounded up to a map epoch); `oracle_s` = a team that knows the truth finishes by then "
+           "(docs/method.md, \"Bounds\").", "",
            "| method | vehicles | runs | timed out | found valid | mean time (s) | 95 % CI | range | "
-           "time on channel | time / bound | wall s / run |", "|---" * 11 + "|"]
+           "time on channel | time / lower_bound_s | time / bound_s | time / oracle_s | wall s / run |",
+           "|---" * 13 + "|"]
     times, fracs, cis, tos = {}, {}, {}, {}
     for m in methods:
         for n in vehicles:
@@ -267,6 +280,7 @@ def write_report(out, compare=None) -> str:
             tos[(m, n)] = len(g) - len(ok)
             ratio = [r["mission_time_s"] / r["lower_bound_s"] for r in ok
                      if math.isfinite(r["lower_bound_s"]) and r["lower_bound_s"] > 0]
+            ratios = [_mean_ratio(ok, c) for c in ("bound_s", "oracle_s")]
             mean_t = float(np.mean(t)) if t else math.nan
             ci = cis[(m, n)]
             md.append(f"| {_LABEL.get(m, m)} | {n} | {len(g)} | {tos[(m, n)]} | "
@@ -274,6 +288,7 @@ def write_report(out, compare=None) -> str:
                       f"{_f(mean_t)} | {_span(*ci)} | {_span(min(t), max(t)) if t else '–'} | "
                       f"{_f(float(np.mean(fracs[(m, n)])) if t else None, '{:.1%}')} | "
                       f"{_f(float(np.mean(ratio)) if ratio else None, '{:.1f}')} | "
+                      + " | ".join("n/a" if x is None else f"{x:.2f}" for x in ratios) + " | "
                       f"{_f(float(np.mean([r['wall_s'] for r in g])), '{:.1f}')} |")
     if compare is None and cfg.get("compare"):
         compare = os.path.join(out, cfg["compare"])  # recorded relative to the folder

@@ -229,7 +229,7 @@ class Backseat:
         self.started = prior["last_target"] is not None
         if (d := prior["last_decide"]) is not None:      # the pose of the last decision, as _decide set it
             r, c = d["cell"]
-            self.onboard.update_pose(t, *self.centre(r, c), int(d["heading"]), report=False)
+            self.onboard.update_nav(t, *self.centre(r, c), int(d["heading"]), report=False)
             self._leg_from = self.centre(r, c)
         k = prior["counts"]
         self.decisions = k["decisions"]

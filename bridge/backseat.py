@@ -8,7 +8,8 @@ of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
    paired by time stamp, depth = distance_mm / 304.8 + draft_ft, placed at the navigation position
    interpolated to the ping's time), the incoming node-message variable (radio chunks), NODE_REPORT.
    Garbled or non-finite values are logged and ignored.
-2. the onboard autonomy (:class:`channel_env.onboard.OnboardAutonomy`, unchanged): soundings, then
+2. the onboard autonomy (:class:`channel_env.onboard.OnboardAutonomy`, built by the env's own
+   ``from_config`` from the ``[onboard]`` table): soundings, then
    its fusion events at the times it asks for (``send_phase`` at the event time, ``receive_phase``
    ``onboard.receive_delay_s`` later so teammates' messages have arrived), the channel test on each
    map epoch.
@@ -18,7 +19,9 @@ of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
    the vehicle is within ``motion.lead_distance_m`` of the current target's centre, or past it along
    the leg; its position is the last fix carried forward at NAV_SPEED along NAV_HEADING to now, at
    most 2 s) the vehicle's pose becomes that cell with the heading of the last commanded move,
-   ``act`` picks the move and the next cell's centre is posted as
+   ``act`` picks the move (of ``motion.move_model``: heading moves, ``Discrete(3)``, or waypoint moves,
+   ``Discrete(8)``, which a Heron turning in place can drive; a masked or out-of-range action is
+   replaced by the model's nearest legal one) and the next cell's centre is posted as
    ``points=pts={x,y}#speed=S`` on the waypoint update variable, only when it changed, and never
    outside the survey polygon. The behaviour must be ``perpetual = true``.
 5. the end: a channel found (by this vehicle: the channel and the final map are posted, and the
@@ -53,7 +56,7 @@ from bridge.node_messages import MOOSRadio
 from bridge.policy_loader import load_policy
 from channel_env.kinematics import default_start_poses, make_moves
 from channel_env.observation import ObservationBuilder
-from channel_env.onboard import OnboardAutonomy, payloads
+from channel_env.onboard import OnboardAutonomy, OnboardConfig, payloads
 
 log = logging.getLogger("bridge.backseat")
 
@@ -105,8 +108,9 @@ class Backseat:
                                moos_to_mission=lambda t: t - (self.t0 or 0.0), heading_of=self.grid_heading,
                                teammates=[x for x in self.names if x != vehicle],
                                post_node_reports=cfg["comms"]["post_node_reports"])
-        self.onboard = OnboardAutonomy.from_config(vehicle, geo, self.radio, mission.onboard, n_vehicles=n,
-                                                   rng=np.random.default_rng(s_onb))
+        # the env's builder on the [onboard] table (checked when the file was parsed, and again here)
+        self.onboard = OnboardAutonomy.from_config(vehicle, geo, self.radio, OnboardConfig.from_table(self.o),
+                                                   n_vehicles=n, rng=np.random.default_rng(s_onb))
         self.ctx = VehicleContext(name=vehicle, index=self.index, names=tuple(self.names), geometry=geo,
                                   moves=self.moves, view=self.onboard.view, radio=self.radio,
                                   rng=np.random.default_rng(s_pol), speed_mps=self.speed, max_time_s=self.max_time_s)

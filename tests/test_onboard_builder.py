@@ -6,7 +6,6 @@ takes, with the same defaults and checks; the map period comes from the estimato
 either move model, and a waypoint-move policy drives a simulated Heron in the closed loop.
 """
 
-import copy
 from pathlib import Path
 
 import numpy as np

@@ -12,8 +12,8 @@ Imports nothing from the simulator or PettingZoo. Pieces:
 """
 
 from channel_env.onboard.autonomy import BeliefView, OnboardAutonomy
-from channel_env.onboard.config import OnboardConfig, OnboardConfigError
 from channel_env.onboard.codec import CodecError, Message, Reassembler, encode
+from channel_env.onboard.config import OnboardConfig, OnboardConfigError
 from channel_env.onboard.geometry import MapGeometry
 from channel_env.onboard.radio import Radio
 

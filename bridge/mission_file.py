@@ -46,7 +46,9 @@ WPT_UPDATE (PATH_UPDATES in the authors' apps), ``node_message_out`` NODE_MESSAG
 NODE_REPORT, ``hold`` STATION_KEEP, ``status`` CHANNEL_BRIDGE_STATUS, ``channel_out`` CHANNEL_FOUND,
 ``map_out`` CHANNEL_MAP, ``deploy`` DEPLOY, ``manual_override`` MOOS_MANUAL_OVERRIDE.
 
-``[sonar]`` ``draft_ft`` [0] (depth = distance_mm / 304.8 + draft_ft). ``[motion]`` ``speed_mps``
+``[sonar]`` ``draft_ft`` [0] (depth = distance_mm / 304.8 + draft_ft), ``min_range_m`` [0.5],
+``max_range_m`` [100] (a PING_DISTANCE outside them is refused and counted: the Ping's range; set 30
+for the first-generation Ping). ``[motion]`` ``speed_mps``
 [2.4], ``lead_distance_m`` [8] (next waypoint posted this far before a cell centre; > the
 behaviour's capture radius), ``move_model`` ["heading"; "waypoint": the policy picks any navigable
 neighbour, as a Heron that turns in place can drive; the env's ``move_model``], ``turn_rate_dps``
@@ -134,7 +136,11 @@ def _tables() -> dict[str, tuple[Setting, ...]]:
                  S("timeout_s", 5.0, "socket timeout", lo=0, lo_open=True),
                  S("backend", "python", "the MOOS client", "choice", choices=("python", "pymoos"))),
         "vars": tuple(S(k, v, "MOOS variable", "str") for k, v in _VARS.items()),
-        "sonar": (S("draft_ft", 0.0, "transducer depth", lo=0),),
+        "sonar": (S("draft_ft", 0.0, "transducer depth", lo=0),
+                  # the bridge engineer's range setting (issue 24, bug 6), in typed form
+                  S("min_range_m", 0.5, "shortest PING_DISTANCE taken (the Ping's range)", lo=0),
+                  S("max_range_m", 100.0, "longest PING_DISTANCE taken (30 for the first-generation Ping)",
+                    lo=0, lo_open=True)),
         "motion": (_env("speed_mps"), S("lead_distance_m", 8.0, "next waypoint this far before a centre", lo=0),
                    _env("move_model", "the policy's move model: heading or waypoint (a Heron turns in place)",
                         kind="choice", choices=MOVE_MODELS, what=""),
@@ -295,6 +301,8 @@ def _check_values(cfg) -> LocalGrid:
         grid = LocalGrid(cfg["datum"]["lat"], cfg["datum"]["lon"])
     except ValueError as e:
         _fail("datum", str(e))
+    if cfg["sonar"]["max_range_m"] <= cfg["sonar"]["min_range_m"]:
+        _fail("sonar.max_range_m", f"must be > {cfg['sonar']['min_range_m']}, got {cfg['sonar']['max_range_m']!r}")
     for k in _VARS:
         if any(ch.isspace() or ch in ",=" for ch in cfg["vars"][k]):
             _fail(f"vars.{k}", f"MOOS variable names have no blanks, commas or '=': {cfg['vars'][k]!r}")

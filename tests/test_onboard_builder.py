@@ -6,6 +6,8 @@ takes, with the same defaults and checks; the map period comes from the estimato
 either move model, and a waypoint-move policy drives a simulated Heron in the closed loop.
 """
 
+import copy
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +109,7 @@ def test_onboard_config_is_frozen_and_checked():
         c.estimator = "exact_gp"
     with pytest.raises(TypeError):
         c.fusion_options["share_period_s"] = 1.0
+    assert pickle.loads(pickle.dumps(c)) == c and copy.deepcopy(c) is c
     with pytest.raises(OnboardConfigError, match="noise_std_ft must be >= 0"):
         OnboardConfig(noise_std_ft=-1.0)
     with pytest.raises(TypeError, match="OnboardConfig"):

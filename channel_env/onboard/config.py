@@ -137,6 +137,16 @@ class OnboardConfig:
         """Plain, writable values."""
         return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
+    def __deepcopy__(self, memo):
+        return self                      # immutable
+
+    def __reduce__(self):                # the read-only option tables do not pickle: rebuild from values
+        return _rebuild, (self.to_dict(),)
+
+
+def _rebuild(values: dict) -> OnboardConfig:
+    return OnboardConfig(**values)
+
 
 def _plain(v):
     if isinstance(v, Mapping):

@@ -46,7 +46,8 @@ def test_the_backseat_and_the_observation_builder_load_no_gymnasium():
 
 def test_loading_a_model_for_the_bridge_imports_no_sb3_and_no_baselines():
     pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
-    mods = _loaded_after("from agents.learned import load_model\n"
+    mods = _loaded_after("from bridge.policy_loader import check_spec\nfrom agents.learned import load_model\n"
+                         f"check_spec('maskable_ppo:{MODEL}')\n"
                          f"net = load_model('maskable_ppo', {str(MODEL)!r})\nassert net.observation_size == 2652")
     assert not _top(mods) & {"stable_baselines3", "sb3_contrib", "baselines", "gymnasium"}
     assert "torch" in _top(mods)
@@ -54,10 +55,11 @@ def test_loading_a_model_for_the_bridge_imports_no_sb3_and_no_baselines():
 
 @pytest.fixture(scope="module")
 def observations():
-    """Observations of a 3-vehicle mission on paper-1 (random legal moves, seeded), masks of every kind."""
+    """Observations of a 3-vehicle mission on paper-1 (random legal moves, seeded; the cheap estimator:
+    the comparison needs realistic inputs, not the model's training estimator)."""
     import channel_env
 
-    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=3)
+    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=3, estimator="cell_kalman")
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
     out = []

@@ -62,7 +62,6 @@ def test_an_empty_training_episodes_panel_says_why():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
     from baselines.rl.training import _plot_training_episodes
 
     fig, ax = plt.subplots()

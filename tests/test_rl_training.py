@@ -53,6 +53,9 @@ def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
     assert meta["env_config"]["estimator"] == "cell_kalman" and meta["env_config"]["max_time_s"] == 300.0
     assert "scenario" not in meta["env_config"] and "n_vehicles" not in meta["env_config"]
     assert meta["train"]["timesteps_done"] >= 256 and meta["train"]["seed"] == 0
+    assert meta["network"] == {"extractor": "channel", "window": 11, "summary": 16, "channels": 32,
+                               "features_dim": 128, "n_mask": 3, "pi": [64], "activation": "tanh", "n_actions": 3,
+                               "distribution": "maskable_categorical"}   # what inference rebuilds
     assert os.path.getsize(trained) < 5 * 2**20
     ckpts = os.listdir(os.path.join(out, "checkpoints"))
     assert len(ckpts) >= 2 and all(read_meta(os.path.join(out, "checkpoints", c)) for c in ckpts)

@@ -12,7 +12,9 @@
 | ``random`` | a random legal move (a floor) |
 
 ``register(name, "module:Class")`` adds one. ``run_episode(env, policy, seed=..., **options)`` runs a
-mission and returns an :class:`~agents.runner.EpisodeResult`.
+mission and returns an :class:`~agents.runner.EpisodeResult`. A trained model (``ppo:PATH`` /
+``maskable_ppo:PATH``, from ``channel-train``) acts through :class:`agents.learned.LearnedPolicy`
+(torch only; the model file is read without unpickling, :mod:`agents.learned_file`).
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import pickle
 import zipfile
 
 META_NAME = "channel_env.json"
@@ -111,7 +112,7 @@ def read_weights(path) -> dict:
         raw = z.read(WEIGHTS_NAME)
     try:
         return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
-    except Exception as e:  # torch refuses anything but tensors and plain containers
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as e:  # anything but tensors, or a broken file
         raise ValueError(f"{os.fspath(path)!r}: {WEIGHTS_NAME} is not plain weights ({e})") from None
 
 

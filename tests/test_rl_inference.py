@@ -129,6 +129,10 @@ def test_a_model_file_that_carries_code_is_refused_and_the_code_never_runs(tmp_p
     finally:
         os.chdir(cwd)
     assert not (tmp_path / "boom.txt").exists()
+    broken = tmp_path / "broken.zip"
+    _rewrite(MODEL, broken, {"policy.pth": b"not a torch file"})
+    with pytest.raises(ValueError, match="not plain weights"):
+        load_model("maskable_ppo", broken)
 
 
 def test_the_network_record_is_checked_and_a_wrong_kind_or_extractor_is_refused(tmp_path):

@@ -41,6 +41,8 @@ def test_plain_progress_lines_carry_steps_episodes_found_rate_and_eta():
     assert out.getvalue().count("\n") == 1
     p.close()                                                   # the closing line, always
     assert out.getvalue().strip().splitlines()[-1].startswith("channel-train: 300/400 agent-steps (75 %)")
+    p.close()                                                   # once (Ctrl-C closes it too)
+    assert out.getvalue().count("\n") == 2
     assert TrainProgress(10, stream=io.StringIO(), bar=False).line().endswith("found -, 0 s elapsed, ETA -")
 
 

@@ -53,7 +53,7 @@ class TrainProgress:
         self.total, self.stream, self.every_s, self.clock = int(total), stream or sys.stderr, float(every_s), clock
         self.steps = self.episodes = self.found = 0
         self.t0 = self.last_line = clock()
-        self.bar = None
+        self.bar, self.closed = None, False
         if bar is not False:
             try:
                 from tqdm import tqdm
@@ -97,6 +97,10 @@ class TrainProgress:
             self.last_line = self.clock()
 
     def close(self) -> None:
+        """End the display (the plain form prints its last line); a second call does nothing."""
+        if self.closed:
+            return
+        self.closed = True
         if self.bar is not None:
             self.bar.close()
             self.bar = None

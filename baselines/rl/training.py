@@ -406,6 +406,8 @@ def _run_ppo(model, cfg: dict, out: str, meta: dict, t_start: float):
     try:
         model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
     except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
+        if getattr(cb, "progress", None) is not None:
+            cb.progress.close()
         print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
     cb.save()
     if cb.last_eval != model.num_timesteps:

@@ -3,7 +3,9 @@
 Every vehicle of every env copy is one sub-environment of a :class:`~baselines.rl.vec_env.ParallelVecEnv`
 (one copy runs in the training process; with ``envs > 1`` each copy runs in its own worker process),
 wrapped in SB3's ``VecMonitor``. The maps come from a :class:`~baselines.rl.map_pool.MapPool`. The
-policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`.
+policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`. What the run
+prints (the step budget rounded to whole rollouts, a progress display, the closing summary):
+:mod:`baselines.rl.progress`. A warm start runs :func:`_clone`, then :func:`_dagger_round` per round.
 
 Files in the output folder
 --------------------------

@@ -6,7 +6,9 @@ moves) the ``envs`` missions are stepped together in this process by
 :class:`~baselines.rl.vector_vec_env.VectorVecEnv`; otherwise by a
 :class:`~baselines.rl.vec_env.ParallelVecEnv` (one copy runs in the training process; with ``envs > 1``
 each copy runs in its own worker process), its maps from a :class:`~baselines.rl.map_pool.MapPool`. The
-policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`.
+policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`. What the run
+prints (the step budget rounded to whole rollouts, a progress display, the closing summary):
+:mod:`baselines.rl.progress`. A warm start runs :func:`_clone`, then :func:`_dagger_round` per round.
 
 Files in the output folder
 --------------------------
@@ -437,6 +439,8 @@ def _run_ppo(model, cfg: dict, out: str, meta: dict, t_start: float):
     try:
         model.learn(total_timesteps=cfg["timesteps"], callback=cb, tb_log_name="run")
     except KeyboardInterrupt:  # Ctrl-C: keep what was learned (the final model below)
+        if getattr(cb, "progress", None) is not None:
+            cb.progress.close()
         print(f"interrupted at {model.num_timesteps} agent-steps; saving the model", file=sys.stderr)
     cb.save()
     if cb.last_eval != model.num_timesteps:

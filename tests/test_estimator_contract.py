@@ -148,8 +148,8 @@ class CellMeans(Estimator):
 def test_a_registered_estimator_runs_the_contract(monkeypatch):
     import channel_env.onboard.estimators as registry
 
-    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
-    monkeypatch.setattr(registry, "_CLASSES", dict(registry._CLASSES))
+    monkeypatch.setattr(registry.REGISTRY, "specs", dict(registry.REGISTRY.specs))
+    monkeypatch.setattr(registry.REGISTRY, "classes", dict(registry.REGISTRY.classes))
     registry.register_estimator("cell_means", CellMeans)
     assert "cell_means" in registry.estimator_names() and registry.estimator_class("cell_means") is CellMeans
     test_parallel_api_and_seed_tests("cell_means")

@@ -10,7 +10,7 @@ column, y = row, row 0 - the start edge - at the top), so a tilted map plots as 
 
 On every panel: each vehicle's track (cell centres visited, then its current position, interpolated
 along the move), its position with a heading arrow, the radio links in range now (lines between
-vehicles, ``mission.medium.in_range()``), the start cells (magenta outline) and goal cells (green
+vehicles, the render state's ``links``), the start cells (magenta outline) and goal cells (green
 outline), and the found channel, if any, as a thick line (gold when valid in the ground truth, red
 when not). The title gives the mission time, the belief version and whether a channel was found and
 is valid. Depth colours are diverging around the threshold: blue is deeper, red shallower.

@@ -50,7 +50,7 @@ class EpisodeSummary:
     distance_per_vehicle_m: tuple
     messages_per_vehicle: tuple
     bytes_per_vehicle: tuple
-    radio: dict
+    radio: dict = dataclasses.field(hash=False)  # a copy; left out of hash()
     time_on_channel_frac: float
     tracks: tuple = dataclasses.field(repr=False)
 

@@ -45,6 +45,7 @@ def test_summary_matches_the_mission_and_the_infos_mid_episode():
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.mission_time_s = 0.0
     assert pickle.loads(pickle.dumps(s)) == s
+    assert hash(s) == hash(pickle.loads(pickle.dumps(s)))
 
 
 def test_summary_of_a_finished_mission_is_what_run_episode_reports():

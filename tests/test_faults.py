@@ -186,7 +186,7 @@ def test_oversize_messages_are_dropped_and_counted_in_infos():
         obs, _, _, _, infos = env.step(random_actions(env, obs, rng))
     m = env.unwrapped.mission
     assert infos["usv_0"]["dropped_oversize"] == m.medium.radios[0].counts["dropped_size"] > 0
-    assert m.medium.totals()["messages_received"] == 0
+    assert env.unwrapped.episode_summary().radio["messages_received"] == 0
 
 
 def test_pbacs_survives_a_blackout_for_all():

@@ -121,7 +121,8 @@ def is_map_file(name) -> bool:
 
 def scenario_map(name):
     """What the env takes as ``scenario`` for a benchmark scenario entry: a file's
-    :class:`channel_env.Bathymetry` (``channel_env.load_bathymetry``), else the name itself."""
+    :class:`channel_env.Bathymetry` (``channel_env.load_bathymetry``), else the name itself. The file
+    is read where the run runs: every worker (a Dask worker too) must reach it at that path."""
     if not is_map_file(name):
         return name
     from channel_env import load_bathymetry

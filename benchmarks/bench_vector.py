@@ -12,7 +12,8 @@ after another, random actions) and of VMAS ``simple_spread`` on CPU (3 agents, `
 random discrete actions); every agent of MPE and VMAS acts on every step. Each (simulator, B) runs in
 its own fresh process pinned to one core (``os.sched_setaffinity``, torch and BLAS one thread), for
 ``--seconds`` of stepping after one warm-up step (at least two steps), and reports its peak resident
-memory (``ru_maxrss``). The ratios ours / MPE and ours / VMAS are printed per B. ``pip install
+memory (``ru_maxrss``); rates per wall second and per CPU second of that process (on a shared machine
+the second is the steadier). The ratios ours / MPE and ours / VMAS (wall) are printed per B. ``pip install
 mpe2 vmas`` (the ``bench`` extra) for the comparisons.
 
 ``--train``: MaskablePPO through ``channel-train``'s own builders (:func:`baselines.rl.training.make_venv`,
@@ -42,14 +43,16 @@ def _peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _timed(step, seconds: float) -> tuple[int, float, int]:
-    """Run ``step()`` (returns agent-decisions) once to warm up, then for ``seconds`` (at least 2 calls)."""
+def _timed(step, seconds: float) -> dict:
+    """Run ``step()`` (returns agent-decisions) once to warm up, then for ``seconds`` (at least 2 calls):
+    the rate per wall second and per CPU second of this process (the machine may be shared)."""
     step()
-    n, k, t0 = 0, 0, time.perf_counter()
+    n, k, t0, c0 = 0, 0, time.perf_counter(), time.process_time()
     while k < 2 or time.perf_counter() - t0 < seconds:
         n += step()
         k += 1
-    return n, time.perf_counter() - t0, k
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"rate": n / wall, "rate_cpu": n / cpu, "steps": k, "wall_s": wall, "cpu_s": cpu}
 
 
 def run_ours(B: int, seconds: float) -> dict:
@@ -70,8 +73,7 @@ def run_ours(B: int, seconds: float) -> dict:
         state["obs"], state["need"] = obs, infos["needs_action"]
         return d
 
-    n, wall, k = _timed(step, seconds)
-    return {"rate": n / wall, "steps": k, "wall_s": wall, "build_s": build_s}
+    return {**_timed(step, seconds), "build_s": build_s}
 
 
 def run_mpe(B: int, seconds: float) -> dict:
@@ -95,8 +97,7 @@ def run_mpe(B: int, seconds: float) -> dict:
             n += len(acts)
         return n
 
-    n, wall, k = _timed(step, seconds)
-    return {"rate": n / wall, "steps": k, "wall_s": wall}
+    return _timed(step, seconds)
 
 
 def run_vmas(B: int, seconds: float) -> dict:
@@ -116,8 +117,7 @@ def run_vmas(B: int, seconds: float) -> dict:
                 env.reset_at(j)
         return B * len(env.agents)
 
-    n, wall, k = _timed(step, seconds)
-    return {"rate": n / wall, "steps": k, "wall_s": wall}
+    return _timed(step, seconds)
 
 
 RUNNERS = {"ours": run_ours, "mpe": run_mpe, "vmas": run_vmas}
@@ -155,30 +155,32 @@ def train_throughput(envs: int, timesteps: int) -> None:
                "hyperparameters": {"n_steps": max(16, 2048 // (3 * envs))}}
         venv = make_venv(cfg)
         inner = venv.unwrapped
-        spent = {"env": 0.0}
+        spent = {"env": 0.0, "env_cpu": 0.0}
         for name in ("step_wait", "reset"):
             f = getattr(inner, name)
 
             def timed(*a, _f=f, **k):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 try:
                     return _f(*a, **k)
                 finally:
                     spent["env"] += time.perf_counter() - t
+                    spent["env_cpu"] += time.process_time() - c
             setattr(inner, name, timed)
         try:
             model = build_model(cfg, venv)
-            spent["env"] = 0.0
-            t0 = time.perf_counter()
+            spent["env"] = spent["env_cpu"] = 0.0
+            t0, c0 = time.perf_counter(), time.process_time()
             model.learn(total_timesteps=timesteps)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             venv.close()
     rate = model.num_timesteps / wall
     print(f"MaskablePPO via channel-train's make_venv/build_model ({type(inner).__name__}, {envs} missions x 3 "
           f"vehicles, random maps, cell_kalman, n_steps {cfg['hyperparameters']['n_steps']}): "
           f"{model.num_timesteps} agent-steps in {wall:.1f} s = {rate:.0f} agent-steps/s; env {spent['env'] / wall:.0%}, "
-          f"policy and PPO updates {1 - spent['env'] / wall:.0%} (goal >= 3000 agent-steps/s)", flush=True)
+          f"policy and PPO updates {1 - spent['env'] / wall:.0%} (goal >= 3000 agent-steps/s); per CPU second "
+          f"{model.num_timesteps / cpu:.0f} agent-steps/s, env {spent['env_cpu'] / cpu:.0%} of the CPU time", flush=True)
 
 
 def plot(rows: list[dict], path: str) -> None:
@@ -191,14 +193,15 @@ def plot(rows: list[dict], path: str) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     labels = {"ours": "channel_env.vector (agent-decisions/s)", "mpe": "mpe2 simple_spread_v4 (agent-steps/s)",
               "vmas": "VMAS simple_spread, CPU (agent-steps/s)"}
+    key = "rate_cpu" if any(r.get("ours_rate_cpu") not in (None, "") for r in rows) else "rate"
     for w, label in labels.items():
-        pts = [(int(r["B"]), float(r[f"{w}_rate"])) for r in rows if r.get(f"{w}_rate") not in (None, "")]
+        pts = [(int(r["B"]), float(r[f"{w}_{key}"])) for r in rows if r.get(f"{w}_{key}") not in (None, "")]
         if pts:
             ax.plot(*zip(*pts), marker="o", label=label)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("B (missions / envs stepped together)")
-    ax.set_ylabel("per second, one core")
+    ax.set_ylabel("per CPU second, one core" if key == "rate_cpu" else "per second, one core")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -233,7 +236,7 @@ def main(argv=None) -> None:
     print(f"one core per measurement, {a.seconds:g} s each; load average {os.getloadavg()[0]:.2f}; "
           "ours: paper-1, 3 vehicles, cell_kalman, agent-decisions/s; MPE simple_spread_v4 and VMAS "
           "simple_spread (CPU): agent-steps/s", flush=True)
-    head = f"{'B':>5} " + " ".join(f"{w + ' /s':>11} {w + ' MiB':>9}" for w in which)
+    head = f"{'B':>5} " + " ".join(f"{w + ' /s':>11} {w + ' /cpu-s':>11} {w + ' MiB':>9}" for w in which)
     head += "".join(f" {'ours/' + w:>10}" for w in which[1:])
     print(head, flush=True)
     rows = []
@@ -242,7 +245,8 @@ def main(argv=None) -> None:
         line = f"{B:>5} "
         for w in which:
             r = res[w]
-            line += (f"{r['rate']:>11.0f} {r['peak_mib']:>9.0f} " if "rate" in r else f"{'error':>11} {'':>9} ")
+            line += (f"{r['rate']:>11.0f} {r['rate_cpu']:>11.0f} {r['peak_mib']:>9.0f} " if "rate" in r
+                     else f"{'error':>11} {'':>11} {'':>9} ")
         for w in which[1:]:
             ok = "rate" in res[w] and "rate" in res["ours"]
             line += f" {res['ours']['rate'] / res[w]['rate']:>9.3f}x" if ok else f" {'-':>10}"

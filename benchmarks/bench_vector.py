@@ -19,7 +19,8 @@ mpe2 vmas`` (the ``bench`` extra) for the comparisons.
 ``--train``: MaskablePPO through ``channel-train``'s own builders (:func:`baselines.rl.training.make_venv`,
 :func:`~baselines.rl.training.build_model`, so on the vector core's adapter), ``--train-envs`` missions
 of 3 vehicles on random maps, ``cell_kalman``; prints agent-steps/s and the shares of wall time in the
-env (``step_wait`` and ``reset``) and in the rest (policy forward passes, PPO updates).
+env (``step_wait`` and ``reset``), in PPO's updates (``model.train``) and in the rest (the policy's forward
+passes during the rollouts, the rollout buffer).
 """
 
 from __future__ import annotations
@@ -169,7 +170,16 @@ def train_throughput(envs: int, timesteps: int) -> None:
             setattr(inner, name, timed)
         try:
             model = build_model(cfg, venv)
-            spent["env"] = spent["env_cpu"] = 0.0
+            upd = model.train
+
+            def timed_train(_f=upd):
+                t = time.perf_counter()
+                try:
+                    return _f()
+                finally:
+                    spent["update"] += time.perf_counter() - t
+            model.train = timed_train
+            spent["env"] = spent["env_cpu"] = spent["update"] = 0.0
             t0, c0 = time.perf_counter(), time.process_time()
             model.learn(total_timesteps=timesteps)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -179,7 +189,8 @@ def train_throughput(envs: int, timesteps: int) -> None:
     print(f"MaskablePPO via channel-train's make_venv/build_model ({type(inner).__name__}, {envs} missions x 3 "
           f"vehicles, random maps, cell_kalman, n_steps {cfg['hyperparameters']['n_steps']}): "
           f"{model.num_timesteps} agent-steps in {wall:.1f} s = {rate:.0f} agent-steps/s; env {spent['env'] / wall:.0%}, "
-          f"policy and PPO updates {1 - spent['env'] / wall:.0%} (goal >= 3000 agent-steps/s); per CPU second "
+          f"PPO updates {spent['update'] / wall:.0%}, the rest (policy forward passes in the rollouts, buffers) "
+          f"{1 - (spent['env'] + spent['update']) / wall:.0%} (goal >= 3000 agent-steps/s); per CPU second "
           f"{model.num_timesteps / cpu:.0f} agent-steps/s, env {spent['env_cpu'] / cpu:.0%} of the CPU time", flush=True)
 
 

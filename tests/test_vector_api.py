@@ -49,7 +49,10 @@ def test_layout_shapes_and_split_observation():
     parts = split_observation(obs["observation"][1, 0], v.config)
     assert parts["vector"][12] == 1.0  # needs_action at the first decision
     assert infos["needs_action"].all() and infos["alive"].all() and (infos["mission_time_s"] == 0).all()
+    assert v.observation_space.contains(obs) and v.action_space.shape == (3, 2)
+    assert v.single_observation_space["observation"].contains(obs["observation"][2, 1])
     acts = v.sample_actions(obs["action_mask"], np.random.default_rng(0))
+    assert v.action_space.contains(acts)
     assert acts.shape == (3, 2) and (np.take_along_axis(obs["action_mask"], acts[..., None], -1) == 1).all()
 
 

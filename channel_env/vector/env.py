@@ -27,7 +27,9 @@ Spaces
 | ``rewards`` | float32 ``[B, N]`` | the env's team reward for every agent in the mission, 0 otherwise |
 | ``terminations``, ``truncations`` | bool ``[B, N]`` | the env's, for the agents in the mission at the step (a vehicle that fails terminates alone) |
 
-``single_observation_space`` / ``single_action_space`` are the env's per-agent spaces.
+``single_observation_space`` / ``single_action_space`` are the env's per-agent spaces;
+``observation_space`` (a ``Dict`` of ``[B, N, D]`` and ``[B, N, A]`` boxes) and ``action_space``
+(``MultiDiscrete`` ``[B, N]``) the batched ones, as ``gymnasium.vector`` names them.
 
 Infos
 -----
@@ -76,6 +78,7 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from channel_env.channel_search import ChannelSearchEnv
@@ -128,6 +131,13 @@ class VectorChannelEnv:
         self.n_actions = A = int(self.single_action_space.n)
         D = int(self.single_observation_space["observation"].shape[0])
         self.obs_size = D
+        inner = self.single_observation_space["observation"]
+        # the batched spaces, as gymnasium.vector's observation_space / action_space
+        self.observation_space = spaces.Dict({
+            "observation": spaces.Box(np.broadcast_to(inner.low, (B, N, D)), np.broadcast_to(inner.high, (B, N, D)),
+                                      dtype=np.float32),
+            "action_mask": spaces.Box(0, 1, (B, N, A), dtype=np.int8)})
+        self.action_space = spaces.MultiDiscrete(np.full((B, N), A))
         self._idle = np.zeros(A, dtype=np.int8)
         self._idle[1] = 1
         self._obs = np.zeros((B, N, D), dtype=np.float32)

@@ -11,11 +11,12 @@ from channel_env.vector import VectorChannelEnv
 CHEAP = {"scenario": "test-straight", "estimator": "cell_kalman", "max_time_s": 100.0}
 
 
-@pytest.mark.parametrize("key, value", [("estimator", "exact_gp"), ("estimator", "fast_gpr"),
-                                        ("move_model", "waypoint")])
-def test_unsupported_config_names_the_key_and_the_supported_set(key, value):
-    with pytest.raises(ValueError, match=rf"config '{key}' = '{value}' is not supported by the vector core.*"
-                                         r"cell_kalman|heading"):
+@pytest.mark.parametrize("key, value, ok", [("estimator", "exact_gp", "cell_kalman"),
+                                            ("estimator", "fast_gpr", "cell_kalman"),
+                                            ("move_model", "waypoint", "heading")])
+def test_unsupported_config_names_the_key_and_the_supported_set(key, value, ok):
+    with pytest.raises(ValueError, match=rf"config '{key}' = '{value}' is not supported by the vector core "
+                                         rf"\(channel_env.vector supports {key} in \['{ok}'\]"):
         VectorChannelEnv(2, **{**CHEAP, key: value})
 
 

@@ -126,6 +126,7 @@ class VectorChannelEnv:
         first = self.envs[0]
         self.possible_agents = list(first.possible_agents)
         self.n_agents = N = len(self.possible_agents)
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.single_observation_space = first.observation_space(self.possible_agents[0])
         self.single_action_space = first.action_space(self.possible_agents[0])
         self.n_actions = A = int(self.single_action_space.n)
@@ -176,7 +177,7 @@ class VectorChannelEnv:
             first = d if first is None else first
             for k in _AGENT_INFO:
                 info[k][b, i] = d[k]
-        alive = [env._index[a] for a in env.agents]
+        alive = [self._agent_index[a] for a in env.agents]
         info["alive"][b, alive] = True
         info["n_alive"][b] = len(alive)
         if first is not None:
@@ -264,10 +265,10 @@ class VectorChannelEnv:
                 infos["mission_time_s"][b] = env.mission_time_s
                 continue
             row = act[b]
-            obs, rew, te, tr, env_infos = env.step({a: row[env._index[a]] for a in env.agents})
+            obs, rew, te, tr, env_infos = env.step({a: row[self._agent_index[a]] for a in env.agents})
             r = 0.0
             for a, v in rew.items():
-                i = env._index[a]
+                i = self._agent_index[a]
                 rewards[b, i] = r = v
                 terms[b, i] = te[a]
                 truncs[b, i] = tr[a]

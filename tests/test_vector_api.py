@@ -11,11 +11,12 @@ from channel_env.vector import VectorChannelEnv
 CHEAP = {"scenario": "test-straight", "estimator": "cell_kalman", "max_time_s": 100.0}
 
 
-@pytest.mark.parametrize("key, value", [("estimator", "exact_gp"), ("estimator", "fast_gpr"),
-                                        ("move_model", "waypoint")])
-def test_unsupported_config_names_the_key_and_the_supported_set(key, value):
-    with pytest.raises(ValueError, match=rf"config '{key}' = '{value}' is not supported by the vector core.*"
-                                         r"cell_kalman|heading"):
+@pytest.mark.parametrize("key, value, ok", [("estimator", "exact_gp", "cell_kalman"),
+                                            ("estimator", "fast_gpr", "cell_kalman"),
+                                            ("move_model", "waypoint", "heading")])
+def test_unsupported_config_names_the_key_and_the_supported_set(key, value, ok):
+    with pytest.raises(ValueError, match=rf"config '{key}' = '{value}' is not supported by the vector core "
+                                         rf"\(channel_env.vector supports {key} in \['{ok}'\]"):
         VectorChannelEnv(2, **{**CHEAP, key: value})
 
 
@@ -49,7 +50,10 @@ def test_layout_shapes_and_split_observation():
     parts = split_observation(obs["observation"][1, 0], v.config)
     assert parts["vector"][12] == 1.0  # needs_action at the first decision
     assert infos["needs_action"].all() and infos["alive"].all() and (infos["mission_time_s"] == 0).all()
+    assert v.observation_space.contains(obs) and v.action_space.shape == (3, 2)
+    assert v.single_observation_space["observation"].contains(obs["observation"][2, 1])
     acts = v.sample_actions(obs["action_mask"], np.random.default_rng(0))
+    assert v.action_space.contains(acts)
     assert acts.shape == (3, 2) and (np.take_along_axis(obs["action_mask"], acts[..., None], -1) == 1).all()
 
 

@@ -27,7 +27,9 @@ Spaces
 | ``rewards`` | float32 ``[B, N]`` | the env's team reward for every agent in the mission, 0 otherwise |
 | ``terminations``, ``truncations`` | bool ``[B, N]`` | the env's, for the agents in the mission at the step (a vehicle that fails terminates alone) |
 
-``single_observation_space`` / ``single_action_space`` are the env's per-agent spaces.
+``single_observation_space`` / ``single_action_space`` are the env's per-agent spaces;
+``observation_space`` (a ``Dict`` of ``[B, N, D]`` and ``[B, N, A]`` boxes) and ``action_space``
+(``MultiDiscrete`` ``[B, N]``) the batched ones, as ``gymnasium.vector`` names them.
 
 Infos
 -----
@@ -76,6 +78,7 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from channel_env.channel_search import ChannelSearchEnv
@@ -123,11 +126,19 @@ class VectorChannelEnv:
         first = self.envs[0]
         self.possible_agents = list(first.possible_agents)
         self.n_agents = N = len(self.possible_agents)
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.single_observation_space = first.observation_space(self.possible_agents[0])
         self.single_action_space = first.action_space(self.possible_agents[0])
         self.n_actions = A = int(self.single_action_space.n)
         D = int(self.single_observation_space["observation"].shape[0])
         self.obs_size = D
+        inner = self.single_observation_space["observation"]
+        # the batched spaces, as gymnasium.vector's observation_space / action_space
+        self.observation_space = spaces.Dict({
+            "observation": spaces.Box(np.broadcast_to(inner.low, (B, N, D)), np.broadcast_to(inner.high, (B, N, D)),
+                                      dtype=np.float32),
+            "action_mask": spaces.Box(0, 1, (B, N, A), dtype=np.int8)})
+        self.action_space = spaces.MultiDiscrete(np.full((B, N), A))
         self._idle = np.zeros(A, dtype=np.int8)
         self._idle[1] = 1
         self._obs = np.zeros((B, N, D), dtype=np.float32)
@@ -166,7 +177,7 @@ class VectorChannelEnv:
             first = d if first is None else first
             for k in _AGENT_INFO:
                 info[k][b, i] = d[k]
-        alive = [env._index[a] for a in env.agents]
+        alive = [self._agent_index[a] for a in env.agents]
         info["alive"][b, alive] = True
         info["n_alive"][b] = len(alive)
         if first is not None:
@@ -254,10 +265,10 @@ class VectorChannelEnv:
                 infos["mission_time_s"][b] = env.mission_time_s
                 continue
             row = act[b]
-            obs, rew, te, tr, env_infos = env.step({a: row[env._index[a]] for a in env.agents})
+            obs, rew, te, tr, env_infos = env.step({a: row[self._agent_index[a]] for a in env.agents})
             r = 0.0
             for a, v in rew.items():
-                i = env._index[a]
+                i = self._agent_index[a]
                 rewards[b, i] = r = v
                 terms[b, i] = te[a]
                 truncs[b, i] = tr[a]

@@ -379,7 +379,8 @@ class Backseat:
         mask = self.moves.mask[r, c, h].copy() if deciding else np.array([0, 1, 0], dtype=np.int8)
         return {"observation": vec, "action_mask": mask}
 
-    def _arrived(self) -> bool:
+    def at_target(self) -> bool:
+        """True when the vehicle is within the lead distance of its target cell (or past it along the leg)."""
         if not self.nav:
             return False
         t_nav, x, y = self.nav[-1]
@@ -449,7 +450,7 @@ class Backseat:
                 self._set_hold("stale " + ", ".join(ages) if ages else None, t,
                                "stale " + ", ".join(self.staleness.stale(self.client.moos_time())) if ages else None)
         if self.done_reason is None and self.hold_reason is None:
-            if self._arrived():
+            if self.at_target():
                 self.started = True
                 self._decide(t)
             elif self.started:

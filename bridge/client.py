@@ -187,10 +187,11 @@ class MOOSClient:
 
 
 def connect_retrying(client, *, backoff_s: float = 0.5, max_backoff_s: float = 10.0, max_wait_s: float | None = None,
-                     sleep=time.sleep, monotonic=time.monotonic, what: str = "") -> int:
+                     sleep=None, monotonic=time.monotonic, what: str = "") -> int:
     """``client.connect()`` until it succeeds (see the module docstring); returns the number of failed
     tries. Raises MOOSNameTaken at once, MOOSError when ``max_wait_s`` (wall seconds) has passed."""
     delay, tries, w0 = float(backoff_s), 0, monotonic()
+    sleep = sleep or time.sleep
     while True:
         try:
             client.connect()

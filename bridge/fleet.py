@@ -123,6 +123,7 @@ class FleetResult:
     errors: list
     stalled_wall_s: float = 0.0
     lockstep: bool = False
+    restarts: list = dataclasses.field(default_factory=list)
 
     def as_row(self) -> dict:
         return dataclasses.asdict(self)
@@ -185,6 +186,25 @@ class _Fleet:
     comms: object
     bridges: dict = dataclasses.field(default_factory=dict)
     herons: dict = dataclasses.field(default_factory=dict)
+    restarted: list = dataclasses.field(default_factory=list)
+
+
+def _restart(f: _Fleet, n: str) -> Backseat:
+    """Close vehicle ``n``'s bridge (a killed process: its log is on disk) and resume a new one."""
+    old = f.bridges[n]
+    before = {"soundings": int(old.onboard.view.n_samples), "target": old.target, "decisions": old.decisions,
+              "t": old.now()}
+    old.close()
+    time.sleep(0.05)                             # the stand-in DB notices the closed socket, frees the name
+    mo = f.mission.cfg["moos"]
+    b = Backseat(f.mission, n, resume=True, client=MOOSClient(
+        mo["client_name"], "127.0.0.1", f.mission.cfg["vehicles"][n]["port"], time_warp=f.warp,
+        timeout_s=mo["timeout_s"], clock=f.clock))
+    b.start()
+    f.bridges[n] = b
+    f.restarted.append({"vehicle": n, "before": before, "after": {
+        "soundings": int(b.onboard.view.n_samples), "target": b.target, "decisions": b.decisions, "t": b.now()}})
+    return b
 
 
 def _prepare(mission, truth, time_warp, seed, log_dir):
@@ -292,14 +312,19 @@ def _result(f: _Fleet, wall: float, errors: list, reasons: dict, lockstep: bool)
 
 def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budget_s: float = 600.0,
               log_dir=None, seed: int | None = None, heron_hz: float = 50.0, moosdb: str | None = None,
-              lockstep: bool = False, nav_stamp_jitter_s: float = 0.05) -> FleetResult:
+              lockstep: bool = False, nav_stamp_jitter_s: float = 0.05, restarts: dict | None = None) -> FleetResult:
     """See the module docstring. ``truth`` (a Bathymetry in the mission's local frame) defaults to
     ``sim.truth`` or the survey's scenario/prior; ``time_warp`` to ``moos.time_warp``. ``moosdb``: the
     path of a real MOOSDB binary to run one per vehicle instead of the stand-ins (with
     :class:`~bridge.standin_db.NodeCommsRelay` between them); CI never needs it. ``lockstep``: one
     thread, a stepped clock, a reproducible run (see the module docstring). ``nav_stamp_jitter_s``
     (MOOS seconds): the Herons stamp NAV_X / NAV_Y / NAV_HEADING / NAV_SPEED separately, each up to this
-    much after the fix, as a real driver does (0: one stamp, as uSimMarine)."""
+    much after the fix, as a real driver does (0: one stamp, as uSimMarine). ``restarts`` (lockstep
+    only): ``{vehicle: mission time}``: at the first bridge step from that time on where the vehicle is
+    between cells (started, not yet at its target), its bridge is closed, as a killed process, and a
+    new one resumes from its log on a new MOOS connection; ``FleetResult.restarts`` says what each kept."""
+    if restarts and not lockstep:
+        raise ValueError("restarts= needs lockstep=True")
     if lockstep and moosdb is not None:
         raise ValueError("lockstep needs the stand-in MOOSDBs: a real MOOSDB (moosdb=) keeps its own clock")
     if not (math.isfinite(heron_hz) and heron_hz > 0):
@@ -312,13 +337,15 @@ def run_fleet(mission, *, truth=None, time_warp: float | None = None, wall_budge
     reasons: dict = {}
     w0 = time.monotonic()
     if lockstep:
-        _run_lockstep(f.clock, f.herons, f.bridges, 1.0 / heron_hz, mission.cfg["moos"]["comms_hz"] / heron_hz,
-                      wall_budget_s, errors, reasons)
+        _run_lockstep(f, 1.0 / heron_hz, mission.cfg["moos"]["comms_hz"] / heron_hz, wall_budget_s, errors,
+                      reasons, dict(restarts or {}))
     else:
         _run_threads(f.herons, f.bridges, heron_hz, wall_budget_s, errors, reasons)
     wall = time.monotonic() - w0
     _shut_down(f, errors)
-    return _result(f, wall, errors, reasons, lockstep)
+    r = _result(f, wall, errors, reasons, lockstep)
+    r.restarts = f.restarted
+    return r
 
 
 def _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons) -> None:
@@ -364,9 +391,10 @@ def _run_threads(herons, bridges, heron_hz, wall_budget_s, errors, reasons) -> N
         t.join(5.0)
 
 
-def _run_lockstep(clock, herons, bridges, dt_s, bridge_per_round, wall_budget_s, errors, reasons) -> None:
+def _run_lockstep(f: _Fleet, dt_s, bridge_per_round, wall_budget_s, errors, reasons, restarts) -> None:
     """One thread: a round advances the clock, steps every Heron, and (every 1/bridge_per_round rounds)
     every bridge still running; the finder lingers, re-broadcasting, until every bridge has ended."""
+    clock, herons, bridges = f.clock, f.herons, f.bridges
     w0 = time.monotonic()
     running = dict(bridges)
     acc = 0.0
@@ -389,6 +417,10 @@ def _run_lockstep(clock, herons, bridges, dt_s, bridge_per_round, wall_budget_s,
             acc -= 1.0
             for n, b in list(running.items()):
                 who = f"bridge {n}"
+                if n in restarts and b.now() >= restarts[n] and b.started and b.done_reason is None \
+                        and not b.at_target():
+                    del restarts[n]
+                    b = running[n] = _restart(f, n)
                 b.step()
                 if b.done_reason is not None and b.found_by != b.name:
                     b.client.exchange()          # flush the final postings, as Backseat.run does

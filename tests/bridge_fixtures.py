@@ -1,4 +1,5 @@
-"""Helpers for the bridge tests: the recorded MOOSDB traffic of shared/fixtures/moos."""
+"""Helpers for the bridge tests: the recorded MOOSDB traffic of shared/fixtures/moos; a scripted MOOS
+client (:class:`FakeClient`) and a bridge on the example mission around it."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import json
 from pathlib import Path
 
 from bridge import wire
+from bridge.backseat import Backseat
+from bridge.mission_file import parse_mission, tomllib
 
 FIXTURES = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures" / "moos"
 if not FIXTURES.exists():
@@ -31,3 +34,60 @@ def masked(m: wire.MOOSMessage) -> tuple:
     dval = "DB" if m.type in (".", "W") or (m.type == "T" and m.dval != 0.0) else m.dval
     aux = "HOST" if m.type == "W" else m.source_aux
     return (m.type, m.data_type, m.key, dval, m.sval, t, m.source, aux, m.community, m.id, m.dval2)
+
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "bridge" / "three_herons.toml"
+T0 = 1000.0
+
+
+class FakeClient:
+    """A MOOS client stand-in: records postings, hands out scripted mail, a settable MOOS clock."""
+
+    def __init__(self, t=T0):
+        self.t, self.posts, self.inbox, self.regs = t, [], [], []
+
+    def connect(self):
+        pass
+
+    def register(self, key, interval=0.0):
+        self.regs.append(key)
+
+    def notify(self, key, value, t=None):
+        self.posts.append((key, value, self.t if t is None else t))
+
+    def exchange(self):
+        m, self.inbox = self.inbox, []
+        return m
+
+    def moos_time(self):
+        return self.t
+
+    def close(self):
+        pass
+
+    def mail(self, key, value, t=None):
+        self.inbox.append(wire.notify(key, value, self.t if t is None else t, "iM300", 0))
+
+    def posted(self, key):
+        return [v for k, v, _ in self.posts if k == key]
+
+
+def _mission(tmp_path, changes=None):
+    d = tomllib.loads(EXAMPLE.read_text())
+    d["mission"]["start_time"] = T0
+    d["safety"]["log_dir"] = str(tmp_path)
+    for (table, key), v in (changes or {}).items():
+        d.setdefault(table, {})[key] = v
+    return parse_mission(d)
+
+
+def _bridge(tmp_path, changes=None, vehicle="abe"):
+    c = FakeClient()
+    b = Backseat(_mission(tmp_path, changes), vehicle, client=c)
+    b.start()
+    return b, c
+
+
+def _nav(c, x, y, hdg=180.0, spd=0.0, t=None):
+    for k, v in (("NAV_X", x), ("NAV_Y", y), ("NAV_HEADING", hdg), ("NAV_SPEED", spd)):
+        c.mail(k, v, t)

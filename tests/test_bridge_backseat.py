@@ -1,72 +1,14 @@
 """The backseat loop with a scripted MOOS client: soundings, waypoints, holds, fence, log, resume, replay."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from bridge_fixtures import T0, FakeClient, _bridge, _mission, _nav
 
-from bridge import wire
 from bridge.backseat import FOUND_TOPIC, Backseat
-from bridge.mission_file import parse_mission, tomllib
 from bridge.safety import inside_polygon, read_log, replay
 from channel_env.onboard import codec, payloads
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "bridge" / "three_herons.toml"
-T0 = 1000.0
-
-
-class FakeClient:
-    """A MOOS client stand-in: records postings, hands out scripted mail, a settable MOOS clock."""
-
-    def __init__(self, t=T0):
-        self.t, self.posts, self.inbox, self.regs = t, [], [], []
-
-    def connect(self):
-        pass
-
-    def register(self, key, interval=0.0):
-        self.regs.append(key)
-
-    def notify(self, key, value, t=None):
-        self.posts.append((key, value, self.t if t is None else t))
-
-    def exchange(self):
-        m, self.inbox = self.inbox, []
-        return m
-
-    def moos_time(self):
-        return self.t
-
-    def close(self):
-        pass
-
-    def mail(self, key, value, t=None):
-        self.inbox.append(wire.notify(key, value, self.t if t is None else t, "iM300", 0))
-
-    def posted(self, key):
-        return [v for k, v, _ in self.posts if k == key]
-
-
-def _mission(tmp_path, changes=None):
-    d = tomllib.loads(EXAMPLE.read_text())
-    d["mission"]["start_time"] = T0
-    d["safety"]["log_dir"] = str(tmp_path)
-    for (table, key), v in (changes or {}).items():
-        d.setdefault(table, {})[key] = v
-    return parse_mission(d)
-
-
-def _bridge(tmp_path, changes=None, vehicle="abe"):
-    c = FakeClient()
-    b = Backseat(_mission(tmp_path, changes), vehicle, client=c)
-    b.start()
-    return b, c
-
-
-def _nav(c, x, y, hdg=180.0, spd=0.0, t=None):
-    for k, v in (("NAV_X", x), ("NAV_Y", y), ("NAV_HEADING", hdg), ("NAV_SPEED", spd)):
-        c.mail(k, v, t)
 
 
 def test_start_posts_the_start_cell_and_releases_the_hold(tmp_path):

@@ -9,6 +9,11 @@ MOOSDBs, simulated Herons, one bridge per vehicle, all over the MOOS wire protoc
 With the simulation settings of ``examples/bridge/run_three_herons.py``: lead distance 10 m, stale
 ages 15 s. ``--wire`` adds the codec and round-trip figures. One process; the bridges and Herons
 run in threads, or with ``--lockstep`` in one thread on a stepped clock (reproducible).
+
+``--spread N [--moosdb PATH]``: the first policy and seed run N times in real time (threads; with
+``--moosdb`` against real MOOSDB processes) and once in lockstep, printing every run's mission time,
+messages, decisions, mean bridge step, the wall time the SimClock absorbed and the Herons' wait at a
+point, then the spread (min / median / max): what real time changes from run to run.
 """
 
 from __future__ import annotations
@@ -59,6 +64,37 @@ def compare(mission_path, policies, seeds, warp, lockstep=False):
                   f"{e.bytes / 1e3:6.1f} | {r.mission_time_s:10.1f} {r.found!s:>5s} {r.valid!s:>5s} {r.messages:5d} "
                   f"{r.bytes / 1e3:6.1f} {same:>7s} {r.wall_s:6.1f} {r.step_ms:7.2f} {r.capture_idle_s:6.1f}"
                   + (f"  errors {r.errors}" if r.errors else ""))
+
+
+def spread(mission_path, policy, seed, warp, n, moosdb=None):
+    from bridge.fleet import run_fleet
+    from bridge.mission_file import load_mission
+
+    m = load_mission(mission_path)
+    m.cfg = copy.deepcopy(m.cfg)
+    m.cfg["policy"]["name"] = policy
+    m.cfg["motion"]["lead_distance_m"] = 10.0
+    m.cfg["safety"]["nav_max_age_s"] = m.cfg["safety"]["sonar_max_age_s"] = 15.0
+    print(f"spread: {policy}, seed {seed}, warp {warp:g}, lead 10 m, stale ages 15 s, NAV_* stamped apart "
+          f"(jitter 0.05 s), {'real MOOSDB ' + moosdb if moosdb else 'stand-in MOOSDBs'}; load "
+          f"{os.getloadavg()[0]:.1f} at the start")
+    print(f"{'run':>8s} {'t_s':>7s} {'valid':>5s} {'by':>4s} {'msgs':>5s} {'dec':>4s} {'step_ms':>7s} "
+          f"{'stalled_s':>9s} {'idle_s':>6s} {'wall_s':>6s}")
+    times = []
+    for k in range(n + 1):
+        lock = k == n and moosdb is None
+        if k == n and not lock:
+            break
+        r = run_fleet(m, time_warp=warp, seed=seed, wall_budget_s=600.0, moosdb=None if lock else moosdb,
+                      log_dir=tempfile.mkdtemp(prefix="bench_bridge_"), lockstep=lock)
+        if not lock:
+            times.append(r.mission_time_s)
+        print(f"{'lockstep' if lock else k + 1:>8} {r.mission_time_s:7.1f} {r.valid!s:>5s} {str(r.found_by):>4s} "
+              f"{r.messages:5d} {r.decisions:4d} {r.step_ms:7.2f} {r.stalled_wall_s:9.2f} {r.capture_idle_s:6.1f} "
+              f"{r.wall_s:6.1f}" + (f"  errors {r.errors}" if r.errors else ""))
+    if times:
+        print(f"real time, {len(times)} runs: mission time min {min(times):.1f} / median "
+              f"{statistics.median(times):.1f} / max {max(times):.1f} s; load {os.getloadavg()[0]:.1f} at the end")
 
 
 def wire_figures():
@@ -119,7 +155,13 @@ def main():
     p.add_argument("--warp", type=float, default=20.0)
     p.add_argument("--lockstep", action="store_true", help="one thread on a stepped clock (reproducible)")
     p.add_argument("--wire", action="store_true", help="also print codec / round-trip figures")
+    p.add_argument("--spread", type=int, metavar="N", help="N real-time runs of the first policy and seed, and "
+                   "one in lockstep: the run-to-run spread")
+    p.add_argument("--moosdb", metavar="PATH", help="--spread: real MOOSDB processes (loopback)")
     a = p.parse_args()
+    if a.spread:
+        spread(a.mission, a.policies[0], a.seeds[0], a.warp, a.spread, a.moosdb)
+        return
     compare(a.mission, a.policies, a.seeds, a.warp, a.lockstep)
     if a.wire:
         wire_figures()

@@ -13,7 +13,10 @@ than 60 s from its own clock). :attr:`~MOOSClient.db_time` is the DB's clock fro
 Connection loss (a socket error, a closed connection, a garbled reply, or no reply within
 ``timeout_s``): the client reconnects with exponential backoff (``backoff_s`` doubling up to
 ``max_backoff_s``; ``max_retries`` None = forever), registers its variables again and re-sends the
-outbox. A poison ``K`` reply (the name is taken) raises :class:`MOOSNameTaken` and is never retried.
+outbox. A poison ``K`` reply (the name is taken) at the first connection raises :class:`MOOSNameTaken`
+and is never retried; on a reconnect it is retried ``NAME_TAKEN_TRIES`` times with the backoff, since
+the DB may not have seen our old socket close yet (a 5 s timeout on a loaded machine once ended a
+simulated Heron so), then raised.
 :func:`connect_retrying` is the first connection of any client (this one, the pymoos backend): a
 MOOSDB that is not up yet (pAntler may start the bridge first) is tried again with the same backoff,
 each try logged, until it answers (or ``max_wait_s``); Ctrl-C stops it (KeyboardInterrupt).
@@ -41,6 +44,9 @@ class MOOSNameTaken(MOOSError):
 
 class MOOSClient:
     """See the module docstring."""
+
+    #: reconnect tries that may meet a 'K' (the DB still holding our old connection) before it is fatal
+    NAME_TAKEN_TRIES = 4
 
     def __init__(self, name: str, host: str = "localhost", port: int = 9000, *, time_warp: float = 1.0,
                  timeout_s: float = 5.0, backoff_s: float = 0.5, max_backoff_s: float = 10.0,
@@ -118,8 +124,12 @@ class MOOSClient:
                 self.connect()
                 self.reconnects += 1
                 return
-            except MOOSNameTaken:
-                raise
+            except MOOSNameTaken as e:
+                # Our own old connection may still hold the name: a DB frees it only once it sees that
+                # socket closed. A few tries, then it is another client's (fatal).
+                if tries >= self.NAME_TAKEN_TRIES:
+                    raise
+                why = str(e)
             except MOOSError as e:
                 why = str(e)
                 if self.max_retries is not None and tries >= self.max_retries:

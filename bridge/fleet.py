@@ -11,7 +11,10 @@ Returns a :class:`FleetResult`: ``found``, ``valid`` (in ``truth``), ``mission_t
 time of the first channel, else the last bridge's time), ``channel``, ``found_by``, per-vehicle end
 reasons, decisions, distance run, messages/chunks/bytes sent, node comms counters, ``wall_s``, the
 mean bridge step time, the log paths and ``stalled_wall_s``. With ``moosdb=PATH`` each vehicle gets a
-real MOOSDB process instead (a loopback check; never needed by the tests).
+real MOOSDB process instead (a loopback check; never needed by the tests). The Herons stamp each
+NAV_* of a fix apart (``nav_stamp_jitter_s``, 0.05 MOOS s by default), as a real driver does. In
+lockstep, ``restarts={vehicle: t}`` kills a bridge mid-leg at mission time ``t`` and resumes a new one
+from its log (``FleetResult.restarts``: soundings, target and decisions before and after).
 
 Clock: with the stand-ins every component reads one :class:`SimClock`: a monotonic clock (a wall-clock
 step, such as an NTP correction on a fresh machine, never moves it), on which a stall of the whole

@@ -15,8 +15,9 @@ class ScriptedDB:
     (hex of recorded db->client frames); records everything the client sends. ``close_after`` packets
     per connection, the connection is dropped (a lost DB)."""
 
-    def __init__(self, replies, *, close_after=None, poison=None):
+    def __init__(self, replies, *, close_after=None, poison=None, poison_conns=None):
         self.replies, self.close_after, self.poison = list(replies), close_after, poison
+        self.poison_conns = poison_conns              # the connections (0, 1, ...) poisoned; None: all
         self.sent: list[list[bytes]] = []
         self.srv = socket.socket()
         self.srv.bind(("127.0.0.1", 0))
@@ -36,7 +37,7 @@ class ScriptedDB:
             self.sent.append(got)
             try:
                 got.append(wire.read_exact(s, 32) + wire.read_packet(s))
-                if self.poison:
+                if self.poison and (self.poison_conns is None or len(self.sent) - 1 in self.poison_conns):
                     s.sendall(bytes.fromhex(self.poison))
                     s.close()
                     continue
@@ -109,10 +110,29 @@ def test_poison_reply_is_fatal_with_a_clear_message_and_never_retried():
         with pytest.raises(MOOSNameTaken, match="fx_twin.*already exists"):
             c.connect()
         with pytest.raises(MOOSNameTaken):
-            c.exchange()                         # the reconnect path re-raises, no retry loop
+            c.exchange()                         # a reconnect tries a few times (its old socket?), then re-raises
     finally:
         db.stop()
-    assert len(db.sent) == 2 and sleeps == []
+    assert len(db.sent) == 1 + MOOSClient.NAME_TAKEN_TRIES and sleeps == [0.5, 1.0, 2.0]
+
+
+def test_a_reconnect_that_meets_its_own_old_connection_still_holding_the_name_tries_again():
+    # On a loaded machine a client's 5 s timeout fired, it reconnected at once, and the DB, not yet
+    # aware the old socket was closed, answered 'K': the simulated Heron died with MOOSNameTaken.
+    k = next(f["hex"] for f in frames("08") if f["dir"] == "db->client" and f["decoded"]["messages"][0]["type"] == "K")
+    sub = _conn_frames("04", 1)
+    d2c = [f["hex"] for f in sub if f["dir"] == "db->client"]
+    db = ScriptedDB(d2c[:2], close_after=1, poison=k, poison_conns={1})
+    sleeps = []
+    try:
+        c = MOOSClient("fx_sub", "127.0.0.1", db.port, sleep=sleeps.append, backoff_s=0.25)
+        c.connect()
+        c.exchange()                             # answered, then the DB drops the socket
+        c.exchange()                             # fails: reconnect -> 'K' once -> backoff -> welcome
+        assert c.connected and c.reconnects == 1 and sleeps == [0.25]
+        c.close()
+    finally:
+        db.stop()
 
 
 def test_reconnects_with_backoff_and_registers_again():

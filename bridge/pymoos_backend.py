@@ -4,9 +4,9 @@ C++ MOOS library's Python binding, for vehicles where pymoos is installed.
 ``moos.backend = "pymoos"`` in the mission file selects it. pymoos is a source package needing the
 C++ MOOS library (it is not on PyPI as a wheel); it is imported only here, on first use.
 pymoos runs its own asynchronous comms thread: :meth:`PyMOOSClient.exchange` returns the mail
-fetched since the last call (``comms.fetch()``), and posting is immediate. A name already taken
-makes pymoos' connection fail; the adapter reports that as :class:`~bridge.client.MOOSNameTaken`
-after ``timeout_s`` without a connection.
+fetched since the last call (``comms.fetch()``), and posting is immediate. pymoos cannot tell a taken
+name from a DB that is down: either is a :class:`~bridge.client.MOOSError` after ``timeout_s``
+without a connection, which :func:`bridge.client.connect_retrying` tries again (saying so).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 
 from bridge import wire
-from bridge.client import MOOSError, MOOSNameTaken
+from bridge.client import MOOSError
 
 
 def _pymoos():
@@ -56,7 +56,7 @@ class PyMOOSClient:
         while not c.is_connected():
             if time.monotonic() > t_end:
                 self.close()
-                raise MOOSNameTaken(f"pymoos: no connection to {self.host}:{self.port} as {self.name!r} within "
+                raise MOOSError(f"pymoos: no connection to {self.host}:{self.port} as {self.name!r} within "
                                     f"{self.timeout_s:g} s (is the name taken, or the DB down?)")
             time.sleep(0.05)
 

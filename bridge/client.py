@@ -46,7 +46,7 @@ class MOOSClient:
     """See the module docstring."""
 
     #: reconnect tries that may meet a 'K' (the DB still holding our old connection) before it is fatal
-    NAME_TAKEN_TRIES = 4
+    NAME_TAKEN_TRIES = 6
 
     def __init__(self, name: str, host: str = "localhost", port: int = 9000, *, time_warp: float = 1.0,
                  timeout_s: float = 5.0, backoff_s: float = 0.5, max_backoff_s: float = 10.0,

@@ -113,7 +113,7 @@ def test_poison_reply_is_fatal_with_a_clear_message_and_never_retried():
             c.exchange()                         # a reconnect tries a few times (its old socket?), then re-raises
     finally:
         db.stop()
-    assert len(db.sent) == 1 + MOOSClient.NAME_TAKEN_TRIES and sleeps == [0.5, 1.0, 2.0]
+    assert len(db.sent) == 1 + MOOSClient.NAME_TAKEN_TRIES and sleeps == [0.5, 1.0, 2.0, 4.0, 8.0]
 
 
 def test_a_reconnect_that_meets_its_own_old_connection_still_holding_the_name_tries_again():

@@ -2,6 +2,7 @@
 stamps, a restart mid-leg, a MOOSDB that comes up after the bridge, garbage and impossible readings
 on every input variable, holds that last, and logs that stay small."""
 
+import json
 import logging
 import socket
 import threading
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 from bridge_fixtures import EXAMPLE, T0, FakeClient, _bridge, _mission, _nav
 
-from bridge import cli
+from bridge import cli, wire
 from bridge.backseat import HOLD_REPEAT_S, Backseat
 from bridge.client import MOOSClient, MOOSError, connect_retrying
 from bridge.fleet import run_fleet
@@ -40,6 +41,21 @@ def test_nav_x_and_y_pair_by_nearest_stamp_from_the_first_fix_and_interpolate():
     assert p.add({10.1: 99.0}, {10.1: 99.0}) == []                         # older than the last fix: never
     with pytest.raises(ValueError, match="tol_s"):
         NavPairer(tol_s=-1.0)
+
+
+def test_a_real_moosdb_passes_each_nav_stamp_through_and_they_pair(tmp_path):
+    # tests/fixtures/moos_nav_stamps.jsonl: traffic recorded from a MOOSDB built from core-moos
+    # (examples/bridge/check_real_moosdb.py --record): 'iM300' posts NAV_X at t, NAV_Y at t + 0.001.
+    path = Path(__file__).parent / "fixtures" / "moos_nav_stamps.jsonl"
+    recs = [json.loads(ln) for ln in path.read_text().splitlines()[1:]]
+    sent = [m for r in recs if r["dir"] == "client->db" and r["kind"] == "packet"
+            for m in wire.decode_packet(bytes.fromhex(r["hex"])) if m.type == "N"]
+    got = [m for r in recs if r["dir"] == "db->client" and r["client"] == "probe"
+           for m in wire.decode_packet(bytes.fromhex(r["hex"])) if m.type == "N"]
+    assert [m.key for m in got] == ["NAV_X", "NAV_Y"]
+    assert [m.time for m in got] == [m.time for m in sent] and got[1].time - got[0].time == pytest.approx(1e-3, abs=1e-5)
+    fixes = NavPairer().add({got[0].time: got[0].dval}, {got[1].time: got[1].dval})
+    assert fixes and fixes[0][1:] == (5.0, 6.0)
 
 
 def test_a_driver_that_stamps_x_and_y_apart_gets_a_decision_within_one_nav_period(tmp_path):

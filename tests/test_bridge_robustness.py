@@ -311,3 +311,14 @@ def test_simulate_prints_a_summary_logs_under_runs_and_json_on_request(tmp_path,
     assert cli.main(["--simulate", str(toml), "--json", "--log-dir", str(tmp_path / "j")]) == 0
     out = capsys.readouterr().out
     assert '"found": true' in out and '"restarts": []' in out and runs[-1][0] == (tmp_path / "j").resolve()
+
+
+def test_the_docs_bhv_block_starts_the_waypoint_behaviour_with_no_helm_warning():
+    # BHV_Waypoint (moos-ivp lib_behaviors-marine/BHV_Waypoint.cpp) posts "No waypts given. Set val to
+    # empty if intentional" unless points/point is "empty" or "start"; with "0,0" it stayed up all mission.
+    text = (Path(__file__).resolve().parents[1] / "docs" / "bridge.md").read_text()
+    block = text[text.index("Behavior = BHV_Waypoint"):]
+    block = block[:block.index("}")]
+    points = [ln.split("=", 1)[1].split("//")[0].strip() for ln in block.splitlines() if ln.strip().startswith("points")]
+    assert points == ["empty"]
+    assert "updates        = WPT_UPDATE" in block and "perpetual      = true" in block

@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_estimation.py`` (one core: BLAS threads are pinne
 loads; prints one line per figure, each a median of several runs): fusion, ExactGP per estimate over a
 lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s repeated lawnmower, N ~ 14k),
 channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
-missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC), with the process's peak RSS
+missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_gp`` (local form, the
+default), ``exact_gp`` dense and ``cell_kalman`` interleaved in one process, twice, with the ratio of
+wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
 """
 
@@ -157,7 +159,7 @@ def main(quick=False):
     print(f"peak RSS so far {_rss_mib():.0f} MiB")
 
 
-def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
+def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0, estimator_options=None, label=None):
     """8000 s 4-vehicle mission on ``paper-1`` with random legal actions (seeded), MDKC fusion. The
     channel test must never end the mission early (the full 8000 s always run; the estimation workload
     does not depend on it): ``paper-1``'s relief with one isolated cell of 40 ft in a corner, and the
@@ -167,7 +169,8 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
     d[0, 0] = 40.0
     bathy = Bathymetry(d, base.cell_size_m, origin_xy_m=base.origin_xy_m, rotation_deg=base.rotation_deg,
                        threshold_ft=30.0, name="paper-1 (no channel at 30 ft)")
-    env = channel_env.parallel_env(scenario=bathy, n_vehicles=4, estimator=estimator, threshold_ft=30.0)
+    env = channel_env.parallel_env(scenario=bathy, n_vehicles=4, estimator=estimator, threshold_ft=30.0,
+                                   estimator_options=estimator_options or {})
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t = time.perf_counter()
@@ -178,9 +181,29 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0):
         steps += 1
     wall = time.perf_counter() - t
     est = env.unwrapped.onboard(env.possible_agents[0]).stats if hasattr(env.unwrapped, "onboard") else {}
-    print(f"{estimator} + mdkc mission (seed {seed}, {env.unwrapped.mission_time_s:.0f} s simulated, {steps} steps, "
-          f"fusion stats of usv_0 {est}): {wall:.1f} s "
-          f"wall [goal <= {goal_s:g} s]; peak RSS {_rss_mib():.0f} MiB [goal <= 1024 MiB]")
+    sim = float(env.unwrapped.mission_time_s)
+    fusion = env.unwrapped.config["fusion"] or "default"
+    print(f"{label or estimator} + {fusion} fusion mission (seed {seed}, {sim:.0f} s simulated, {steps} steps, "
+          f"fusion stats of usv_0 {est}): {wall:.1f} s wall, {1e3 * wall / sim:.3f} ms per mission-second "
+          f"[goal <= {goal_s:g} s]; peak RSS {_rss_mib():.0f} MiB [goal <= 1024 MiB]", flush=True)
+    return wall / sim
+
+
+def bench_ratio(repeats=2):
+    """The default estimator's 4-vehicle ``paper-1`` mission against the same mission with
+    ``cell_kalman`` (its own default fusion), interleaved in this process: wall time per mission-second
+    and the ratio (goal <= 2x); ``exact_gp``'s dense form beside it."""
+    per = {"exact_gp": [], "exact_gp dense": [], "cell_kalman": []}
+    for _ in range(repeats):
+        per["exact_gp"].append(bench_env_mission("exact_gp", goal_s=4.0))
+        per["exact_gp dense"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "dense"},
+                                                       label="exact_gp form=dense"))
+        per["cell_kalman"].append(bench_env_mission("cell_kalman", goal_s=4.0))
+    med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
+    print(f"per mission-second (median of {repeats}): exact_gp {med['exact_gp']:.3f} ms, exact_gp dense "
+          f"{med['exact_gp dense']:.3f} ms, cell_kalman {med['cell_kalman']:.3f} ms; exact_gp / cell_kalman "
+          f"{med['exact_gp'] / med['cell_kalman']:.2f}x [goal <= 2x], local / dense "
+          f"{med['exact_gp'] / med['exact_gp dense']:.2f}x")
 
 
 if __name__ == "__main__":
@@ -188,5 +211,5 @@ if __name__ == "__main__":
     if "--missions" not in sys.argv:
         main(quick)
     if not quick:
-        bench_env_mission("exact_gp", goal_s=4.0)
+        bench_ratio()
         bench_env_mission("fast_gpr", goal_s=20.0)

@@ -79,7 +79,7 @@ def run_one(spec: dict) -> dict:
     bathy = Bathymetry(depth, base.cell_size_m, threshold_ft=thr, name=f"paper-1@{rows}x{cols}")
     # exact_gp holds the m x m posterior covariance per vehicle (8 m^2 bytes) and refuses maps above
     # max_cells=6000 by default; the benchmark lifts the limit to measure what such a map costs.
-    opts = {"max_cells": 10 ** 5} if spec["estimator"] == "exact_gp" else {}
+    opts = {}
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=spec["vehicles"], estimator=spec["estimator"],
                                    estimator_options=opts, fusion_options=spec.get("fusion_options", {}),
                                    max_time_s=spec["mission_s"], threshold_ft=thr)

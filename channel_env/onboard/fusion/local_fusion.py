@@ -6,8 +6,12 @@ Where that holds over a whole neighbourhood, the fused precision is locally ``(s
 so the fused variance is ``1 / sum_j (w_j / c_j)`` and the fused depth the own one: the closed form.
 The structured fusion (:mod:`~channel_env.onboard.fusion.kernel_precision`) then only has to run on
 rectangles around the *active* cells (any estimate's variance off its far-field constant by more than
-``ACTIVE_RTOL`` relative, or its depth off the own one by more than ``ACTIVE_ATOL_FT``), each widened by
-``halo`` cells; the rest of the map takes the closed form.
+``ACTIVE_RTOL`` = 1e-3 relative, or its depth off the own one by more than ``ACTIVE_ATOL_FT`` = 1e-6 ft),
+each widened by ``halo`` cells; its values are kept within ``halo / 2`` cells of an active cell (the
+core) and the rest of the map takes the closed form. (GP estimates leave their prior by 1e-3 only a
+few cells from a sounding, and by less than 1e-20 beyond 5 cells; so the core holds every cell whose
+estimates differ measurably, and the rectangles' edges, and the banded factor's own ~1e-5 noise, never
+reach the result: the active set does not grow from one iteration to the next.)
 
 The truncation rule: ``halo`` is the distance at which the correlation's inverse falls to 1e-12 of its
 diagonal, doubled (the fused precision couples through ``C^-1`` once in ``s`` and once in
@@ -30,10 +34,11 @@ import math
 import numpy as np
 from scipy import ndimage
 
-#: A cell is active where some estimate's variance is off its far-field constant by this, relative...
-ACTIVE_RTOL = 1e-12
+#: A cell is active where some estimate's variance is off its far-field constant by this, relative (above
+#: the banded diagonal's own error, ~1e-5, so a fused rectangle's interior does not count as data)...
+ACTIVE_RTOL = 1e-3
 #: ... or its depth off the own estimate's by this many feet.
-ACTIVE_ATOL_FT = 1e-9
+ACTIVE_ATOL_FT = 1e-6
 #: Rectangles are grown to multiples of this many cells (their structures are cached and reused).
 QUANTUM = 16
 #: Above this fraction of the map in rectangles, the whole map is fused.
@@ -120,10 +125,14 @@ def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10):
     v_new = np.full(rows * cols, min(1.0 / float(np.sum(w / c)), float(c[0])))
     zg, vg = z.reshape(-1, rows, cols), var.reshape(-1, rows, cols)
     zn, vn = z_new.reshape(rows, cols), v_new.reshape(rows, cols)
+    # the fused values are kept within ``halo // 2`` cells of an active cell (the core); beyond, the
+    # closed form (the rectangles' edges, and the banded factor's own 1e-5 noise, stay out of the result)
+    core = ndimage.binary_dilation(active, np.ones((3, 3), bool), iterations=max(1, halo // 2))
     for r0, r1, c0, c1 in boxes:
         zb, vb = kp_fuse_box(sub((r1 - r0, c1 - c0)), zg[:, r0:r1, c0:c1], vg[:, r0:r1, c0:c1], w, rtol)
-        zn[r0:r1, c0:c1] = zb
-        vn[r0:r1, c0:c1] = vb
+        keep = core[r0:r1, c0:c1]
+        zn[r0:r1, c0:c1][keep] = zb[keep]
+        vn[r0:r1, c0:c1][keep] = vb[keep]
     return z_new, np.minimum(v_new, var[0])
 
 

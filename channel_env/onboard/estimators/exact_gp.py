@@ -10,8 +10,20 @@ the binned data: mean ``k_*^T (K + diag(noise/n))^-1 y`` and variance
 ``GaussianProcessRegressor`` with the fixed RBF kernel, ``alpha = noise/n``, optimizer off; the tests
 check 1e-6). No truncation: every kernel value is used.
 
-How (incremental and exact): every observation point is a cell centre, so the posterior at the
-centres is the Gaussian posterior of the latent field on the lattice, and new data is a Kalman update
+Two forms, the same posterior (``form``, default ``"auto"``):
+
+* ``"local"`` (the default wherever ``ks h^2 >= 0.5``, i.e. on every grid with the default kernel):
+  tiles of 40 x 40 cells, each computed from the observations within a halo of ``ceil(20 / (ks h^2))``
+  cells (10 for the authors' kernel) by an incremental Cholesky factor in data space; cost and memory
+  linear in cells, nothing stored for a tile without data (:mod:`._exact_gp_local`, which states the
+  truncation rule and its measured error: 5e-12 ft in the mean, < 1e-12 relative in the variance at
+  halo 10; the tests assert 1e-6 ft and 1e-4 relative against the dense form, on grids of 1-20 m).
+* ``"dense"`` (chosen where the kernel spans many cells, ``ks h^2 < 0.5``, e.g. ``ks=0.005`` on 5 m
+  cells; or asked for): no truncation at all, below. Memory ``8 m^2`` bytes per vehicle, so it refuses
+  maps above ``dense_max_cells`` (6000) with a clear error.
+
+The dense form (incremental and exact): every observation point is a cell centre, so the posterior at
+the centres is the Gaussian posterior of the latent field on the lattice, and new data is a Kalman update
 of it. The state is the posterior covariance ``Sigma`` (m x m, starts as the kernel matrix ``C``), the
 mean and the variance. Soundings are only counted in :meth:`add` / :meth:`add_cells`; at
 :meth:`estimate`, if any arrived, the ``r`` cells ``S`` that got readings since the last estimate are
@@ -24,16 +36,17 @@ holds ``fold_cols`` (64) columns, so a round with a few new cells costs ``O(m r 
 ``O(m^2)`` memory traffic only every few rounds. Rounding (not truncation) is the only error; a
 mission-length test compares with a fresh dense solve (measured 4e-14 on ``paper-1``). Values below
 1e-150 (kernel entries, update columns) are set to 0 so that products never fall into subnormal
-floating point (30x slower); the change is below 1e-150 per entry. Memory ``8 m^2`` bytes per vehicle (7.2 MB on
-``paper-1``), so maps above ``max_cells`` (default 6000) are refused with a clear error.
+floating point (30x slower); the change is below 1e-150 per entry.
 
 Recomputation: :meth:`estimate` updates only when soundings arrived since the last call (otherwise
 it returns the cached posterior).
 
 Arguments: ``ks`` (m^-2; default the authors' 0.005 m^-2 scaled to the grid, below) or ``length_m``, ``noise_var`` (0.1, or ``"sonar"``: the
 sonar's noise variance, 1 ft^2 by default), ``signal_var_ft2`` (1.0), ``prior_mean_ft`` (0.0, or
-``"data"``: the mean of every reading so far), ``calibrated`` (False), ``fold_cols`` (64),
-``max_cells`` (6000). The defaults are the authors' settings.
+``"data"``: the mean of every reading so far), ``calibrated`` (False), ``form`` ("auto" | "local" |
+"dense"), ``tile`` / ``halo`` (the local form's; None = 40 and the rule above), ``fold_cols`` (64, the dense
+form's), ``dense_max_cells`` (6000), ``max_cells`` (10^6: larger maps are refused with a clear error).
+The defaults are the authors' settings.
 
 Kernel on other grids (``ks=None``, default): ``0.005 (20 / cell_size_m)^2`` m^-2, the authors' kernel
 in cells (``ks h^2 = 2``: a neighbour's correlation is 0.135 on every grid; exactly 0.005 on their 20 m

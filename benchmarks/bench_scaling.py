@@ -23,7 +23,9 @@ no consensus; least squares on the logs), and
 ``import channel_env`` time, and one MDKC fusion on the ``both`` grids with strips and as one band
 (timed interleaved in one process). With ``--out DIR``: ``DIR/scaling.csv`` and a log-log figure
 ``DIR/scaling.png``. ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
-``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
+Printed per row besides: wall per mission-second, map messages fused (they grow as ``N (N - 1)`` per
+iteration for ``N`` vehicles in range of each other), payload MB sent, and the share of wall time
+inside MDKC's fusions. ``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
 one band, the layout before strips, for a before/after comparison).
 """
 
@@ -97,7 +99,12 @@ def run_one(spec: dict) -> dict:
         steps += 1
     wall = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {**spec, "cells": rows * cols, "wall_s": wall, "steps": steps, "decisions": decisions,
+    st = [env.unwrapped.onboard(a).stats for a in env.possible_agents]
+    radio = {"messages_sent": int(sum(s.get("messages_sent", 0) for s in st)),
+             "messages_used": int(sum(s.get("messages_used", 0) for s in st)),
+             "payload_mb": float(sum(s.get("bytes_payload", 0) for s in st)) / 1e6,
+             "fusion_wall_s": float(sum(s.get("fusion_wall_s", 0.0) for s in st))}
+    return {**spec, **radio, "cells": rows * cols, "wall_s": wall, "steps": steps, "decisions": decisions,
             "decisions_per_s": decisions / wall, "peak_rss_mib": rss,
             "mission_time_s": float(env.unwrapped.mission_time_s)}
 
@@ -225,7 +232,7 @@ def main(argv=None):
               flush=True)
     print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC; each row its own process")
     hdr = f"{'estimator':>11} {'family':>6} {'k':>3} {'shape':>9} {'cells':>6} {'veh':>4} {'wall s':>8} " \
-          f"{'dec/s':>7} {'RSS MiB':>8}"
+          f"{'ms/mis-s':>8} {'dec/s':>7} {'RSS MiB':>8} {'msgs':>6} {'MB':>7} {'fusion%':>7}"
     print(hdr)
     rows = []
     for spec in specs:
@@ -237,9 +244,12 @@ def main(argv=None):
         r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
         print(f"{r['estimator']:>11} {r['family']:>6} {r['factor']:>3g} {r['shape'][0]:>4}x{r['shape'][1]:<4} "
-              f"{r['cells']:>6} {r['vehicles']:>4} {r['wall_s']:>8.2f} {r['decisions_per_s']:>7.0f} "
-              f"{r['peak_rss_mib']:>8.0f}", flush=True)
-    print("\nfitted exponent b of wall ~ x^b (1 = linear):")
+              f"{r['cells']:>6} {r['vehicles']:>4} {r['wall_s']:>8.2f} {1e3 * r['wall_s'] / r['mission_time_s']:>8.3f} "
+              f"{r['decisions_per_s']:>7.0f} {r['peak_rss_mib']:>8.0f} {r['messages_used']:>6} {r['payload_mb']:>7.1f} "
+              f"{100 * r['fusion_wall_s'] / r['wall_s']:>7.1f}", flush=True)
+    print("\nradio: map messages received and fused (msgs) grow as N (N - 1) per iteration for N vehicles in "
+          "range of each other, payload 8 B a cell per message (MB: bytes sent)")
+    print("fitted exponent b of wall per mission-second ~ x^b (1 = linear; all missions of one length):")
     for e in a.estimators:
         parts = []
         for fam in a.families:

@@ -74,6 +74,7 @@ authors' form has no floating-point answer. Such lattices are fused exactly with
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -155,7 +156,7 @@ class MDKC(Fusion):
         self._latest: dict[str, dict] = {}
         self._n_it_round = n_it           # iterations of the current round (adapt_iterations)
         self._last_heard: dict[str, int] = {}   # teammate -> last round in which a message of it arrived
-        self.stats.update(fusions=0, messages_sent=0, stale=0, garbled=0, bytes_payload=0)
+        self.stats.update(fusions=0, messages_sent=0, stale=0, garbled=0, bytes_payload=0, fusion_wall_s=0.0)
 
     @property
     def kp(self):
@@ -220,10 +221,12 @@ class MDKC(Fusion):
             zs = np.vstack([z0] + [f["z"].astype(float) for f in fresh])
             vs = np.vstack([v0] + [np.maximum(f["var"].astype(float), 1e-12) for f in fresh])
             w = np.array([1.0] + [1.0 / max(1, int(f["mu"][0])) for f in fresh])
+            t_cpu = time.perf_counter()
             if self.local:
                 self._z, self._v = fuse_local(self.kp, zs, vs, w, self._sub_kp, self._halo, rtol=1e-8)
             else:
                 self._z, self._v = self.kp.fuse(zs, vs, w, rtol=1e-8)
+            self.stats["fusion_wall_s"] += time.perf_counter() - t_cpu
             self._fresh_this_round += len(fresh)
             self.stats["fusions"] += 1
             self.stats["messages_used"] += len(fresh)

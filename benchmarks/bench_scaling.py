@@ -116,37 +116,53 @@ def import_time_s(repeats: int = 3) -> float:
     return min(ts)
 
 
-def fusion_sweep(factors=(1, 2, 4, 8), repeats=7) -> list[dict]:
-    """One MDKC fusion (own + 3 neighbours) on the ``both`` family's grids, the strip layout and one band
-    timed interleaved in this process (median of ``repeats``), and the largest relative variance
-    difference between the two."""
+def fusion_sweep(factors=(1, 2, 4, 8), repeats=5) -> list[dict]:
+    """One MDKC fusion (own + 3 neighbours) on the ``both`` family's grids, timed interleaved in this
+    process (median of ``repeats``): the whole map in strips, as one band (up to 8,000 cells: above, one
+    band costs minutes), and the local fusion (default) with each estimate differing from the prior on
+    a 12 x 12 patch (data as a 1000 s mission leaves it); the largest relative variance differences."""
     import numpy as np
 
-    from channel_env.onboard.fusion.kernel_precision import KernelPrecision
+    from channel_env.onboard.fusion.kernel_precision import KernelPrecision, kernel_precision
+    from channel_env.onboard.fusion.local_fusion import fuse_local, fusion_halo
 
     out = []
+    halo = fusion_halo(2.0)
     for k in factors:
         shape = shape_of("both", k)
         m = shape[0] * shape[1]
         rng = np.random.default_rng(0)
         v = np.ones((4, m))
+        z = np.zeros((4, m))
         for j in range(4):
-            sel = rng.random(m) < 0.3
-            v[j, sel] = 10 ** rng.uniform(-3, -1, sel.sum())
-        z = rng.normal(12.0, 4.0, (4, m))
+            a = np.zeros(shape, bool)
+            r0, c0 = rng.integers(0, shape[0] - 12), rng.integers(0, shape[1] - 12)
+            a[r0:r0 + 12, c0:c0 + 12] = True
+            a = a.ravel()
+            v[j, a] = 10 ** rng.uniform(-3, -1, a.sum())
+            z[j, a] = rng.normal(12.0, 4.0, a.sum())
         w = np.array([1.0, 1 / 3, 1 / 3, 1 / 3])
         kps = KernelPrecision(shape, 20.0, 0.005)
-        kp1 = KernelPrecision(shape, 20.0, 0.005, strip_cells=10 ** 6)
-        ts, t1 = [], []
+        kp1 = KernelPrecision(shape, 20.0, 0.005, strip_cells=10 ** 6) if m <= 8000 else None
+        sub = lambda s: kernel_precision(s, 20.0, 0.005)  # noqa: E731
+        fuse_local(kps, z, v, w, sub, halo, rtol=1e-8)          # build the rectangles' structures once
+        ts, t1, tl = [], [], []
         for _ in range(repeats):
             t = time.perf_counter()
             _, va = kps.fuse(z, v, w, rtol=1e-8)
             ts.append(time.perf_counter() - t)
+            if kp1 is not None:
+                t = time.perf_counter()
+                _, vb = kp1.fuse(z, v, w, rtol=1e-8)
+                t1.append(time.perf_counter() - t)
             t = time.perf_counter()
-            _, vb = kp1.fuse(z, v, w, rtol=1e-8)
-            t1.append(time.perf_counter() - t)
+            _, vl = fuse_local(kps, z, v, w, sub, halo, rtol=1e-8)
+            tl.append(time.perf_counter() - t)
         out.append({"shape": shape, "cells": m, "bands": len(kps.bands), "strips_ms": 1e3 * float(np.median(ts)),
-                    "one_band_ms": 1e3 * float(np.median(t1)), "max_rel_dvar": float(np.abs(va / vb - 1).max())})
+                    "one_band_ms": 1e3 * float(np.median(t1)) if t1 else float("nan"),
+                    "local_ms": 1e3 * float(np.median(tl)),
+                    "max_rel_dvar": float(np.abs(va / vb - 1).max()) if t1 else float("nan"),
+                    "local_rel_dvar": float(np.abs(vl / va - 1).max())})
     return out
 
 
@@ -224,11 +240,12 @@ def main(argv=None):
                 specs.append({"estimator": e, "family": "team", "factor": 1, "shape": BASE_SHAPE, "vehicles": n})
     t_imp = import_time_s()
     print(f"import channel_env: {t_imp:.3f} s (best of 3 fresh interpreters) [goal <= 0.5 s]")
-    print("one MDKC fusion (own + 3 neighbours), 'both' grids, strips vs one band, interleaved:")
+    print("one MDKC fusion (own + 3 neighbours), 'both' grids: whole map in strips, as one band, local "
+          "(4 patches of 12 x 12 cells with data), interleaved:")
     for f in fusion_sweep(a.factors):
         print(f"  {f['shape'][0]:>4}x{f['shape'][1]:<4} {f['cells']:>6} cells, {f['bands']} band(s): "
-              f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms "
-              f"({f['one_band_ms'] / f['strips_ms']:.2f}x); max rel variance difference {f['max_rel_dvar']:.1e}",
+              f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms, local {f['local_ms']:8.1f} ms; "
+              f"max rel variance difference one band {f['max_rel_dvar']:.1e}, local {f['local_rel_dvar']:.1e}",
               flush=True)
     print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC; each row its own process")
     hdr = f"{'estimator':>11} {'family':>6} {'k':>3} {'shape':>9} {'cells':>6} {'veh':>4} {'wall s':>8} " \

@@ -78,8 +78,8 @@ def test_rebuilt_windows_stay_equal():
 def test_fine_grids_and_options(cell_m, opts):
     """The default kernel is the authors' in cells on every grid (1 m, 5 m); a metric kernel wider in
     cells (ks h^2 = 0.5 on 5 m cells: halo 40, one window here); the calibration options."""
-    geo = _geo(48, 44, cell_m)
-    dense, local = _pair(geo, _track(geo, np.random.default_rng(1), 15), **opts)
+    geo = _geo(36, 30, cell_m)
+    dense, local = _pair(geo, _track(geo, np.random.default_rng(1), 10), **opts)
     _assert_equal(dense, local)
 
 

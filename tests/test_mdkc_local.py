@@ -31,7 +31,7 @@ def test_local_fusion_equals_the_whole_map():
     kp = kernel_precision(shape, 20.0, 0.005)
     halo = fusion_halo(2.0)
     boxes = rectangles((v != v[:, :1]).any(0).reshape(shape), halo)
-    assert halo == 20 and sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes) < 0.5 * v.shape[1]
+    assert halo == 10 and sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes) < 0.5 * v.shape[1]
     z1, v1 = kp.fuse(z, v, w, rtol=1e-10)
     z2, v2 = fuse_local(kp, z, v, w, lambda s: kernel_precision(s, 20.0, 0.005), halo, rtol=1e-10)
     assert np.abs(z1 - z2).max() < 1e-6

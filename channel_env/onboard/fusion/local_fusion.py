@@ -13,14 +13,17 @@ few cells from a sounding, and by less than 1e-20 beyond 5 cells; so the core ho
 estimates differ measurably, and the rectangles' edges, and the banded factor's own ~1e-5 noise, never
 reach the result: the active set does not grow from one iteration to the next.)
 
-The truncation rule: ``halo`` is the distance at which the correlation's inverse falls to 1e-12 of its
-diagonal, doubled (the fused precision couples through ``C^-1`` once in ``s`` and once in
-``M^-1``): 24 cells for the authors' kernel on 20 m cells (``ks h^2 = 2``). Rectangles are grown to
+The truncation rule: ``halo`` is the distance at which the correlation's inverse falls to 1e-8 of its
+diagonal: 10 cells for the authors' kernel on 20 m cells (``ks h^2 = 2``). Measured on the test's map
+(150 x 140 cells, four patches of data), depth error against the whole-map fusion by halo (rectangles
+not grown): 1e-2 ft at 2 cells, 3e-7 ft at 4, 1e-11 ft from 6 on. Rectangles are grown to
 multiples of ``QUANTUM`` (32) cells so their structures (:func:`kernel_precision`, cached) are reused;
-overlapping rectangles are merged. Measured against the fusion of the whole map: depth within 1e-9 ft,
-variance within 1e-9 relative (the tests assert the fusion's own tolerances, 1e-4 relative against the
-textbook dense fusion). Where the active rectangles would cover more than half the map, or the lattice
-needs the dense fusion (the nugget), the whole map is fused as before.
+overlapping rectangles are merged. Measured against the fusion of the whole map: depth within 1e-9 ft;
+variances differ by up to 2e-5 relative, the banded factor's own error (its strips lie differently in a
+rectangle than in the whole map; both are within 1e-4 of the textbook dense fusion, which the tests
+assert). Where the active rectangles would cover more than half the map, on maps of at most
+``MIN_CELLS`` (10,000: every built-in and random map, so their results stay bit for bit), or where the
+lattice needs the dense fusion (the nugget), the whole map is fused as before.
 
 Arguments (:func:`fuse_local`): ``kp`` (the whole map's :class:`KernelPrecision`), ``z``, ``var``
 (k, m), ``w`` (k,), the factory ``sub(shape)`` giving a rectangle's KernelPrecision, ``halo``
@@ -43,17 +46,20 @@ ACTIVE_ATOL_FT = 1e-6
 QUANTUM = 16
 #: Above this fraction of the map in rectangles, the whole map is fused.
 MAX_FRACTION = 0.5
+#: Maps of at most this many cells are always fused whole (every built-in and random map: their
+#: committed results stay bit for bit; a whole fusion costs at most ~0.1 s there).
+MIN_CELLS = 10_000
 
 
 def fusion_halo(kh2: float, tol: float = 1e-8) -> int:
-    """Twice the distance (cells) at which the 1-D factor of ``C^-1`` (kernel ``exp(-kh2 k^2)`` between
-    cells ``k`` apart) falls to ``tol`` of its diagonal; at least 8 cells."""
+    """The distance (cells) at which the 1-D factor of ``C^-1`` (kernel ``exp(-kh2 k^2)`` between cells
+    ``k`` apart) falls to ``tol`` of its diagonal; at least 6 cells."""
     n = 161
     i = np.arange(n)
     Ai = np.linalg.inv(np.exp(-kh2 * (i[:, None] - i[None, :]) ** 2.0))
     rel = np.abs(Ai[n // 2, n // 2:]) / Ai[n // 2, n // 2]
     d = next((h for h in range(1, len(rel)) if rel[h] <= tol), n)
-    return max(8, 2 * d)
+    return max(6, d)
 
 
 def far_field(var: np.ndarray) -> np.ndarray:
@@ -112,7 +118,7 @@ def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10):
     z = np.asarray(z, float)
     var = np.maximum(np.asarray(var, float), 1e-12)
     w = np.asarray(w, float)
-    if kp.dense or var.shape[0] < 2:
+    if kp.dense or var.shape[0] < 2 or kp.m <= MIN_CELLS:
         return kp.fuse(z, var, w, rtol=rtol)
     rows, cols = kp.shape
     c = far_field(var)

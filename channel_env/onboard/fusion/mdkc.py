@@ -56,8 +56,8 @@ Arguments: ``round_period_s`` (40), ``iteration_gap_s`` (3), ``n_iterations`` (N
 ``dense_max_cells`` (6000), ``strip_cells`` (32: a block axis wider than this is fused in overlapping
 strips, cost linear in the width; a large value fuses any grid as one band, as before v2), ``local``
 (True: on a large map only rectangles around the cells where the estimates differ from their far field
-are fused, the rest takes the closed form; :mod:`~channel_env.onboard.fusion.local_fusion`; maps the
-size of the paper's are always fused whole; False fuses every map whole).
+are fused, the rest takes the closed form; :mod:`~channel_env.onboard.fusion.local_fusion`; maps of at
+most 10,000 cells are always fused whole; False fuses every map whole).
 
 Every grid (cells of 1 m to 50 m): the correlation ``C`` of a fine lattice is numerically singular
 (neighbour correlation ``exp(-ks h^2)``: 0.88 for 5 m cells at ks = 0.005 m^-2, 0.995 for 1 m; its

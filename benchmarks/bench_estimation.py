@@ -4,8 +4,8 @@ Run: ``python benchmarks/bench_estimation.py`` (one core: BLAS threads are pinne
 loads; prints one line per figure, each a median of several runs): fusion, ExactGP per estimate over a
 lawnmower pass, a late-mission Fast GPR estimate (one vehicle after an 8000 s repeated lawnmower, N ~ 14k),
 channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per estimator, and both env
-missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_gp`` (local form, the
-default), ``exact_gp`` dense and ``cell_kalman`` interleaved in one process, twice, with the ratio of
+missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_gp`` (the default: its
+dense form on this map), ``exact_gp`` local and ``cell_kalman`` interleaved in one process, twice, with the ratio of
 wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
 """
@@ -192,18 +192,18 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0, estimator_option
 def bench_ratio(repeats=2):
     """The default estimator's 4-vehicle ``paper-1`` mission against the same mission with
     ``cell_kalman`` (its own default fusion), interleaved in this process: wall time per mission-second
-    and the ratio (goal <= 2x); ``exact_gp``'s dense form beside it."""
-    per = {"exact_gp": [], "exact_gp dense": [], "cell_kalman": []}
+    and the ratio (goal <= 2x); ``exact_gp``'s local form (``form="local"``) beside it."""
+    per = {"exact_gp": [], "exact_gp local": [], "cell_kalman": []}
     for _ in range(repeats):
         per["exact_gp"].append(bench_env_mission("exact_gp", goal_s=4.0))
-        per["exact_gp dense"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "dense"},
-                                                       label="exact_gp form=dense"))
+        per["exact_gp local"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "local"},
+                                                       label="exact_gp form=local"))
         per["cell_kalman"].append(bench_env_mission("cell_kalman", goal_s=4.0))
     med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
-    print(f"per mission-second (median of {repeats}): exact_gp {med['exact_gp']:.3f} ms, exact_gp dense "
-          f"{med['exact_gp dense']:.3f} ms, cell_kalman {med['cell_kalman']:.3f} ms; exact_gp / cell_kalman "
-          f"{med['exact_gp'] / med['cell_kalman']:.2f}x [goal <= 2x], local / dense "
-          f"{med['exact_gp'] / med['exact_gp dense']:.2f}x")
+    print(f"per mission-second (median of {repeats}): exact_gp (default: dense on this map) {med['exact_gp']:.3f} ms, "
+          f"exact_gp form=local {med['exact_gp local']:.3f} ms, cell_kalman {med['cell_kalman']:.3f} ms; exact_gp / "
+          f"cell_kalman {med['exact_gp'] / med['cell_kalman']:.2f}x [goal <= 2x], local / dense "
+          f"{med['exact_gp local'] / med['exact_gp']:.2f}x")
 
 
 if __name__ == "__main__":

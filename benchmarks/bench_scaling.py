@@ -61,8 +61,6 @@ def shape_of(family: str, k: float) -> tuple[int, int]:
 
 def run_one(spec: dict) -> dict:
     """One mission in this process (the subprocess side). Returns wall, steps, decisions, peak RSS."""
-    import resource
-
     import numpy as np
     from scipy.ndimage import zoom
 
@@ -98,7 +96,7 @@ def run_one(spec: dict) -> dict:
         obs, _, _, _, infos = env.step(acts)
         steps += 1
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rss = _peak_rss_mib()
     st = [env.unwrapped.onboard(a).stats for a in env.possible_agents]
     radio = {"messages_sent": int(sum(s.get("messages_sent", 0) for s in st)),
              "messages_used": int(sum(s.get("messages_used", 0) for s in st)),
@@ -107,6 +105,21 @@ def run_one(spec: dict) -> dict:
     return {**spec, **radio, "cells": rows * cols, "wall_s": wall, "steps": steps, "decisions": decisions,
             "decisions_per_s": decisions / wall, "peak_rss_mib": rss,
             "mission_time_s": float(env.unwrapped.mission_time_s)}
+
+
+def _peak_rss_mib() -> float:
+    """This process's peak RSS (VmHWM: Linux keeps ``ru_maxrss`` across exec, so a child would report the
+    parent's peak); ``ru_maxrss`` elsewhere."""
+    import resource
+
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def import_time_s(repeats: int = 3) -> float:

@@ -2,10 +2,10 @@
 4-vehicle team finding its channel with the default estimator (``exact_gp``, local form, MDKC).
 
     python examples/real_size_survey.py [--policies pbacs pursuit] [--vehicles 4] [--seed 0]
-        [--rows 400] [--cols 250] [--cell-m 5] [--tif PATH]
+        [--rows 400] [--cols 252] [--cell-m 5] [--tif PATH]
 
-The map: ``rows x cols`` cells of ``cell-m`` metres (default 400 x 250 of 5 m: 2.0 x 1.25 km, 100,000
-cells), flats of 11-16 ft (smoothed seeded noise), one meandering channel 60 m wide (floor 24 ft, banks
+The map: ``rows x cols`` cells of ``cell-m`` metres (default 400 x 252 of 5 m: 2.0 x 1.26 km; read back
+as 400 x 251 = 100,400 cells, the loader's grid of the raster's extent), flats of 11-16 ft (smoothed seeded noise), one meandering channel 60 m wide (floor 24 ft, banks
 from 19 ft to the flats), start edge the first row, goal edge the last; threshold 20 ft. It is written
 as a GeoTIFF (UTM zone 19N, depths in feet positive down; needs the ``geo`` extra) and loaded back with
 :func:`channel_env.load_bathymetry`. Each policy runs in its own process (its peak RSS is its own).
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     p.add_argument("--vehicles", type=int, default=4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rows", type=int, default=400)
-    p.add_argument("--cols", type=int, default=250)
+    p.add_argument("--cols", type=int, default=252)
     p.add_argument("--cell-m", type=float, default=5.0)
     p.add_argument("--tif", type=Path, default=None, help="where to write the GeoTIFF (default: a temp dir)")
     p.add_argument("--one", help=argparse.SUPPRESS)

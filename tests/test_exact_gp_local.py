@@ -96,7 +96,8 @@ def test_halo_rule_and_a_too_short_halo_is_wrong():
 
 
 def test_default_form_and_limits():
-    assert ExactGP(_geo(38, 25)).form == "local"
+    assert ExactGP(_geo(38, 25)).form == "dense"                          # the paper's grids: as before
+    assert ExactGP(_geo(70, 60)).form == "local"
     assert ExactGP(_geo(30, 30, 5.0), ks=0.005).form == "dense"          # ks h^2 = 0.125: the kernel spans cells
     with pytest.raises(ValueError, match="dense_max_cells"):
         ExactGP(_geo(90, 80, 5.0), ks=0.005)

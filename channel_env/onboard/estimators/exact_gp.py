@@ -12,14 +12,17 @@ check 1e-6). No truncation: every kernel value is used.
 
 Two forms, the same posterior (``form``, default ``"auto"``):
 
-* ``"local"`` (the default wherever ``ks h^2 >= 0.5``, i.e. on every grid with the default kernel):
+* ``"local"`` (the default on maps over 4,000 cells wherever ``ks h^2 >= 0.5``, i.e. on every grid with
+  the default kernel):
   tiles of 40 x 40 cells, each computed from the observations within a halo of ``ceil(20 / (ks h^2))``
   cells (10 for the authors' kernel) by an incremental Cholesky factor in data space; cost and memory
   linear in cells, nothing stored for a tile without data (:mod:`._exact_gp_local`, which states the
   truncation rule and its measured error: 5e-12 ft in the mean, < 1e-12 relative in the variance at
   halo 10; the tests assert 1e-6 ft and 1e-4 relative against the dense form, on grids of 1-20 m).
-* ``"dense"`` (chosen where the kernel spans many cells, ``ks h^2 < 0.5``, e.g. ``ks=0.005`` on 5 m
-  cells; or asked for): no truncation at all, below. Memory ``8 m^2`` bytes per vehicle, so it refuses
+* ``"dense"`` (the default on maps of up to 4,000 cells, every built-in and random map, where it is
+  faster and keeps the committed results bit for bit; chosen on any map the dense form fits where the
+  kernel spans many cells, ``ks h^2 < 0.5``, e.g. ``ks=0.005`` on 5 m cells; or asked for): no
+  truncation at all, below. Memory ``8 m^2`` bytes per vehicle, so it refuses
   maps above ``dense_max_cells`` (6000) with a clear error.
 
 The dense form (incremental and exact): every observation point is a cell centre, so the posterior at
@@ -89,6 +92,10 @@ CALIBRATED_SIGNAL_VAR_FT2 = 25.0
 MAX_CELLS = 10 ** 6
 #: Largest map the dense form takes (memory ``8 m^2`` bytes per vehicle: 288 MB at 6000 cells).
 DENSE_MAX_CELLS = 6000
+#: ``form="auto"`` takes the dense form up to this many cells (every built-in and random map: results bit
+#: for bit as committed, and faster there: its update is ``O(m r)`` against the local form's ``O(n^2 r)``
+#: with ``n`` up to twice the cells of a window), the local form above.
+AUTO_DENSE_CELLS = 4000
 #: The local form needs ``ks h^2`` at least this (neighbour correlation <= 0.61); below, the dense form.
 LOCAL_MIN_KH2 = 0.5
 FORMS = ("auto", "local", "dense")
@@ -173,7 +180,7 @@ class ExactGP(Estimator):
         kh2 = self.ks * float(geometry.cell_size_m) ** 2
         self.kh2 = kh2
         if form == "auto":
-            if kh2 >= LOCAL_MIN_KH2:
+            if kh2 >= LOCAL_MIN_KH2 and m > min(AUTO_DENSE_CELLS, int(dense_max_cells)):
                 form = "local"
             elif m <= int(dense_max_cells):
                 form = "dense"

@@ -23,7 +23,9 @@ no consensus; least squares on the logs), and
 ``import channel_env`` time, and one MDKC fusion on the ``both`` grids with strips and as one band
 (timed interleaved in one process). With ``--out DIR``: ``DIR/scaling.csv`` and a log-log figure
 ``DIR/scaling.png``. ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
-``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
+Printed per row besides: wall per mission-second, map messages fused (they grow as ``N (N - 1)`` per
+iteration for ``N`` vehicles in range of each other), payload MB sent, and the share of wall time
+inside MDKC's fusions. ``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
 one band, the layout before strips, for a before/after comparison).
 """
 
@@ -59,8 +61,6 @@ def shape_of(family: str, k: float) -> tuple[int, int]:
 
 def run_one(spec: dict) -> dict:
     """One mission in this process (the subprocess side). Returns wall, steps, decisions, peak RSS."""
-    import resource
-
     import numpy as np
     from scipy.ndimage import zoom
 
@@ -79,7 +79,7 @@ def run_one(spec: dict) -> dict:
     bathy = Bathymetry(depth, base.cell_size_m, threshold_ft=thr, name=f"paper-1@{rows}x{cols}")
     # exact_gp holds the m x m posterior covariance per vehicle (8 m^2 bytes) and refuses maps above
     # max_cells=6000 by default; the benchmark lifts the limit to measure what such a map costs.
-    opts = {"max_cells": 10 ** 5} if spec["estimator"] == "exact_gp" else {}
+    opts = {}
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=spec["vehicles"], estimator=spec["estimator"],
                                    estimator_options=opts, fusion_options=spec.get("fusion_options", {}),
                                    max_time_s=spec["mission_s"], threshold_ft=thr)
@@ -96,10 +96,30 @@ def run_one(spec: dict) -> dict:
         obs, _, _, _, infos = env.step(acts)
         steps += 1
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {**spec, "cells": rows * cols, "wall_s": wall, "steps": steps, "decisions": decisions,
+    rss = _peak_rss_mib()
+    st = [env.unwrapped.onboard(a).stats for a in env.possible_agents]
+    radio = {"messages_sent": int(sum(s.get("messages_sent", 0) for s in st)),
+             "messages_used": int(sum(s.get("messages_used", 0) for s in st)),
+             "payload_mb": float(sum(s.get("bytes_payload", 0) for s in st)) / 1e6,
+             "fusion_wall_s": float(sum(s.get("fusion_wall_s", 0.0) for s in st))}
+    return {**spec, **radio, "cells": rows * cols, "wall_s": wall, "steps": steps, "decisions": decisions,
             "decisions_per_s": decisions / wall, "peak_rss_mib": rss,
             "mission_time_s": float(env.unwrapped.mission_time_s)}
+
+
+def _peak_rss_mib() -> float:
+    """This process's peak RSS (VmHWM: Linux keeps ``ru_maxrss`` across exec, so a child would report the
+    parent's peak); ``ru_maxrss`` elsewhere."""
+    import resource
+
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def import_time_s(repeats: int = 3) -> float:
@@ -109,37 +129,53 @@ def import_time_s(repeats: int = 3) -> float:
     return min(ts)
 
 
-def fusion_sweep(factors=(1, 2, 4, 8), repeats=7) -> list[dict]:
-    """One MDKC fusion (own + 3 neighbours) on the ``both`` family's grids, the strip layout and one band
-    timed interleaved in this process (median of ``repeats``), and the largest relative variance
-    difference between the two."""
+def fusion_sweep(factors=(1, 2, 4, 8), repeats=5) -> list[dict]:
+    """One MDKC fusion (own + 3 neighbours) on the ``both`` family's grids, timed interleaved in this
+    process (median of ``repeats``): the whole map in strips, as one band (up to 8,000 cells: above, one
+    band costs minutes), and the local fusion (default) with each estimate differing from the prior on
+    a 12 x 12 patch (data as a 1000 s mission leaves it); the largest relative variance differences."""
     import numpy as np
 
-    from channel_env.onboard.fusion.kernel_precision import KernelPrecision
+    from channel_env.onboard.fusion.kernel_precision import KernelPrecision, kernel_precision
+    from channel_env.onboard.fusion.local_fusion import fuse_local, fusion_halo
 
     out = []
+    halo = fusion_halo(2.0)
     for k in factors:
         shape = shape_of("both", k)
         m = shape[0] * shape[1]
         rng = np.random.default_rng(0)
         v = np.ones((4, m))
+        z = np.zeros((4, m))
         for j in range(4):
-            sel = rng.random(m) < 0.3
-            v[j, sel] = 10 ** rng.uniform(-3, -1, sel.sum())
-        z = rng.normal(12.0, 4.0, (4, m))
+            a = np.zeros(shape, bool)
+            r0, c0 = rng.integers(0, shape[0] - 12), rng.integers(0, shape[1] - 12)
+            a[r0:r0 + 12, c0:c0 + 12] = True
+            a = a.ravel()
+            v[j, a] = 10 ** rng.uniform(-3, -1, a.sum())
+            z[j, a] = rng.normal(12.0, 4.0, a.sum())
         w = np.array([1.0, 1 / 3, 1 / 3, 1 / 3])
         kps = KernelPrecision(shape, 20.0, 0.005)
-        kp1 = KernelPrecision(shape, 20.0, 0.005, strip_cells=10 ** 6)
-        ts, t1 = [], []
+        kp1 = KernelPrecision(shape, 20.0, 0.005, strip_cells=10 ** 6) if m <= 8000 else None
+        sub = lambda s: kernel_precision(s, 20.0, 0.005)  # noqa: E731
+        fuse_local(kps, z, v, w, sub, halo, rtol=1e-8)          # build the rectangles' structures once
+        ts, t1, tl = [], [], []
         for _ in range(repeats):
             t = time.perf_counter()
             _, va = kps.fuse(z, v, w, rtol=1e-8)
             ts.append(time.perf_counter() - t)
+            if kp1 is not None:
+                t = time.perf_counter()
+                _, vb = kp1.fuse(z, v, w, rtol=1e-8)
+                t1.append(time.perf_counter() - t)
             t = time.perf_counter()
-            _, vb = kp1.fuse(z, v, w, rtol=1e-8)
-            t1.append(time.perf_counter() - t)
+            _, vl = fuse_local(kps, z, v, w, sub, halo, rtol=1e-8)
+            tl.append(time.perf_counter() - t)
         out.append({"shape": shape, "cells": m, "bands": len(kps.bands), "strips_ms": 1e3 * float(np.median(ts)),
-                    "one_band_ms": 1e3 * float(np.median(t1)), "max_rel_dvar": float(np.abs(va / vb - 1).max())})
+                    "one_band_ms": 1e3 * float(np.median(t1)) if t1 else float("nan"),
+                    "local_ms": 1e3 * float(np.median(tl)),
+                    "max_rel_dvar": float(np.abs(va / vb - 1).max()) if t1 else float("nan"),
+                    "local_rel_dvar": float(np.abs(vl / va - 1).max())})
     return out
 
 
@@ -217,15 +253,16 @@ def main(argv=None):
                 specs.append({"estimator": e, "family": "team", "factor": 1, "shape": BASE_SHAPE, "vehicles": n})
     t_imp = import_time_s()
     print(f"import channel_env: {t_imp:.3f} s (best of 3 fresh interpreters) [goal <= 0.5 s]")
-    print("one MDKC fusion (own + 3 neighbours), 'both' grids, strips vs one band, interleaved:")
+    print("one MDKC fusion (own + 3 neighbours), 'both' grids: whole map in strips, as one band, local "
+          "(4 patches of 12 x 12 cells with data), interleaved:")
     for f in fusion_sweep(a.factors):
         print(f"  {f['shape'][0]:>4}x{f['shape'][1]:<4} {f['cells']:>6} cells, {f['bands']} band(s): "
-              f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms "
-              f"({f['one_band_ms'] / f['strips_ms']:.2f}x); max rel variance difference {f['max_rel_dvar']:.1e}",
+              f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms, local {f['local_ms']:8.1f} ms; "
+              f"max rel variance difference one band {f['max_rel_dvar']:.1e}, local {f['local_rel_dvar']:.1e}",
               flush=True)
     print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC; each row its own process")
     hdr = f"{'estimator':>11} {'family':>6} {'k':>3} {'shape':>9} {'cells':>6} {'veh':>4} {'wall s':>8} " \
-          f"{'dec/s':>7} {'RSS MiB':>8}"
+          f"{'ms/mis-s':>8} {'dec/s':>7} {'RSS MiB':>8} {'msgs':>6} {'MB':>7} {'fusion%':>7}"
     print(hdr)
     rows = []
     for spec in specs:
@@ -237,9 +274,12 @@ def main(argv=None):
         r = json.loads(out.stdout.strip().splitlines()[-1])
         rows.append(r)
         print(f"{r['estimator']:>11} {r['family']:>6} {r['factor']:>3g} {r['shape'][0]:>4}x{r['shape'][1]:<4} "
-              f"{r['cells']:>6} {r['vehicles']:>4} {r['wall_s']:>8.2f} {r['decisions_per_s']:>7.0f} "
-              f"{r['peak_rss_mib']:>8.0f}", flush=True)
-    print("\nfitted exponent b of wall ~ x^b (1 = linear):")
+              f"{r['cells']:>6} {r['vehicles']:>4} {r['wall_s']:>8.2f} {1e3 * r['wall_s'] / r['mission_time_s']:>8.3f} "
+              f"{r['decisions_per_s']:>7.0f} {r['peak_rss_mib']:>8.0f} {r['messages_used']:>6} {r['payload_mb']:>7.1f} "
+              f"{100 * r['fusion_wall_s'] / r['wall_s']:>7.1f}", flush=True)
+    print("\nradio: map messages received and fused (msgs) grow as N (N - 1) per iteration for N vehicles in "
+          "range of each other, payload 8 B a cell per message (MB: bytes sent)")
+    print("fitted exponent b of wall per mission-second ~ x^b (1 = linear; all missions of one length):")
     for e in a.estimators:
         parts = []
         for fam in a.families:

@@ -3,7 +3,9 @@
     python examples/mission_gif.py --scenario test-straight --vehicles 3 --out mission.gif --every 2
 
 Each frame is ``env.render()`` in ``rgb_array`` mode (truth, one vehicle's belief mean and variance,
-tracks, radio links, the found channel). Needs pillow: ``pip install "channel-env[gif]"``.
+tracks, radio links, the found channel). The GIF always runs to the end of the mission: when it would
+pass ``--max-frames``, every other frame is dropped and the rest of the mission rendered half as
+often. Needs pillow: ``pip install "channel-env[gif]"``.
 """
 
 from __future__ import annotations
@@ -49,21 +51,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", default="mission.gif", help="output GIF path (default %(default)s)")
     p.add_argument("--every", type=int, default=1, help="render every N env steps (default %(default)s)")
     p.add_argument("--max-frames", type=int, default=400,
-                   help="stop the mission after this many frames (default %(default)s)")
+                   help="at most this many frames; past it every other frame is dropped and the rest rendered "
+                        "half as often, so the GIF still runs to the end of the mission (default %(default)s)")
     p.add_argument("--fps", type=float, default=8.0, help="GIF frame rate (default %(default)s)")
     p.add_argument("--render-vehicle", type=int, default=0, help="whose belief to show (default %(default)s)")
     a = p.parse_args(argv)
     if a.every < 1:
         p.error("--every must be >= 1")
-    if a.max_frames < 1:
-        p.error("--max-frames must be >= 1")
+    if a.max_frames < 2:
+        p.error("--max-frames must be >= 2 (the first and the last frame)")
     if a.fps <= 0:
         p.error("--fps must be > 0")
     return a
 
 
 def run_mission(args) -> tuple[list[np.ndarray], dict]:
-    """Run the mission and return its frames and the final infos of one agent."""
+    """Run the mission to its end; return at most ``args.max_frames`` frames (the first and the last
+    among them, evenly spaced in steps) and the final infos of one agent."""
     env = channel_env.parallel_env(scenario=resolve_scenario(args.scenario), n_vehicles=args.vehicles,
                                    estimator=args.estimator, render_mode="rgb_array",
                                    render_vehicle=args.render_vehicle)
@@ -72,18 +76,22 @@ def run_mission(args) -> tuple[list[np.ndarray], dict]:
         env.action_space(a).seed(args.seed + i)
     frames = [env.render()]
     final = {}
-    step = 0
+    step, every = 0, args.every
     try:
-        while env.agents and len(frames) < args.max_frames:
+        while env.agents:
             actions = {a: env.action_space(a).sample(mask=obs[a]["action_mask"]) for a in env.agents}
             obs, _rewards, _terms, _truncs, infos = env.step(actions)
             step += 1
             if infos:
                 final = next(iter(infos.values()))
-            if step % args.every == 0 or not env.agents:
+            if step % every == 0 or not env.agents:
                 frames.append(env.render())
+                if len(frames) > args.max_frames and env.agents:
+                    frames, every = frames[::2], every * 2  # frame k was step k * every
     finally:
         env.close()
+    if len(frames) > args.max_frames:  # the last frame, off the step grid, pushed it over
+        frames = frames[:-1][::2] + frames[-1:]
     return frames, final
 
 

@@ -194,10 +194,12 @@ def test_gif_example_end_to_end(tmp_path, capsys):
     out = tmp_path / "mission.gif"
     rc = mod.main(["--out", str(out), "--every", "4", "--max-frames", "5", "--vehicles", "2", "--seed", "1"])
     assert rc == 0
-    assert "wrote" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    # the frame cap thins the frames, it does not cut the mission short: it ran to the channel
+    assert "wrote" in printed and "channel found: True, valid: True" in printed
     with Image.open(out) as im:
         assert im.format == "GIF"
-        assert im.n_frames == 5
+        assert 3 <= im.n_frames <= 5
         assert im.size[0] > 100 and im.size[1] > 100
 
 

@@ -66,17 +66,20 @@ _PINNED = ("seed", "env", "settings", "options")
 def _parser() -> argparse.ArgumentParser:
     p = ArgumentParser(
         prog="channel-bench",
-        description="Monte Carlo benchmark of lawnmower, UCB, MVI and PBACS (the PBACS paper's comparison). "
-                    "With no arguments it runs the quick protocol (16 runs).",
+        description="Monte Carlo benchmark of lawnmower, UCB, MVI and PBACS (the PBACS paper's comparison), and "
+                    "of any other registered policy (pursuit, our own; random) or a trained model. With no "
+                    "arguments it runs the quick protocol (16 runs).",
         epilog="Rerunning the same command with the same --out resumes: finished runs are skipped.",
         allow_abbrev=False)
     p.add_argument("--protocol", choices=sorted(PROTOCOLS), default="quick",
                    help=f"{QUICK_HELP} (default); paper = 10 scenarios (paper-1..paper-10) x 1-4 vehicles x "
                         "(1 lawnmower + 5 each of pbacs, ucb, mvi) = 640 runs")
     p.add_argument("--scenarios", nargs="+", metavar="NAME", help="replace the protocol's scenarios")
+    import agents
+
     p.add_argument("--policies", nargs="+", metavar="NAME",
-                   help="replace the protocol's policies (names from agents.POLICIES, or a trained model as "
-                        "ppo:PATH / maskable_ppo:PATH, e.g. maskable_ppo:baselines/models/maskable_ppo_channel.zip; "
+                   help=f"replace the protocol's policies ({', '.join(agents.POLICIES)}: agents.POLICIES; "
+                        "or a trained model as ppo:PATH / maskable_ppo:PATH, e.g. maskable_ppo:baselines/models/maskable_ppo_channel.zip; "
                         "the model's training env config is used, a contradicting --env is refused)")
     p.add_argument("--vehicles", nargs="+", type=int, metavar="N", help="replace the vehicle counts")
     p.add_argument("--runs", type=int, metavar="R", help="runs per policy, scenario and vehicle count "

@@ -9,8 +9,9 @@ Protocols
     :data:`QUICK_SCENARIOS` (``paper-1``, a straight channel, and ``paper-6``, the very curved one)
     x vehicles 1 and 3 x 1 run of each of lawnmower, PBACS, UCB and MVI = 16 runs, the full time
     limit, with ``estimator=exact_gp`` unless ``--env estimator=...`` overrides it
-    (:data:`PROTOCOL_ENV`): about 20 s with two workers here. With the env's default, the
-    authors' literal Fast GPR, the same 16 runs take about 20 minutes and time out.
+    (:data:`PROTOCOL_ENV`); its wall time, with the command and the day it was measured: the README's
+    Figures table (the one place for it). With the authors' literal Fast GPR
+    (``--env estimator=fast_gpr``) the same 16 runs take about 20 minutes and time out.
 
 ``--scenarios``, ``--policies``, ``--vehicles`` and ``--runs`` replace the protocol's lists; with
 ``--runs R`` every policy gets ``R`` runs, otherwise a policy keeps the protocol's count (a policy the
@@ -74,7 +75,7 @@ PROTOCOL_ENV = {"paper": {}, "quick": {}}
 
 QUICK_HELP = ("quick = scenarios paper-1 and paper-6 x vehicles 1 and 3 x 1 run each of lawnmower, pbacs, "
               "ucb and mvi = 16 runs at the full time limit (max_time_s), with estimator=exact_gp unless "
-              "--env estimator=... says otherwise (about 20 s with 2 workers here)")
+              "--env estimator=... says otherwise (wall time: the README's Figures table)")
 
 _RESERVED_ENV = ("scenario", "n_vehicles")
 

@@ -34,3 +34,13 @@ def test_no_suggestion_for_a_flag_like_no_other_and_other_errors_untouched(capsy
     err = capsys.readouterr().err
     assert "invalid int value: 'two'" in err and "did you mean" not in err
     assert suggest("pursiut", ["lawnmower", "pursuit", "pbacs"]) == ["pursuit"]
+
+
+def test_bench_help_names_every_registered_policy_and_no_timing_of_its_own(capsys):
+    import agents
+
+    with pytest.raises(SystemExit):
+        benchmark.main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "pursuit" in out and all(name in out for name in agents.POLICIES)
+    assert "README's Figures table" in out and "20 s" not in out  # one source for the quick run's time

@@ -1,6 +1,6 @@
 """``channel_env/ChannelSearch-v0`` stays registered whatever is imported between ``import channel_env``
 and ``gymnasium.make``: a probe that only looks Gymnasium up (``importlib.util.find_spec``), and the
-RL libraries that probe or import it (TorchRL, Stable-Baselines3, SuperSuit), before or after."""
+RL libraries that probe or import it (TorchRL, Stable-Baselines3, SuperSuit)."""
 
 from __future__ import annotations
 
@@ -36,15 +36,15 @@ def test_a_find_spec_probe_before_the_import_keeps_the_id():
     assert out.count("(") == 2
 
 
-@pytest.mark.parametrize("first", ["channel_env", "libraries"])
-def test_rl_libraries_imported_in_either_order_keep_the_id(first):
+def test_rl_libraries_imported_after_channel_env_keep_the_id():
     # One interpreter imports all three (each costs seconds): a probe in any of them would break make.
+    # (Imported before channel_env, they leave gymnasium imported or not; both cases are
+    # test_gym_single_vehicle's import-order test.)
     libs = [lib for lib in sorted(LIBS) if importlib.util.find_spec(lib) is not None]
     if not libs:
         pytest.skip("torchrl, stable_baselines3, supersuit not installed (the rl extra: pip install -e '.[rl]')")
     imports = "\n".join(LIBS[lib] for lib in libs)
-    prelude = f"import channel_env\n{imports}" if first == "channel_env" else f"{imports}\nimport channel_env"
-    assert _make_both_ids(prelude).count("(") == 2
+    assert _make_both_ids(f"import channel_env\n{imports}").count("(") == 2
 
 
 def test_import_channel_env_still_loads_no_gymnasium():

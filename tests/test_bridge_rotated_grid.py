@@ -21,6 +21,7 @@ import pytest
 
 from bridge.backseat import Backseat
 from bridge.mission_file import parse_mission, tomllib
+from tests.test_bridge_backseat import FakeClient
 
 pyproj = pytest.importorskip("pyproj")  # the geo extra (part of the test extra)
 
@@ -57,30 +58,6 @@ def _moos_local_to_latlon(x, y):
     return lat, lon
 
 
-class _Client:
-    def __init__(self):
-        self.t, self.posts, self.inbox = T0, [], []
-
-    def connect(self):
-        pass
-
-    def register(self, key, interval=0.0):
-        pass
-
-    def notify(self, key, value, t=None):
-        self.posts.append((key, value))
-
-    def exchange(self):
-        m, self.inbox = self.inbox, []
-        return m
-
-    def moos_time(self):
-        return self.t
-
-    def close(self):
-        pass
-
-
 CORNER = _forward(LAT0, LON0, 40.0, 60.0)  # the grid's outer corner: 60 m from the datum at bearing 40
 
 
@@ -105,9 +82,9 @@ def test_first_waypoint_on_a_30_degree_grid_is_at_the_known_latlon(tmp_path):
     d["vehicles"] = {"abe": {"start": [0, 3, 4]}}
     mission = parse_mission(d)
     assert mission.geometry.shape == (15, 10)
-    c = _Client()
+    c = FakeClient(T0)
     Backseat(mission, "abe", client=c).start()
-    (wpt,) = [v for k, v in c.posts if k == "WPT_UPDATE"]
+    (wpt,) = c.posted("WPT_UPDATE")
     x, y = map(float, wpt.split("{")[1].split("}")[0].split(","))
     t = math.radians(30.0)
     cx, cy = _moos_latlon_to_local(*CORNER)  # about (38.6, 46.0)

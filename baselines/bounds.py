@@ -319,10 +319,13 @@ def env_bounds(scenario, vehicles: int, env: dict, seed: int) -> dict:
         e.close()
 
 
-def fill_rows(rows: list[dict], cfg: dict) -> list[dict]:
+def fill_rows(rows: list[dict], cfg: dict, cache_path=None) -> list[dict]:
     """Rows with ``bound_s`` / ``oracle_s`` computed where they are NaN (older ``results.csv`` files),
-    from ``config.json``'s env, settings and options (the runs' own env); rows whose env cannot be
-    rebuilt (a scenario no longer known) keep NaN, shown as n/a."""
+    from ``config.json``'s env, settings and options (the runs' own env); rows whose scenario is not a
+    known one keep NaN (the report shows n/a). ``cache_path``: a JSON file keeping the computed values
+    (the report's ``bounds.json``), keyed by scenario, vehicles, env and, for ``random``, the seed."""
+    import os
+
     from baselines.protocol import policy_settings
 
     need = [r for r in rows if not (math.isfinite(r.get("bound_s", math.nan))
@@ -331,20 +334,28 @@ def fill_rows(rows: list[dict], cfg: dict) -> list[dict]:
         return rows
     import channel_env
 
-    known = set(channel_env.scenarios())
     cache: dict = {}
+    if cache_path and os.path.exists(cache_path):
+        with open(cache_path) as f:
+            cache = json.load(f)
+    n_cached = len(cache)
+    known = set(channel_env.scenarios())
     for r in need:
         scen = str(r["scenario"])
         if not (scen in known or scen.startswith("random")):
             continue
-        env, _ = policy_settings(cfg.get("settings", "default"), r["policy"], cfg.get("env") or {},
+        env, _ = policy_settings(cfg.get("settings") or "default", r["policy"], cfg.get("env") or {},
                                  cfg.get("options") or {})
-        key = (scen, int(r["vehicles"]), json.dumps(env, sort_keys=True, default=str),
-               int(r["seed"]) if scen == "random" else None)
+        key = "|".join(["v1", scen, str(int(r["vehicles"])), json.dumps(env, sort_keys=True, default=str),
+                        str(int(r["seed"])) if scen == "random" else ""])
         if key not in cache:
-            cache[key] = env_bounds(scen, int(r["vehicles"]), env, int(r["seed"]))
-        b = cache[key]
-        r["bound_s"], r["oracle_s"] = b["bound_s"], b["oracle_s"]
+            b = env_bounds(scen, int(r["vehicles"]), env, int(r["seed"]))
+            cache[key] = [b["bound_s"], b["oracle_s"]]
+        r["bound_s"], r["oracle_s"] = (math.nan if v is None else float(v) for v in cache[key])
+    if cache_path and len(cache) > n_cached:
+        with open(cache_path, "w") as f:
+            json.dump({k: [None if not math.isfinite(x) else x for x in v] for k, v in cache.items()}, f,
+                      indent=0, sort_keys=True)
     return rows
 
 

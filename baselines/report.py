@@ -6,7 +6,8 @@ Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` 
 * ``report.md``: Table I of the paper side by side with ours (missions timed out per method and
   vehicle count); a summary per method and vehicle count (mean mission time with a bootstrap 95 %
   confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``, /
-  ``bound_s`` and / ``oracle_s`` (:mod:`baselines.bounds`; computed here for older ``results.csv``));
+  ``bound_s`` and / ``oracle_s`` (:mod:`baselines.bounds`; computed here for older ``results.csv``,
+  cached in ``bounds.json``));
   speed (wall time per run measured on the machine and load recorded in ``config.json``, no
   extrapolation to other protocols; the per-component profile); notes on where the reproduction differs.
 * ``fig3_mission_times.{png,svg}``: mean (marker), bootstrap 95 % CI (thick bar) and range (thin bar)
@@ -208,7 +209,7 @@ def write_report(out, compare=None) -> str:
     if os.path.exists(os.path.join(out, "config.json")):
         with open(os.path.join(out, "config.json")) as f:
             cfg = json.load(f)
-    rows = fill_rows(rows, cfg)  # bound_s / oracle_s of rows written before those columns
+    rows = fill_rows(rows, cfg, os.path.join(out, "bounds.json"))  # rows written before bound_s / oracle_s
     env_cfg = cfg.get("env_config", {})
     speed = float(env_cfg.get("speed_mps", 2.4))
     rng = np.random.default_rng(int(cfg.get("seed", 0)))

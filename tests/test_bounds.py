@@ -137,9 +137,15 @@ def test_a_results_csv_without_the_columns_is_read_filled_and_upgraded(tmp_path)
     store = ResultStore(tmp_path)
     old = store.read_rows()
     assert len(old) == 2 and all(math.isnan(r["bound_s"]) and math.isnan(r["oracle_s"]) for r in old)
-    filled = fill_rows(old, json.loads((tmp_path / "config.json").read_text()))
+    cfg = json.loads((tmp_path / "config.json").read_text())
+    filled = fill_rows([dict(r) for r in old], cfg, tmp_path / "bounds.json")
     for got, want in zip(filled, rows):
         assert got["bound_s"] == want["bound_s"] and got["oracle_s"] == want["oracle_s"]
+    cache = json.loads((tmp_path / "bounds.json").read_text())
+    assert len(cache) == 2
+    (tmp_path / "bounds.json").write_text(json.dumps({k: [1.0, 2.0] for k in cache}))  # the cache is read
+    assert [(r["bound_s"], r["oracle_s"]) for r in fill_rows([dict(r) for r in old], cfg, tmp_path / "bounds.json")] \
+        == [(1.0, 2.0)] * 2
     store.open()  # resuming into the old file rewrites it with the new columns
     store.close()
     with open(tmp_path / "results.csv", newline="") as f:

@@ -6,7 +6,8 @@ Reads ``results.csv``, ``channels.jsonl``, ``config.json`` and ``profile.json`` 
 * ``report.md``: Table I of the paper side by side with ours (missions timed out per method and
   vehicle count); a summary per method and vehicle count (mean mission time with a bootstrap 95 %
   confidence interval of the mean, range, time on the channel, mission time / ``lower_bound_s``, /
-  ``bound_s`` and / ``oracle_s`` (:mod:`baselines.bounds`; computed here for older ``results.csv``));
+  ``bound_s`` and / ``oracle_s`` (:mod:`baselines.bounds`; computed here for older ``results.csv``,
+  cached in ``bounds.json``));
   speed (wall time per run measured on the machine and load recorded in ``config.json``, no
   extrapolation to other protocols; the per-component profile); notes on where the reproduction differs.
 * ``fig3_mission_times.{png,svg}``: mean (marker), bootstrap 95 % CI (thick bar) and range (thin bar)
@@ -212,7 +213,7 @@ def write_report(out, compare=None, map_figures: str = "named") -> str:
         raise ValueError(f"map_figures must be one of {MAP_FIGURES}, got {map_figures!r}")
     out = os.fspath(out)
     rows, chans, cfg = _load(out)
-    rows = fill_rows(rows, cfg)  # bound_s / oracle_s of rows written before those columns
+    rows = fill_rows(rows, cfg, os.path.join(out, "bounds.json"))  # rows written before bound_s / oracle_s
     env_cfg = cfg.get("env_config", {})
     rng = np.random.default_rng(int(cfg.get("seed", 0)))
     methods = _order({r["policy"] for r in rows})

@@ -36,7 +36,10 @@ True / False force it), ``claims`` (True), ``stale_s`` (120: a teammate not hear
 the split), ``pending_s`` (120: how long a visited cell waits for its epoch), ``lookahead`` (3), ``measured_frac``
 (0.5: a cell is measured when its variance is below this share of the map's largest and it is sounded,
 ``BeliefView.sounded``), ``hysteresis``
-(2.0 nats: the previous candidate is kept while unrefuted and at most this much costlier than the best).
+(2.0 nats: the previous candidate is kept while unrefuted and at most this much costlier than the best),
+``horizon_cells`` (None: off; an integer: only the candidate's open cells at most this many path steps
+from a measured, visited or claimed cell of it, or from its start, are split: beyond, the candidate is a
+guess the next epochs redraw; :func:`agents.pursuit_belief.within_horizon`; docs/method.md, "Bounds").
 
 Instrumentation: ``mode`` (``"sweep" | "pursue"``), ``candidate_path``, ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
 ``events`` (``(t, kind, data)``), ``decision_times_s`` (wall seconds of every tick and act).
@@ -61,7 +64,7 @@ class PursuitPolicy(VehiclePolicy):
                  prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0, ext_sd_ft: float = 1.5,
                  step_cost: float = 0.05, hedge_cost: float = 3.0, sweep="auto", claims: bool = True,
                  stale_s: float = 120.0, pending_s: float = 120.0, lookahead: int = 3,
-                 measured_frac: float = 0.5, hysteresis: float = 2.0):
+                 measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None):
         super().__init__(ctx)
         if not 0.5 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0.5, 1), got {confidence}")
@@ -77,6 +80,10 @@ class PursuitPolicy(VehiclePolicy):
                                    ext_sd_ft=float(ext_sd_ft))
         self.step_cost, self.hedge_cost = float(step_cost), float(hedge_cost)
         self.hysteresis = float(hysteresis)
+        if horizon_cells is not None and not (isinstance(horizon_cells, (int, np.integer))
+                                              and not isinstance(horizon_cells, bool) and horizon_cells >= 1):
+            raise ValueError(f"horizon_cells must be None or an integer >= 1, got {horizon_cells!r}")
+        self.horizon_cells = None if horizon_cells is None else int(horizon_cells)
         self.claims_on = bool(claims)
         self.stale_s, self.pending_s = float(stale_s), float(pending_s)
         self.lookahead = int(lookahead)
@@ -190,6 +197,7 @@ class PursuitPolicy(VehiclePolicy):
         cells = []
         if found:
             cells = [c for c in pb.open_cells(found[0], p, measured, pending, self.confidence) if c not in taken]
+            cells = self._within_horizon(found[0], cells, measured, pending | taken)
         run = self._my_run(cells, pool)
         if not run and found:  # nothing left for me on the candidate: test the best path avoiding it
             extra = np.zeros(p.shape)
@@ -234,6 +242,14 @@ class PursuitPolicy(VehiclePolicy):
         if cost <= found[1] + self.hysteresis:
             return old, cost
         return found
+
+    def _within_horizon(self, path, cells, measured, known) -> list:
+        """``horizon_cells``: :func:`agents.pursuit_belief.within_horizon` of the open cells, anchored at
+        the path's measured cells and the cells visited or claimed (``known``)."""
+        if self.horizon_cells is None:
+            return cells
+        anchor = [bool(measured[c]) or tuple(c) in known for c in path]
+        return pb.within_horizon(path, cells, anchor, self.horizon_cells)
 
     def _my_run(self, cells: list, pool: list) -> list:
         if not cells:

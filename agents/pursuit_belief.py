@@ -15,6 +15,7 @@ heard, used by :class:`agents.pursuit.PursuitPolicy`:
   One shallow cell refutes a path, so the path of greatest probability is the one most worth testing.
 * :func:`open_cells`: the cells of a path still to measure (unmeasured, or measured and undecided;
   not visited since the belief's last epoch).
+* :func:`within_horizon`: the open cells near data (pursuit's ``horizon_cells``).
 * :func:`split`: open cells cut into contiguous runs, one per available vehicle, assigned to minimise
   the longest ``distance to the run + run length`` (all permutations, at most 8! for 8 vehicles; more
   vehicles: greedy).
@@ -100,6 +101,15 @@ def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: f
             continue
         out.append((int(r), int(c)))
     return out
+
+
+def within_horizon(path, cells, anchor, horizon: int) -> list:
+    """The ``cells`` (cells of ``path``, in order) at most ``horizon`` path steps from an anchor: the
+    path's start or a cell with ``anchor[i]`` True (measured, visited or claimed). Beyond that the
+    candidate runs through cells no data is near, a guess that the next epochs redraw."""
+    idx = {tuple(c): i for i, c in enumerate(path)}
+    a = np.asarray([0] + [i for i, f in enumerate(anchor) if f])
+    return [c for c in cells if int(np.min(np.abs(a - idx[tuple(c)]))) <= int(horizon)]
 
 
 def _runs(cells: list, k: int) -> list[list]:

@@ -102,6 +102,16 @@ def test_split_is_contiguous_and_sends_each_vehicle_to_its_near_run():
     assert pb.split(cells[:1], {"a": (0, 0), "b": (5, 5)}) == {"a": cells[:1], "b": []}
 
 
+def test_within_horizon_keeps_open_cells_near_data():
+    path = [(r, 3) for r in range(12)]
+    anchor = [r in (6,) for r in range(12)]
+    cells = path[1:]
+    # within 2 steps of the start (row 0) or of the anchor (row 6)
+    assert pb.within_horizon(path, cells, anchor, 2) == [(1, 3), (2, 3), (4, 3), (5, 3), (6, 3), (7, 3), (8, 3)]
+    assert pb.within_horizon(path, cells, [False] * 12, 11) == cells
+    assert pb.within_horizon(path, [], anchor, 3) == []
+
+
 def test_claim_round_trip():
     cells = [(0, 3), (5, 7), (9, 1)]
     data = pb.encode_claim(cells, 123.5, cols=10, n_cells=100)
@@ -117,6 +127,22 @@ def test_pursuit_through_the_decentralization_proxy(n):
 
     m = run_decentralized(make_env(n=n), "pursuit", seed=3)
     assert m.channel is not None and m.valid() and not m.truncated
+
+
+def test_pursuit_with_a_horizon_splits_only_cells_near_data():
+    env = make_env(n=3)
+    u = env.unwrapped
+    obs, infos = env.reset(seed=2)
+    team = make_team(env, POLICIES["pursuit"], np.random.SeedSequence([2, 0x5EED]), horizon_cells=3, sweep=False)
+    far = 0
+    while env.agents:
+        obs, _, _, _, infos = env.step(team.actions(obs, infos, u.mission_time_s))
+        for p in team.policies.values():
+            if p.run and p.candidate_path and p.run[0] in p.candidate_path:
+                idx = [p.candidate_path.index(c) for c in p.run if c in p.candidate_path]
+                far += max(idx) > 3 and u.mission.t < 41.0  # before the first epoch only the start anchors
+    assert u.mission.valid() and not u.mission.truncated
+    assert far == 0
 
 
 def test_two_channels_claims_keep_runs_apart():
@@ -148,6 +174,9 @@ def test_pursuit_options_are_checked():
         make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), nope=1)
     with pytest.raises(ValueError, match="sweep"):
         make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), sweep="yes")
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="horizon_cells"):
+            make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), horizon_cells=bad)
 
 
 def test_pursuit_runs_under_the_benchmark(tmp_path):

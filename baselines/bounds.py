@@ -15,10 +15,12 @@ schedule of its fusion (the channel test runs only when a map epoch is published
 * ``D``: the shortest route (m) from any vehicle's start pose until it *enters* a goal-edge cell of a
   true channel (a deep goal-edge cell 8-connected through deep cells to a deep start-edge cell): the
   route to the cell's centre less half of its last step, since a reading is taken as soon as the
-  vehicle is over the cell. Some vehicle must sound such a cell before any channel test can pass;
+  vehicle is over the cell (less 4 sd of ``nav_jitter_std_m`` more, which may attribute a reading to a
+  cell ahead). Some vehicle must sound such a cell before any channel test can pass;
 * the epoch: ``mdkc`` publishes at ``k P + (n_it - 1) g`` (round period ``P`` = 40 s, ``n_it``
   iterations ``g`` = 3 s apart, ``k >= 1``); where a teammate can be lost (faults or imperfect links
-  configured, ``adapt_iterations``) a round may publish after as few as one iteration, so every
+  configured, or a range below the map's diagonal; ``adapt_iterations``) a round may publish after as
+  few as one iteration, so every
   ``k P + j g``, ``0 <= j < n_it``, counts. ``share_soundings`` publishes at ``k * map_period_s``.
 
 ``oracle_s``: a feasible plan of a team that knows the truth. The shortest true channel's cells
@@ -65,7 +67,7 @@ def _epoch_params(mission) -> dict | None:
     latency = float(cfg.get("latency_s", 0.0) or 0.0)
     if hasattr(fusion, "round_period_s"):  # mdkc
         n_it = int(fusion.n_iterations) if mission.n > 1 else 1
-        lossy = mission.n > 1 and bool(getattr(fusion, "adapt_iterations", False)) and _links_may_fail(cfg)
+        lossy = mission.n > 1 and bool(getattr(fusion, "adapt_iterations", False)) and _links_may_fail(mission)
         return {"kind": "mdkc", "period": fusion.round_period_s, "gap": fusion.iteration_gap_s,
                 "n_it": n_it, "j_min": 0 if lossy else n_it - 1, "latency": latency}
     if hasattr(fusion, "map_period_s"):  # share_soundings
@@ -75,10 +77,14 @@ def _epoch_params(mission) -> dict | None:
     return None
 
 
-def _links_may_fail(cfg) -> bool:
+def _links_may_fail(mission) -> bool:
+    """A teammate may go unheard: a fault or an imperfect link configured, or a range below the map's
+    diagonal."""
+    cfg, b = mission.cfg, mission.bathy
+    diag = math.hypot(*b.shape) * b.cell_size_m
     return bool(cfg.get("vehicle_failures") or cfg.get("failure_rate_per_h") or cfg.get("link_blackouts")
                 or cfg.get("comms_range_schedule") or cfg.get("drop_prob") or cfg.get("max_message_bytes")
-                or float(cfg.get("comms_range_m", math.inf)) < 5000.0)
+                or float(cfg.get("comms_range_m", math.inf)) < diag)
 
 
 def _ceil_k(t: float, period: float) -> int:
@@ -163,7 +169,9 @@ def goal_entry_cells(mission, poses=None) -> float:
         d = g.distances_from([g.state(*p)])[0][states]
         entry = d - 0.5 * HEADING_STEP[states % 8]
         best = min(best, float(np.min(entry)))
-    return max(best, 0.0)
+    # navigation jitter attributes a reading up to a few sd away: 4 sd earlier (a 3e-5 tail per axis)
+    jitter = float(mission.cfg.get("nav_jitter_std_m", 0.0) or 0.0)
+    return max(best - 4.0 * jitter / mission.bathy.cell_size_m, 0.0)
 
 
 def _transfer(graph, path) -> np.ndarray:

@@ -82,6 +82,9 @@ def test_bound_and_oracle_on_a_straight_channel_by_hand():
     assert b["oracle_travel_s"] > (14 + 3) * 20.0 / v
     assert b["oracle_s"] >= b["bound_s"]
     e.close()
+    e, *_ = _reset("test-straight", 1, poses=[(0, 4, 4)], nav_jitter_std_m=2.0)
+    assert goal_entry_cells(e.unwrapped.mission) == pytest.approx(11 + 2.5 * SQ2 - 4 * 2.0 / 20.0)
+    e.close()
     e, *_ = _reset("test-straight", 2, poses=[(0, 7, 4), (0, 8, 4)])
     b = mission_bounds(e.unwrapped.mission)
     # on the channel from the start: 14 cells straight down, 116.7 s; L / (2 v) = 58.3 s
@@ -89,6 +92,9 @@ def test_bound_and_oracle_on_a_straight_channel_by_hand():
     assert b["bound_s"] == 123.0                                  # 112.5 s -> 120 s + 1 iteration of 3 s
     assert b["oracle_travel_s"] == pytest.approx(14 * 20.0 / v)
     assert b["oracle_s"] == 123.0
+    e.close()
+    e, *_ = _reset("test-straight", 2, poses=[(0, 7, 4), (0, 8, 4)], drop_prob=0.3)
+    assert mission_bounds(e.unwrapped.mission)["bound_s"] == 120.0   # a round may end after one iteration
     e.close()
 
 

@@ -9,6 +9,11 @@ the truth), the dotted one the goal of issue 26 (1.5). Run from the repository r
 
     python docs/make_bound_figure.py                                   # method-paper-all
     python docs/make_bound_figure.py docs/results/pursuit-paper-exact_gp out.png
+    python docs/make_bound_figure.py --oracle paper-6 3                # the oracle's mission drawn
+
+``--oracle SCENARIO N`` drives the oracle's plan (:func:`baselines.bounds.oracle_plan`) in the env
+(defaults, the benchmark's seed of run 0) and saves the env's renderer at the mission's end into
+``docs/bound_oracle.png``.
 """
 
 from __future__ import annotations
@@ -46,8 +51,37 @@ def table(folder) -> tuple[dict, dict]:
     return ratio, {n: list(v.values()) for n, v in oracle.items()}
 
 
+def draw_oracle(scenario: str, n: int, out=ROOT / "bound_oracle.png") -> dict:
+    """Drive the oracle's plan in the env and save the last frame; returns the mission's figures."""
+    import channel_env
+    from baselines.bounds import mission_bounds, oracle_plan
+    from baselines.protocol import run_seed
+
+    env = channel_env.parallel_env(scenario=scenario, n_vehicles=n, render_mode="rgb_array", illegal_action="raise")
+    obs, infos = env.reset(seed=run_seed(0, scenario, n, 0))
+    m = env.unwrapped.mission
+    b = mission_bounds(m)
+    queue = {f"usv_{i}": list(a) for i, a in oracle_plan(m)["actions"].items()}
+    while env.agents:
+        acts = {}
+        for a in env.agents:
+            mask = obs[a]["action_mask"]
+            legal = np.flatnonzero(mask)
+            acts[a] = queue[a].pop(0) if infos[a]["needs_action"] and queue[a] else int(legal[len(legal) // 2])
+        obs, _, _, _, infos = env.step(acts)
+    plt.imsave(out, env.render())
+    env.close()
+    return {"mission_time_s": m.t, "valid": m.valid(), **b}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--oracle":
+        scenario, n = (argv[1] if len(argv) > 1 else "paper-6"), int(argv[2]) if len(argv) > 2 else 3
+        r = draw_oracle(scenario, n)
+        print(f"{scenario}, {n} vehicles, oracle plan: {r['mission_time_s']:.0f} s (oracle_s {r['oracle_s']:.0f}, "
+              f"bound_s {r['bound_s']:.0f}), channel {'valid' if r['valid'] else 'NOT valid'} -> {ROOT / 'bound_oracle.png'}")
+        return 0
     folder = Path(argv[0]) if argv else ROOT / "results" / "method-paper-all"
     out = Path(argv[1]) if len(argv) > 1 else OUT
     ratio, oracle = table(folder)

@@ -47,6 +47,7 @@ class VectorTorchRLEnv(EnvBase):
         self.B, self.N, self.A, self.D = v.num_envs, v.n_agents, v.n_actions, v.obs_size
         super().__init__(batch_size=torch.Size([self.B]), device="cpu")
         self._first_seed = seed
+        self._seeded = False  # whether a full reset has seeded every mission since the last seed
         self._time = np.zeros((self.B, self.N), dtype=np.float32)
         B, N, A, D = self.B, self.N, self.A, self.D
         info = Composite({"needs_action": Binary(n=None, shape=(B, N), dtype=torch.bool),
@@ -81,9 +82,10 @@ class VectorTorchRLEnv(EnvBase):
         which = None
         if tensordict is not None and "_reset" in tensordict.keys():
             which = tensordict.get("_reset").reshape(self.B).numpy()
-        if which is None or which.all() or not v._started:
-            seed = self._first_seed if not v._started else None
+        if which is None or which.all() or not self._seeded:
+            seed = self._first_seed if not self._seeded else None
             obs, infos = v.reset(seed=seed)
+            self._seeded = True
             self._needs, self._alive = infos["needs_action"].copy(), infos["alive"].copy()
             self._set_time(infos["mission_time_s"])
         else:
@@ -91,7 +93,7 @@ class VectorTorchRLEnv(EnvBase):
                 _, row = v.reset_at(b)
                 self._needs[b], self._alive[b] = row["needs_action"], row["alive"]
                 self._time[b] = row["mission_time_s"]
-            obs = {"observation": v._obs, "action_mask": v._mask}
+            obs = v.observations()
         zeros = torch.zeros((self.B, 1), dtype=torch.bool)
         return TensorDict({GROUP: self._group_td(obs, self._needs, self._alive), "done": zeros,
                            "terminated": zeros.clone(), "truncated": zeros.clone()}, batch_size=self.batch_size)
@@ -114,7 +116,7 @@ class VectorTorchRLEnv(EnvBase):
 
     def _set_seed(self, seed: int | None):
         self._first_seed = seed
-        self.vector._started = False  # the next reset seeds every mission: seed + b
+        self._seeded = False  # the next reset seeds every mission: seed + b
 
     def close(self, *, raise_if_closed: bool = True):
         self.vector.close()

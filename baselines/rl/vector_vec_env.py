@@ -109,9 +109,9 @@ class VectorVecEnv(VecEnv):
         failed_now = dones & ~np.repeat(ended, N)
         if failed_now.any():  # black death from this step on: the returned observation is the dead one
             flat["observation"][failed_now] = 0.0
-            flat["action_mask"][failed_now] = self.vector._idle
+            flat["action_mask"][failed_now] = self.vector.idle_mask
             self._obs["observation"][failed_now] = 0.0
-            self._obs["action_mask"][failed_now] = self.vector._idle
+            self._obs["action_mask"][failed_now] = self.vector.idle_mask
         return flat, rew.reshape(-1).copy(), dones, out
 
     def action_masks(self) -> np.ndarray:

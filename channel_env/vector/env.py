@@ -308,6 +308,21 @@ class VectorChannelEnv:
         return self._out_obs(), rewards, terms, truncs, infos
 
     # ----------------------------------------------------------------- conveniences
+    @property
+    def started(self) -> bool:
+        """Whether :meth:`reset` has run (``reset_at`` and ``step`` need it)."""
+        return self._started
+
+    @property
+    def idle_mask(self) -> np.ndarray:
+        """The action mask of a vehicle with nothing to decide (``[0, 1, 0]``: only "ahead"), a copy."""
+        return self._idle.copy()
+
+    def observations(self) -> dict:
+        """The batch's current observations ``{"observation": [B, N, D], "action_mask": [B, N, A]}`` (copies
+        when the env was built with ``copy=True``), e.g. after :meth:`reset_at` calls."""
+        return self._out_obs()
+
     def sample_actions(self, action_mask, rng: np.random.Generator | None = None) -> np.ndarray:
         """``[B, N]`` int64: a uniformly random legal action per vehicle from ``action_mask`` ``[B, N, A]``
         (drawn from ``rng``, default a fresh ``np.random.default_rng()``)."""

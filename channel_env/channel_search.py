@@ -87,12 +87,21 @@ See :mod:`channel_env.config` (``channel_env.default_config()``); an unknown key
 ``render_vehicle=k``) changes the few keys that may change on a built env, validated.
 
 ## Version history
-* v3: config ``move_model`` / ``turn_rate_dps``: waypoint vehicles with ``Discrete(8)`` action spaces.
-* v2: faults (vehicle failures remove the agent, reset options for fault keys);
+The public name is ``channel_search_v0`` until the first change that makes a mission differ for the same
+config, seed and actions (observations, actions, rewards, dynamics); that change renames it
+``channel_search_v1`` (PettingZoo's convention) and keeps the old behaviour reachable by an option. The
+entries below are revisions of v0 made before the first release (0.1.0), listed for users of
+development snapshots.
+
+* v0, 2026-12-22: ``episode_summary()``; ``reset(seed=s)`` also seeds every agent's action space (the
+  missions are unchanged; ``action_space(a).sample()`` now repeats); ``onboard(agent).pose`` is
+  ``(row, col, heading)`` and the fix in metres ``nav_fix``.
+* v0, revision 3: config ``move_model`` / ``turn_rate_dps``: waypoint vehicles with ``Discrete(8)`` action spaces.
+* v0, revision 2: faults (vehicle failures remove the agent, reset options for fault keys);
   ``infos[a]["dropped_oversize"]``; a float action (``1.0``) is rejected like any value outside
   ``Discrete(3)``; more vehicles than the map's start cells, or a ``threshold_ft`` deeper than the
   map's deepest cell, is an error.
-* v1: read-only ``config`` with ``configure()``; config key ``summary`` renamed ``summary_cells``;
+* v0, revision 1: read-only ``config`` with ``configure()``; config key ``summary`` renamed ``summary_cells``;
   ``infos[a]["dt_s"]``; one action and observation space object per agent; the same scalar info
   keys on every step, the channel's cells in ``env.channel`` (not in infos).
 * v0: first release.

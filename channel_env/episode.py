@@ -27,6 +27,7 @@ own belief (``env.unwrapped.onboard(agent)``), never this.
 from __future__ import annotations
 
 import dataclasses
+
 import numpy as np
 
 

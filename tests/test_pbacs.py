@@ -7,8 +7,8 @@ import pytest
 
 import channel_env
 from agents import POLICIES, make_team, run_episode
-from agents import pbacs_bidding as bid
 from agents import channel_paths as pp
+from agents import pbacs_bidding as bid
 from agents.pbacs import PBACSPolicy
 from channel_env.onboard import MapGeometry
 

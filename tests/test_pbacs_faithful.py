@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import channel_env
+from agents import channel_paths as pp
 from agents import make_team, run_episode
 from agents import pbacs_bidding as bid
-from agents import channel_paths as pp
 from agents.pbacs import PBACSPolicy
 
 

@@ -257,7 +257,6 @@ class VectorChannelEnv:
         infos = self._new_infos()
         ended = np.zeros(B, dtype=bool)
         final_obs = final_info = final_channel = None
-        agents = self.possible_agents
         for b, env in enumerate(self.envs):
             if self._ended[b]:  # autoreset disabled: an ended mission stays ended
                 self._obs[b] = 0.0

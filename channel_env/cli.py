@@ -21,10 +21,34 @@ def suggest(word: str, options, n: int = 1) -> list[str]:
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """:class:`argparse.ArgumentParser` with "did you mean" hints; see the module docstring."""
+    """:class:`argparse.ArgumentParser` with "did you mean" hints; see the module docstring. Flags are
+    never abbreviated (``allow_abbrev=False`` unless given): a prefix that happens to match one flag today
+    would silently mean another when a flag is added."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         super().error(message + self._hint(message))
+
+    def parse_known_args(self, args=None, namespace=None):
+        # A mistyped flag is named first, with its hint, before argparse reports what it then misses
+        # (``--mision m.toml`` would otherwise say only "one of the arguments ... is required").
+        import sys
+
+        tokens = list(sys.argv[1:] if args is None else args)
+        known = set(self._flags()) | {"--help"}
+        unknown = []
+        for token in tokens:
+            if token == "--":
+                break
+            flag = token.split("=", 1)[0]
+            if flag.startswith("--") and flag not in known:
+                unknown.append(token)
+        if unknown:
+            self.error(f"unrecognized arguments: {' '.join(unknown)}")
+        return super().parse_known_args(args, namespace)
 
     def _flags(self) -> list[str]:
         return [s for a in self._actions for s in a.option_strings if s.startswith("--")]

@@ -15,6 +15,12 @@ from channel_env.cli import ArgumentParser, suggest
     (benchmark.main, ["--no-progres", "--sed=3"], "--no-progres: did you mean --no-progress?; --sed: did you mean --seed"),
     (train.main, ["--vehicels", "3"], "--vehicels: did you mean --vehicles?"),
     (bridge_cli.main, ["--check", "x.toml", "--vehicel", "abe"], "--vehicel: did you mean --vehicle?"),
+    # a mistyped mode flag is named before the missing mode is (argparse alone says only "required")
+    (bridge_cli.main, ["--mision", "x.toml", "--vehicle", "abe"], "--mision: did you mean --mission?"),
+    (bridge_cli.main, ["--simulatee", "x.toml"], "--simulatee: did you mean --simulate?"),
+    # flags are never abbreviated: a prefix is refused, with the flag it may have meant
+    (train.main, ["--timestep", "5"], "--timestep: did you mean --timesteps?"),
+    (bridge_cli.main, ["--simul", "x.toml"], "--simul: did you mean --simulate?"),
 ])
 def test_each_cli_suggests_the_closest_flag(main, argv, hint, capsys):
     with pytest.raises(SystemExit) as e:

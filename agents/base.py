@@ -11,6 +11,12 @@ Each env step the team calls :meth:`VehiclePolicy.tick` on every vehicle (messag
 :meth:`VehiclePolicy.act` on the vehicles that must decide, which returns an action of the vehicle's
 move model (``ctx.moves``: 0 ahead-left, 1 ahead, 2 ahead-right for the default heading-constrained
 moves; the heading 0-7 of the next cell for waypoint moves), legal under ``obs["action_mask"]``.
+
+State: :meth:`VehiclePolicy.state_dict` is the policy's memory as plain JSON values (its generator's
+state and the attributes named in ``state_attrs``; a policy with objects in its memory extends both
+methods), and :meth:`VehiclePolicy.load_state_dict` puts a freshly built policy of the same kind and
+options back in that state, so a restarted vehicle computer resumes where it stopped
+(:mod:`agents.policy_state`: no pickle, nothing in the data names code to run).
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from agents import policy_state as ps
 from channel_env.kinematics import MoveTable
 
 
@@ -57,6 +64,8 @@ class VehiclePolicy(abc.ABC):
     """One vehicle's decision-maker."""
 
     name: ClassVar[str] = "abstract"
+    #: Attributes a restart restores (plain values, tuples, sets, dicts, arrays: :mod:`agents.policy_state`).
+    state_attrs: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, ctx: VehicleContext, **options):
         if options:
@@ -72,6 +81,20 @@ class VehiclePolicy(abc.ABC):
         """The vehicle's own cell, from its navigation."""
         r, c, _ = self.ctx.pose()
         return r, c
+
+    def state_dict(self) -> dict:
+        """The policy's memory as plain JSON values: ``{"policy": name, "rng": ..., "attrs": {...}}``."""
+        return {"policy": self.name, "rng": ps.rng_state(self.ctx.rng), "attrs": ps.get_attrs(self, self.state_attrs)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Set this (freshly built) policy to ``state``, from :meth:`state_dict` of a policy of the same
+        kind on the same vehicle; a state of another policy or with other attributes raises
+        :class:`~agents.policy_state.PolicyStateError`."""
+        if not isinstance(state, dict) or state.get("policy") != self.name:
+            got = state.get("policy") if isinstance(state, dict) else type(state).__name__
+            raise ps.PolicyStateError(f"a {got!r} policy state cannot be loaded into policy {self.name!r}")
+        ps.set_attrs(self, self.state_attrs, state.get("attrs", {}), self.name)
+        ps.set_rng_state(self.ctx.rng, state["rng"])
 
     def tick(self, obs: dict, t: float) -> None:
         """Called every env step for every vehicle (read messages, run timers, ``wake_at``)."""

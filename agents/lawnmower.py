@@ -25,8 +25,12 @@ Options: ``skip_penalty`` (2.0, cells of route per skipped segment cell), ``firs
 
 from __future__ import annotations
 
+from agents import policy_state as ps
 from agents.base import VehiclePolicy
 from channel_env.coverage import SKIP_PENALTY, LawnmowerDriver
+
+#: What a LawnmowerDriver remembers (its plan is rebuilt from the options).
+_DRIVER_STATE = ("passes", "deviations", "_tasks", "_queue", "_expect", "_visited", "_task", "_since_task")
 
 
 class LawnmowerPolicy(VehiclePolicy):
@@ -42,6 +46,25 @@ class LawnmowerPolicy(VehiclePolicy):
         self.cover_silent_s = cover_silent_s
         self.covered: list[int] = []   # orphaned strips taken over (teammate indices)
         self._cover = None             # (index, driver) of the strip being covered
+
+    state_attrs = ("covered",)
+
+    def state_dict(self) -> dict:
+        d = super().state_dict()
+        d["own"] = ps.get_attrs(self.own, _DRIVER_STATE)
+        d["cover"] = None if self._cover is None else [self._cover[0], ps.get_attrs(self._cover[1], _DRIVER_STATE)]
+        return d
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        ps.set_attrs(self.own, _DRIVER_STATE, state["own"], "lawnmower driver")
+        self._cover = None
+        if state["cover"] is not None:
+            j, s = state["cover"]
+            drv = LawnmowerDriver(self.ctx.moves, self.ctx.n_vehicles, int(j), **self._opts)
+            ps.set_attrs(drv, _DRIVER_STATE, s, "lawnmower cover driver")
+            self._cover = (int(j), drv)
+        self.driver = self.own
 
     @property
     def plan(self):

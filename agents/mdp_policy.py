@@ -37,6 +37,7 @@ from channel_env.kinematics import make_moves
 
 class _MDPPolicy(VehiclePolicy):
     name = "mdp"
+    state_attrs = ("round",)      # a restart resumes UCB's beta_t (the rewards are recomputed)
 
     def __init__(self, ctx, *, depth: int = 6, gamma: float = 0.9, epsilon: float = 0.1, max_sweeps: int = 50,
                  choose: str = "reward", var_scale="auto", form: str = "implementation", **options):
@@ -66,6 +67,10 @@ class _MDPPolicy(VehiclePolicy):
 
     def _take_options(self, options: dict) -> dict:
         return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self._key = self._reward = None
 
     def _compute(self, mean, var) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError

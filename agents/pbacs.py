@@ -55,12 +55,14 @@ since, or None), ``current`` (the path it follows), ``proposal`` (last sent),
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
 from agents import pbacs_bidding as bid
 from agents import channel_paths as pp
+from agents import policy_state as ps
 from agents.base import VehiclePolicy
 from channel_env.onboard.codec import CodecError
 
@@ -71,6 +73,8 @@ TIE_BREAKS = ("centre", "seeded")
 
 class PBACSPolicy(VehiclePolicy):
     name = "pbacs"
+    state_attrs = ("mode", "held_path", "current", "keeps", "epoch", "_version", "_t_epochs", "_bidding", "_round",
+                   "_next_round_t", "mdp_fallback", "illegal_fixes", "garbled")
 
     def __init__(self, ctx, *, eta: float = pp.ETA, border_cells: int = pp.BORDER_CELLS, gate_s: float = 5.5,
                  wait_s: float = 2.0, max_rounds: int = 10, hysteresis: str = "length", max_keeps: int = 5,
@@ -117,6 +121,29 @@ class PBACSPolicy(VehiclePolicy):
         self.decision_times_s: list[float] = []
         self.illegal_fixes = 0
         self.garbled = 0
+
+    # ----------------------------------------------------------------- state (a restart)
+    def state_dict(self) -> dict:
+        d = super().state_dict()
+        d["proposal"] = None if self.proposal is None else ps.encode(dataclasses.astuple(self.proposal))
+        d["book"] = ps.encode({"latest": {j: dataclasses.astuple(p) for j, p in self.book.latest.items()},
+                               "window": self.book.window, "released": self.book.released})
+        d["follower"] = ps.follower_state(self.follower)
+        d["survey"] = self._mdp.state_dict() if self._mdp else self._mdp
+        return d
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.proposal = None if state["proposal"] is None else bid.Proposal(*ps.decode(state["proposal"]))
+        b = ps.decode(state["book"])
+        self.book.latest = {int(j): bid.Proposal(*p) for j, p in b["latest"].items()}
+        self.book.window = {int(j): int(w) for j, w in b["window"].items()}
+        self.book.released = list(b["released"])
+        self.follower = ps.follower_from(state["follower"], self.planner)
+        self._mdp = state["survey"] if state["survey"] in (None, False) else None
+        if isinstance(state["survey"], dict):
+            self._survey_action_policy()
+            self._mdp.load_state_dict(state["survey"])
 
     # ----------------------------------------------------------------- helpers
     def _send(self, path, cost, round_id, held) -> None:
@@ -276,7 +303,7 @@ class PBACSPolicy(VehiclePolicy):
         self.follower = pp.Follower(self.planner, [line[::-1] if rev < fwd else line], "sweep",
                                     lookahead=self.lookahead, revisit=False)
 
-    def _survey_action(self, obs, t) -> int:
+    def _survey_action_policy(self):
         if self._mdp is None:
             try:
                 from agents import POLICIES
@@ -285,7 +312,10 @@ class PBACSPolicy(VehiclePolicy):
             except (ImportError, AttributeError):
                 self._mdp = False
                 self.mdp_fallback = True
-        if self._mdp:
+        return self._mdp
+
+    def _survey_action(self, obs, t) -> int:
+        if self._survey_action_policy():
             return int(self._mdp.act(obs, t))
         legal = np.flatnonzero(obs["action_mask"])
         return int(legal[self.ctx.rng.integers(len(legal))])

@@ -49,6 +49,7 @@ import time
 import numpy as np
 
 from agents import channel_paths as pp
+from agents import policy_state as ps
 from agents import pursuit_belief as pb
 from agents.base import VehiclePolicy
 from channel_env import grid
@@ -56,6 +57,21 @@ from channel_env import grid
 
 class PursuitPolicy(VehiclePolicy):
     name = "pursuit"
+    state_attrs = ("mode", "candidate_path", "run", "run_epoch_t", "_version", "_replan", "_visits", "_heard",
+                   "_where", "_report_t", "_claims", "illegal_fixes")
+
+    def state_dict(self) -> dict:
+        d = super().state_dict()
+        if self._visits:   # only visits within pending_s of the latest can matter again (_pending)
+            t_last = max(self._visits.values())
+            d["attrs"]["_visits"] = ps.encode({c: tv for c, tv in self._visits.items()
+                                               if tv >= t_last - self.pending_s - 1.0})
+        d["follower"] = ps.follower_state(self.follower)
+        return d
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.follower = ps.follower_from(state["follower"], self.planner)
 
     def __init__(self, ctx, *, confidence: float = 0.95, length_cells: float = 1.5, prior_weight: float = 0.5,
                  prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0, ext_sd_ft: float = 1.5,

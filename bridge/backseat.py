@@ -235,11 +235,17 @@ class Backseat:
             r, c = d["cell"]
             self.onboard.update_nav(t, *self.centre(r, c), int(d["heading"]), report=False)
             self._leg_from = self.centre(r, c)
+        if (e := prior["last_epoch"]) is not None:       # the last map epoch, its rounds done
+            g = self.geometry.shape
+            self.onboard.resume_belief(e["version"], e["t"], safety.unb64(e["mean"], g), safety.unb64(e["var"], g))
+        if prior["policy"] is not None:                  # the policy's memory (PBACS's path, bids, ...)
+            self.policy.load_state_dict(prior["policy"])
         k = prior["counts"]
         self.decisions = k["decisions"]
         self.intake.counts.update(ignored=k["ignored"], out_of_range=k["out_of_range"])
         self.log.write("resume", t, soundings=int(s["t"].size), accepted=int(n), target=list(self.target),
-                       t_last=prior["t_last"])
+                       t_last=prior["t_last"], version=int(self.onboard.view.version),
+                       policy_state=prior["policy"] is not None)
         log.info("%s: resumed from %s (%d soundings, target %s)", self.name, self.log_path, s["t"].size, self.target)
         if prior["channel"] is not None:
             self.channel = prior["channel"]
@@ -332,6 +338,12 @@ class Backseat:
             te = self.onboard.next_event_time()
             if te > t + 1e-9:
                 break
+            if n := self.onboard.skip_missed_rounds(t):
+                log.warning("%s: skipped %d fusion round(s) missed by more than one period (the next at "
+                            "t=%.1f; mission t=%.1f): their messages would be stale", self.name, n,
+                            self.onboard.next_event_time(), t)
+                self.log.write("skipped", t, rounds=n, next=self.onboard.next_event_time())
+                continue
             snd = self._feed(snd, te)
             self.onboard.send_phase(te)
             self._pending_rx = te
@@ -426,7 +438,8 @@ class Backseat:
         self.decisions += 1
         x, y = self.centre(nr, nc)
         self.log.write("decide", t, cell=[r, c], heading=h, action=a, legal=legal, target=[nr, nc, nh],
-                       waypoint=[round(float(x), 2), round(float(y), 2)], t_post=round(self.now(), 3))
+                       waypoint=[round(float(x), 2), round(float(y), 2)], t_post=round(self.now(), 3),
+                       policy=self.policy.state_dict())
         self._post_target(t)
 
     def step(self) -> None:
@@ -456,7 +469,10 @@ class Backseat:
                 self.started = True
                 self._decide(t)
             elif self.started:
+                sent = self.radio.counts["messages_sent"]
                 self.policy.tick(self._obs(t, False), t)
+                if self.radio.counts["messages_sent"] != sent:     # it bid, claimed, ...: keep its state
+                    self.log.write("policy", t, policy=self.policy.state_dict())
             self.radio.due_wake(t)
         self.timing["steps"] += 1
         self.timing["step_s"] += time.perf_counter() - w0

@@ -16,7 +16,10 @@
 
 Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mission, seed, t0),
 ``s`` (sounding: x, y, depth_ft, conf), ``decide`` (cell, heading, action, target [r, c, h], waypoint
-[x, y], ``t_post``: the mission time the waypoint went out, after the policy's computation), ``epoch``
+[x, y], ``t_post``: the mission time the waypoint went out, after the policy's computation; ``policy``:
+the policy's state after it, :meth:`agents.base.VehiclePolicy.state_dict`), ``policy`` (``policy``: the
+policy's state after a step in which it sent a message), ``skipped`` (rounds: fusion rounds dropped,
+missed by more than one period), ``epoch``
 (version, mean and var as base64 float32), ``hold`` / ``resume`` (reason), ``ignored`` (what, why,
 count: ``ignored`` or ``out_of_range``), ``channel`` (cells, by), ``end`` (reason).
 """
@@ -104,7 +107,7 @@ def unb64(s: str, shape) -> np.ndarray:
 class MissionLog:
     """Append-only JSON Lines log, flushed on every record (see the module docstring)."""
 
-    SYNC_KINDS = ("decide", "epoch", "hold", "channel", "end", "start")
+    SYNC_KINDS = ("decide", "policy", "epoch", "hold", "channel", "end", "start")
 
     def __init__(self, path):
         self.path = Path(path)
@@ -147,7 +150,9 @@ def set_aside(path) -> Path | None:
 def read_log(path) -> dict:
     """What a log holds: ``records`` (all, in order; a torn last line is skipped), ``soundings``
     (arrays t, x, y, d, c), ``last_target`` ([r, c, h] or None), ``last_decide`` (its record),
-    ``counts`` (decisions, ignored and out-of-range inputs, for a resumed status), ``channel`` (cells or None),
+    ``counts`` (decisions, ignored and out-of-range inputs, for a resumed status), ``last_epoch`` (the
+    last map epoch's record or None), ``policy`` (the last policy state, of a ``decide`` or ``policy``
+    record, or None), ``channel`` (cells or None),
     ``start`` (the first start record or None), ``t_last``."""
     recs = []
     path = Path(path)
@@ -164,7 +169,10 @@ def read_log(path) -> dict:
     ch = [r for r in recs if r["k"] == "channel"]
     st = [r for r in recs if r["k"] == "start"]
     ign = [r.get("count", "ignored") for r in recs if r["k"] == "ignored"]
+    ep = [r for r in recs if r["k"] == "epoch"]
+    pol = [r["policy"] for r in recs if r["k"] in ("decide", "policy") and "policy" in r]
     return {"records": recs, "soundings": snd, "last_target": dec[-1]["target"] if dec else None,
+            "last_epoch": ep[-1] if ep else None, "policy": pol[-1] if pol else None,
             "last_decide": dec[-1] if dec else None,
             "counts": {"decisions": len(dec), "ignored": ign.count("ignored"), "out_of_range": ign.count("out_of_range")},
             "channel": [tuple(c) for c in ch[-1]["cells"]] if ch else None, "start": st[0] if st else None,

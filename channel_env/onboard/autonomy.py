@@ -12,9 +12,17 @@ Usage::
     auto = OnboardAutonomy.from_config("usv_0", geometry, radio, OnboardConfig(estimator="cell_kalman"),
                                        n_vehicles=3, rng=rng)
     auto.add_soundings(t, x, y, depth_ft, confidence)     # as readings arrive
+    auto.skip_missed_rounds(now)                          # a host that fell behind (below)
     while auto.next_event_time() <= now:                  # at the times it asks for
         t = auto.next_event_time(); auto.send_phase(t); auto.receive_phase(t)
     auto.belief.mean, auto.belief.var, auto.belief.version, auto.channel
+
+Missed rounds: a host that calls the phases late by more than one round period (a restarted vehicle
+computer, a ``start_time`` far in the past) would run every missed round one after another, each
+message stale to the teammates, and could hang its first step; :meth:`OnboardAutonomy.skip_missed_rounds`
+drops those rounds, up to the one begun within the last period, and counts them
+(``rounds_skipped``). The env never misses a round and never calls it. :meth:`OnboardAutonomy.resume_belief`
+puts back a logged map epoch (a restart), the rounds up to it done.
 
 Intake: a reading is accepted when ``confidence > min_confidence`` (default 99 %), it lies on the
 grid, and at least the estimator's ``min_interval_s`` has passed since the last accepted one; then
@@ -236,6 +244,7 @@ class OnboardAutonomy:
         self.pose: tuple[int, int, int] = (-1, -1, 0)  # (row, col, heading) of the fix
         self._teammate_flat: dict[str, int] = {}
         self._heard_version = None
+        self.rounds_skipped = 0
         self._sounded2d = _ro(self.fusion.sounded.reshape(geometry.shape))
         self._publish()
         self.view = BeliefView(self)
@@ -319,6 +328,30 @@ class OnboardAutonomy:
 
     def send_phase(self, t: float) -> None:
         self.fusion.send_phase(float(t))
+
+    def skip_missed_rounds(self, t: float) -> int:
+        """Drop the fusion rounds due more than one round period before ``t`` (module docstring): the
+        next event becomes the first round starting at or after ``t - period``. Returns how many were
+        dropped (0 when none was that late), also added to ``rounds_skipped``."""
+        period = float(self.fusion.period_s)
+        if self.next_event_time() >= float(t) - period:
+            return 0
+        n = int(self.fusion.skip_to(float(t) - period))
+        self.rounds_skipped += n
+        return n
+
+    def resume_belief(self, version: int, t_updated: float, mean, var) -> None:
+        """A restart: publish the map of a logged epoch (``version``, its time, mean and variance per
+        cell) and skip the fusion rounds up to it (done before the restart). Own soundings come back
+        through :meth:`add_soundings`; teammates' data with the next rounds."""
+        shape = self.geometry.shape
+        mean, var = np.asarray(mean, dtype=float), np.asarray(var, dtype=float)
+        if mean.shape != shape or var.shape != shape:
+            raise ValueError(f"resume_belief: mean {mean.shape} and var {var.shape} must be the map's {shape}")
+        self.fusion.mean, self.fusion.var = mean.ravel().copy(), var.ravel().copy()
+        self.fusion.skip_to(float(t_updated) + 1e-6)
+        self.version, self.t_updated = int(version), float(t_updated)
+        self._publish()
 
     def receive_phase(self, t: float) -> bool:
         """Run the fusion's receive step; on a new epoch publish the belief and test for a channel."""

@@ -42,6 +42,18 @@ class Fusion(abc.ABC):
         self.stats = {"epochs": 0, "messages_used": 0}
         self.sounded = np.zeros(geometry.n_cells, dtype=bool)
 
+    @property
+    def period_s(self) -> float:
+        """The fusion's round period (s): one map epoch per round."""
+        raise NotImplementedError(f"{type(self).__name__} does not say its round period")
+
+    def skip_to(self, t: float) -> int:
+        """Drop every round that starts before ``t`` without running it (a host that missed them, e.g.
+        a restarted vehicle computer: their messages would be stale to the teammates); the next event
+        is then the first round start at or after ``t``. Returns how many rounds were dropped (a round
+        begun counts)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot skip rounds")
+
     def mark_sounded(self, cells: np.ndarray) -> None:
         """These flat cells hold accepted soundings (own, or a teammate's)."""
         self.sounded[np.asarray(cells, dtype=np.int64)] = True

@@ -179,6 +179,17 @@ class MDKC(Fusion):
     def next_event_time(self) -> float:
         return self._time(self._round, self._it)
 
+    @property
+    def period_s(self) -> float:
+        return self.round_period_s
+
+    def skip_to(self, t: float) -> int:
+        k = max(self._round, math.ceil(float(t) / self.round_period_s - _EPS))
+        n = k - self._round
+        if n > 0:
+            self._round, self._it, self._own = k, 0, None
+        return n
+
     def _due(self, t: float) -> bool:
         return t + _EPS >= self._time(self._round, self._it)
 

@@ -57,6 +57,20 @@ class ShareSoundings(Fusion):
             cells = self.geometry.xy_to_flat(xy[:, 0], xy[:, 1]) if cells is None else np.asarray(cells)
             self._queue.append((np.asarray(t, float), xy, np.asarray(depth_ft, float), cells))
 
+    @property
+    def period_s(self) -> float:
+        return self.map_period_s
+
+    def skip_to(self, t: float) -> int:
+        def first_at_or_after(nxt, period):
+            return max(nxt, math.ceil(float(t) / period - _EPS) * period)
+
+        new_map = first_at_or_after(self._next_map, self.map_period_s)
+        n = int(round((new_map - self._next_map) / self.map_period_s))
+        self._next_map = new_map
+        self._next_share = first_at_or_after(self._next_share, self.share_period_s)
+        return n
+
     def next_event_time(self) -> float:
         return self._next_map if self.n_vehicles <= 1 else min(self._next_share, self._next_map)
 

@@ -60,8 +60,8 @@ import time
 
 import numpy as np
 
-from agents import pbacs_bidding as bid
 from agents import channel_paths as pp
+from agents import pbacs_bidding as bid
 from agents import policy_state as ps
 from agents.base import VehiclePolicy
 from channel_env.onboard.codec import CodecError

@@ -339,7 +339,7 @@ class Backseat:
             if te > t + 1e-9:
                 break
             if n := self.onboard.skip_missed_rounds(t):
-                log.warning("%s: skipped %d fusion round(s) missed by more than one period (the next at "
+                log.warning("%s: skipped %d fusion round(s) missed by a period or more (the next at "
                             "t=%.1f; mission t=%.1f): their messages would be stale", self.name, n,
                             self.onboard.next_event_time(), t)
                 self.log.write("skipped", t, rounds=n, next=self.onboard.next_event_time())

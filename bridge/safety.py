@@ -19,7 +19,7 @@ Log records (``"k"`` the kind, ``"t"`` mission seconds): ``start`` (vehicle, mis
 [x, y], ``t_post``: the mission time the waypoint went out, after the policy's computation; ``policy``:
 the policy's state after it, :meth:`agents.base.VehiclePolicy.state_dict`), ``policy`` (``policy``: the
 policy's state after a step in which it sent a message), ``skipped`` (rounds: fusion rounds dropped,
-missed by more than one period), ``epoch``
+missed by a period or more), ``epoch``
 (version, mean and var as base64 float32), ``hold`` / ``resume`` (reason), ``ignored`` (what, why,
 count: ``ignored`` or ``out_of_range``), ``channel`` (cells, by), ``end`` (reason).
 """

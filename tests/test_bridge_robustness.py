@@ -90,7 +90,8 @@ def test_the_simulated_heron_stamps_each_nav_variable_apart_with_seeded_jitter()
 
 # ----------------------------------------------------------------------------- restart
 def _tiny_mission(tmp_path) -> Path:
-    """Two vehicles, lawnmower, cell_kalman, on an 8 x 6 map of 10 m cells (a channel down column 4)."""
+    """Two vehicles, lawnmower, cell_kalman, on an 8 x 6 map of 10 m cells (a channel down column 4).
+    (The restart in the closed loop: tests/test_bridge_restart.py.)"""
     depth = np.full((8, 6), 10.0)
     depth[:, 4] = 24.0
     save_npz(Bathymetry(depth, 10.0, origin_xy_m=(-30.0, 40.0), threshold_ft=20.0, name="tiny"), tmp_path / "t.npz")
@@ -118,26 +119,6 @@ nav_max_age_s = 15.0
 sonar_max_age_s = 15.0
 """)
     return toml
-
-
-def test_a_bridge_killed_mid_leg_resumes_keeps_its_soundings_and_ends_like_a_fresh_mission(tmp_path):
-    # A restart away from the target used to crash on its first step (pose_cell (-1, -1): an empty
-    # observation window). Lawnmower: its plan is its position, so the restarted fleet must end as the
-    # fresh one does, within one map round (20 s here). (Herons stamp NAV_* apart: run_fleet's default.)
-    m = load_mission(_tiny_mission(tmp_path))
-    fresh = run_fleet(m, time_warp=10.0, wall_budget_s=60.0, log_dir=tmp_path / "a", lockstep=True)
-    r = run_fleet(m, time_warp=10.0, wall_budget_s=60.0, log_dir=tmp_path / "b", lockstep=True,
-                  restarts={"abe": 40.0})
-    assert fresh.errors == [] and r.errors == [] and fresh.found and fresh.valid
-    (rs,) = r.restarts
-    assert rs["vehicle"] == "abe" and rs["before"]["t"] >= 40.0
-    assert rs["after"]["soundings"] == rs["before"]["soundings"] > 0
-    assert rs["after"]["target"] == rs["before"]["target"] and rs["after"]["decisions"] == rs["before"]["decisions"]
-    assert r.found and r.valid and abs(r.mission_time_s - fresh.mission_time_s) <= 21.0
-    kinds = [x["k"] for x in read_log(r.logs["abe"])["records"]]
-    assert kinds.count("resume") >= 1 and kinds.count("start") == 1
-    with pytest.raises(ValueError, match="lockstep"):
-        run_fleet(m, restarts={"abe": 1.0})
 
 
 def test_resume_restores_the_pose_and_the_counters_and_decide_records_carry_the_post_time(tmp_path):

@@ -17,7 +17,7 @@ Usage::
         t = auto.next_event_time(); auto.send_phase(t); auto.receive_phase(t)
     auto.belief.mean, auto.belief.var, auto.belief.version, auto.channel
 
-Missed rounds: a host that calls the phases late by more than one round period (a restarted vehicle
+Missed rounds: a host that calls the phases late by a round period or more (a restarted vehicle
 computer, a ``start_time`` far in the past) would run every missed round one after another, each
 message stale to the teammates, and could hang its first step; :meth:`OnboardAutonomy.skip_missed_rounds`
 drops those rounds, up to the one begun within the last period, and counts them
@@ -330,13 +330,13 @@ class OnboardAutonomy:
         self.fusion.send_phase(float(t))
 
     def skip_missed_rounds(self, t: float) -> int:
-        """Drop the fusion rounds due more than one round period before ``t`` (module docstring): the
-        next event becomes the first round starting at or after ``t - period``. Returns how many were
+        """Drop the fusion rounds due a round period or more before ``t`` (module docstring): the next
+        event becomes the round begun within the last period (the current one). Returns how many were
         dropped (0 when none was that late), also added to ``rounds_skipped``."""
-        period = float(self.fusion.period_s)
-        if self.next_event_time() >= float(t) - period:
+        edge = float(t) - float(self.fusion.period_s) + 1e-6
+        if self.next_event_time() >= edge:
             return 0
-        n = int(self.fusion.skip_to(float(t) - period))
+        n = int(self.fusion.skip_to(edge))
         self.rounds_skipped += n
         return n
 

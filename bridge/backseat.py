@@ -33,8 +33,12 @@ of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
 Hold is one posting, ``<vars.hold> = true`` (``STATION_KEEP`` by default: the condition of a
 BHV_StationKeep, and ``!= true`` the condition of the waypoint behaviour); resuming posts ``false``.
 Every sounding and decision is appended to the mission log (:mod:`bridge.safety`); a restarted
-bridge reads it back and resumes (own soundings, mission clock, last target, a found channel); a new
-mission renames an old log aside (:func:`bridge.safety.set_aside`).
+bridge reads it back and resumes (:mod:`bridge.resume`: own soundings, mission clock, last target,
+the last map epoch, the policy's state, which is logged with every decision and after every step in
+which the policy sent a message, a found channel); a new mission renames an old log aside
+(:func:`bridge.safety.set_aside`). Fusion rounds missed by a period or more (a restart, a
+``start_time`` far in the past) are skipped to the current one, counted and logged once
+(:meth:`channel_env.onboard.OnboardAutonomy.skip_missed_rounds`), not replayed.
 
 Start: the first connection is retried with backoff until the MOOSDB answers
 (:func:`bridge.client.connect_retrying`). A resumed bridge takes its pose (the last decision's cell
@@ -54,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.base import VehicleContext
-from bridge import safety
+from bridge import resume, safety
 from bridge.client import MOOSClient, connect_retrying
 from bridge.intake import Intake
 from bridge.node_messages import MOOSRadio
@@ -227,26 +231,7 @@ class Backseat:
         self._status(t, "started")
 
     def _restore(self, prior: dict, t: float) -> None:
-        s = prior["soundings"]
-        n = self.onboard.add_soundings(s["t"], s["x"], s["y"], s["d"], s["c"]) if s["t"].size else 0
-        self.target = tuple(prior["last_target"]) if prior["last_target"] else self.start_pose()
-        self.started = prior["last_target"] is not None
-        if (d := prior["last_decide"]) is not None:      # the pose of the last decision, as _decide set it
-            r, c = d["cell"]
-            self.onboard.update_nav(t, *self.centre(r, c), int(d["heading"]), report=False)
-            self._leg_from = self.centre(r, c)
-        if (e := prior["last_epoch"]) is not None:       # the last map epoch, its rounds done
-            g = self.geometry.shape
-            self.onboard.resume_belief(e["version"], e["t"], safety.unb64(e["mean"], g), safety.unb64(e["var"], g))
-        if prior["policy"] is not None:                  # the policy's memory (PBACS's path, bids, ...)
-            self.policy.load_state_dict(prior["policy"])
-        k = prior["counts"]
-        self.decisions = k["decisions"]
-        self.intake.counts.update(ignored=k["ignored"], out_of_range=k["out_of_range"])
-        self.log.write("resume", t, soundings=int(s["t"].size), accepted=int(n), target=list(self.target),
-                       t_last=prior["t_last"], version=int(self.onboard.view.version),
-                       policy_state=prior["policy"] is not None)
-        log.info("%s: resumed from %s (%d soundings, target %s)", self.name, self.log_path, s["t"].size, self.target)
+        resume.restore(self, prior, t)     # soundings, pose, target, map epoch, policy state, counters
         if prior["channel"] is not None:
             self.channel = prior["channel"]
             self._finish(t, "channel found before restart", post=False)

@@ -59,6 +59,25 @@ def test_a_policy_loaded_from_its_json_state_acts_as_the_one_it_replaces(policy)
     assert len(fresh) > 30 and swapped == fresh and t_swapped == t_fresh
 
 
+def test_a_learned_policy_resumes_its_generator():
+    pytest.importorskip("torch", reason="a learned policy needs torch (the rl extra)")
+    import channel_env
+    from agents.learned import load_vehicle_policy
+
+    model = Path(__file__).resolve().parents[1] / "baselines" / "models" / "maskable_ppo_channel.zip"
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, estimator="cell_kalman")
+    obs, _ = env.reset(seed=0)
+    ctx = make_team(env, POLICIES["random"], np.random.SeedSequence(0)).policies["usv_0"].ctx
+    p = load_vehicle_policy("maskable_ppo", model, ctx, temperature=2.0)     # sampled moves: the rng matters
+    for _ in range(3):
+        p.act(obs["usv_0"], 0.0)
+    state = json.loads(json.dumps(p.state_dict()))
+    q = load_vehicle_policy("maskable_ppo", model, dataclasses.replace(ctx, rng=np.random.default_rng(9)),
+                            temperature=2.0)
+    q.load_state_dict(state)
+    assert [q.act(obs["usv_0"], 0.0) for _ in range(12)] == [p.act(obs["usv_0"], 0.0) for _ in range(12)]
+
+
 def test_a_policy_state_is_checked_and_plain_json():
     import channel_env
 

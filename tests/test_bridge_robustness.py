@@ -139,12 +139,12 @@ def test_resume_restores_the_pose_and_the_counters_and_decide_records_carry_the_
     b.step()
     dec = [x for x in read_log(b.log_path)["records"] if x["k"] == "decide"]
     assert [round(d["t_post"] - d["t"], 3) for d in dec] == [0.9, 0.9, 0.9]
-    pose = b.onboard.pose_cell
+    pose = b.onboard.pose
     b.close()
     c2 = FakeClient(c.t + 3.0)
     b2 = Backseat(_mission(tmp_path), "abe", client=c2)
     b2.start()
-    assert b2.onboard.pose_cell == pose and b2.decisions == 3 and b2.ignored == 1
+    assert b2.onboard.pose == pose and b2.decisions == 3 and b2.ignored == 1
     assert "decisions=3,ignored=1" in c2.posted("CHANNEL_BRIDGE_STATUS")[-1]
     b2.step()                                             # mid-leg, no decision due: must not crash
     assert b2.decisions == 3

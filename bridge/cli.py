@@ -6,6 +6,7 @@
     channel-bridge --check mission.toml                     # validate, connect to nothing
     channel-bridge --simulate mission.toml [--warp 20]      # simulated Herons + bridges, one machine
     channel-bridge --simulate mission.toml --lockstep       # the same, reproducible (a stepped clock)
+    channel-bridge --simulate mission.toml --lockstep --restart abe=100   # abe's bridge killed, resumed
     channel-bridge --replay mission.toml LOG... --out f.png # logs -> the env's renderer
 
 ``--simulate`` prints a short summary (``--json``: the whole result as JSON) and writes the logs
@@ -47,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
                    "run repeats exactly on any machine and takes no longer than the machine needs")
     p.add_argument("--moosdb", metavar="PATH", help="--simulate: run a real MOOSDB binary per vehicle "
                    "(loopback) instead of the built-in stand-in")
+    p.add_argument("--restart", action="append", default=[], metavar="NAME=T",
+                   help="--simulate --lockstep: kill NAME's bridge mid-leg from mission time T s on and resume "
+                        "it from its log (repeatable)")
     p.add_argument("--json", action="store_true", help="--simulate: print the whole result as JSON")
     p.add_argument("--log-dir", metavar="DIR", help="--simulate: the mission logs' folder (default "
                    "runs/bridge-<mission>-<time>/)")
@@ -88,10 +92,26 @@ def _simulate(a) -> int:
     from bridge.fleet import run_fleet
     from bridge.mission_file import load_mission
 
+    restarts = {}
+    for spec in a.restart:
+        name, sep, t = spec.partition("=")
+        try:
+            restarts[name] = float(t)
+        except ValueError:
+            sep = ""
+        if not sep:
+            print(f"channel-bridge: --restart wants NAME=SECONDS, got {spec!r}", file=sys.stderr)
+            return 2
+    if restarts and not a.lockstep:
+        print("channel-bridge: --restart needs --lockstep", file=sys.stderr)
+        return 2
     m = load_mission(a.simulate)
+    if unknown := sorted(set(restarts) - set(m.names)):
+        print(f"channel-bridge: --restart names {unknown}, not in fleet.names {list(m.names)}", file=sys.stderr)
+        return 2
     log_dir = a.log_dir or Path("runs") / f"bridge-{m.cfg['mission']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
     r = run_fleet(m, time_warp=a.warp, wall_budget_s=a.budget, seed=a.seed, moosdb=a.moosdb, lockstep=a.lockstep,
-                  log_dir=Path(log_dir).resolve())
+                  log_dir=Path(log_dir).resolve(), restarts=restarts)
     if a.json:
         print(json.dumps(r.as_row(), indent=1, default=str))
     else:
@@ -114,6 +134,8 @@ def summary(m, r, log_dir) -> str:
              f"  {r.decisions} decisions, {r.distance_m:,.0f} m run, {r.messages} messages ({r.chunks} chunks, "
              f"{r.bytes:,} B), {r.wall_s:.1f} s wall, bridge step {r.step_ms:.1f} ms",
              "  " + "; ".join(f"{n}: {why}" for n, why in r.reasons.items()),
+             *(f"  {x['vehicle']}: restarted at {x['before']['t']:.1f} s, resumed with {x['after']['soundings']} "
+               f"soundings and {x['after']['decisions']} decisions" for x in r.restarts),
              f"  logs: {log_dir}"]
     if r.errors:
         lines.append("  ERRORS: " + "; ".join(r.errors))

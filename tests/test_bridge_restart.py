@@ -191,3 +191,15 @@ def test_rounds_late_by_less_than_a_period_still_run(tmp_path):
     b.start()
     b.step()
     assert b.onboard.rounds_skipped == 0 and b.radio.counts["messages_sent"] >= 1
+
+
+def test_simulate_restart_arguments_are_checked(capsys):
+    from bridge import cli
+
+    ex = Path(__file__).resolve().parents[1] / "examples" / "bridge" / "three_herons.toml"
+    assert cli.main(["--simulate", str(ex), "--restart", "abe=100"]) == 2
+    assert "--restart needs --lockstep" in capsys.readouterr().err
+    assert cli.main(["--simulate", str(ex), "--lockstep", "--restart", "zed=1"]) == 2
+    assert "not in fleet.names" in capsys.readouterr().err
+    assert cli.main(["--simulate", str(ex), "--lockstep", "--restart", "abe"]) == 2
+    assert "NAME=SECONDS" in capsys.readouterr().err

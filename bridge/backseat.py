@@ -33,8 +33,12 @@ of the vehicle's MOOSDB. Each :meth:`Backseat.step` is one synchronous exchange:
 Hold is one posting, ``<vars.hold> = true`` (``STATION_KEEP`` by default: the condition of a
 BHV_StationKeep, and ``!= true`` the condition of the waypoint behaviour); resuming posts ``false``.
 Every sounding and decision is appended to the mission log (:mod:`bridge.safety`); a restarted
-bridge reads it back and resumes (own soundings, mission clock, last target, a found channel); a new
-mission renames an old log aside (:func:`bridge.safety.set_aside`).
+bridge reads it back and resumes (:mod:`bridge.resume`: own soundings, mission clock, last target,
+the last map epoch, the policy's state, which is logged with every decision and after every step in
+which the policy sent a message, a found channel); a new mission renames an old log aside
+(:func:`bridge.safety.set_aside`). Fusion rounds missed by a period or more (a restart, a
+``start_time`` far in the past) are skipped to the current one, counted and logged once
+(:meth:`channel_env.onboard.OnboardAutonomy.skip_missed_rounds`), not replayed.
 
 Start: the first connection is retried with backoff until the MOOSDB answers
 (:func:`bridge.client.connect_retrying`). A resumed bridge takes its pose (the last decision's cell
@@ -54,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.base import VehicleContext
-from bridge import safety
+from bridge import resume, safety
 from bridge.client import MOOSClient, connect_retrying
 from bridge.intake import Intake
 from bridge.node_messages import MOOSRadio
@@ -227,20 +231,7 @@ class Backseat:
         self._status(t, "started")
 
     def _restore(self, prior: dict, t: float) -> None:
-        s = prior["soundings"]
-        n = self.onboard.add_soundings(s["t"], s["x"], s["y"], s["d"], s["c"]) if s["t"].size else 0
-        self.target = tuple(prior["last_target"]) if prior["last_target"] else self.start_pose()
-        self.started = prior["last_target"] is not None
-        if (d := prior["last_decide"]) is not None:      # the pose of the last decision, as _decide set it
-            r, c = d["cell"]
-            self.onboard.update_nav(t, *self.centre(r, c), int(d["heading"]), report=False)
-            self._leg_from = self.centre(r, c)
-        k = prior["counts"]
-        self.decisions = k["decisions"]
-        self.intake.counts.update(ignored=k["ignored"], out_of_range=k["out_of_range"])
-        self.log.write("resume", t, soundings=int(s["t"].size), accepted=int(n), target=list(self.target),
-                       t_last=prior["t_last"])
-        log.info("%s: resumed from %s (%d soundings, target %s)", self.name, self.log_path, s["t"].size, self.target)
+        resume.restore(self, prior, t)     # soundings, pose, target, map epoch, policy state, counters
         if prior["channel"] is not None:
             self.channel = prior["channel"]
             self._finish(t, "channel found before restart", post=False)
@@ -332,6 +323,12 @@ class Backseat:
             te = self.onboard.next_event_time()
             if te > t + 1e-9:
                 break
+            if n := self.onboard.skip_missed_rounds(t):
+                log.warning("%s: skipped %d fusion round(s) missed by a period or more (the next at "
+                            "t=%.1f; mission t=%.1f): their messages would be stale", self.name, n,
+                            self.onboard.next_event_time(), t)
+                self.log.write("skipped", t, rounds=n, next=self.onboard.next_event_time())
+                continue
             snd = self._feed(snd, te)
             self.onboard.send_phase(te)
             self._pending_rx = te
@@ -426,7 +423,8 @@ class Backseat:
         self.decisions += 1
         x, y = self.centre(nr, nc)
         self.log.write("decide", t, cell=[r, c], heading=h, action=a, legal=legal, target=[nr, nc, nh],
-                       waypoint=[round(float(x), 2), round(float(y), 2)], t_post=round(self.now(), 3))
+                       waypoint=[round(float(x), 2), round(float(y), 2)], t_post=round(self.now(), 3),
+                       policy=self.policy.state_dict())
         self._post_target(t)
 
     def step(self) -> None:
@@ -456,7 +454,10 @@ class Backseat:
                 self.started = True
                 self._decide(t)
             elif self.started:
+                sent = self.radio.counts["messages_sent"]
                 self.policy.tick(self._obs(t, False), t)
+                if self.radio.counts["messages_sent"] != sent:     # it bid, claimed, ...: keep its state
+                    self.log.write("policy", t, policy=self.policy.state_dict())
             self.radio.due_wake(t)
         self.timing["steps"] += 1
         self.timing["step_s"] += time.perf_counter() - w0

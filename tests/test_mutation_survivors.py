@@ -131,3 +131,28 @@ def test_navigation_jitter_is_unbiased_with_the_configured_spread():
     assert plan.attributed_xy(xy[:3], np.random.default_rng(1)).shape == (3, 2)
     still = xy[:3] + 1.0
     assert _plan(nav_jitter_std_m=0.0).attributed_xy(still, np.random.default_rng(1)) is still
+
+
+# --------------------------------------------------------------------------- geometry and wake-ups
+def test_xy_to_flat_maps_every_cell_centre_to_its_index_and_outside_to_minus_one():
+    from channel_env.onboard import MapGeometry
+    from tests.conftest import straight_map
+
+    g = MapGeometry.from_bathymetry(straight_map(rotation_deg=20.0))
+    xy = g.centers_xy
+    np.testing.assert_array_equal(g.xy_to_flat(xy[:, 0], xy[:, 1]), np.arange(g.n_cells))
+    far = xy[0] + 1e4
+    assert g.xy_to_flat(np.array([far[0]]), np.array([far[1]])).tolist() == [-1]
+    assert [g.point_to_flat(*xy[k]) for k in range(0, g.n_cells, 7)] == list(range(0, g.n_cells, 7))
+
+
+def test_wake_at_schedules_a_future_time_only_and_names_a_bad_one():
+    med, clock = _medium()
+    clock["t"] = 10.0
+    med.radios[0].wake_at(10.0)  # now: nothing to wake for
+    assert med.next_wake() == np.inf
+    med.radios[0].wake_at(10.5)
+    med.radios[1].wake_at(12.0)
+    assert med.next_wake() == 10.5 and med.pop_wakes(11.0) == [0] and med.next_wake() == 12.0
+    with pytest.raises(ValueError, match="^wake_at needs a finite time, got nan$"):
+        med.radios[0].wake_at(float("nan"))

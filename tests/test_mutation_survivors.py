@@ -156,3 +156,30 @@ def test_wake_at_schedules_a_future_time_only_and_names_a_bad_one():
     assert med.next_wake() == 10.5 and med.pop_wakes(11.0) == [0] and med.next_wake() == 12.0
     with pytest.raises(ValueError, match="^wake_at needs a finite time, got nan$"):
         med.radios[0].wake_at(float("nan"))
+
+
+def test_share_soundings_counts_each_garbled_message_once():
+    from channel_env.onboard import MapGeometry, payloads
+    from channel_env.onboard.estimators import make_estimator
+    from channel_env.onboard.fusion.share_soundings import TOPIC, ShareSoundings
+    from tests.conftest import straight_map
+
+    class Inbox:
+        def __init__(self, msgs):
+            self.msgs = msgs
+
+        def receive(self, topic):
+            assert topic == TOPIC
+            out, self.msgs = self.msgs, []
+            return out
+
+    g = MapGeometry.from_bathymetry(straight_map())
+    good = {"seq0": 0, "t": np.ones(2), "x": np.ones(2), "y": -np.ones(2), "depth": np.full(2, 20.0),
+            "cell": np.array([0, 1])}
+    kinds = {"seq0": "i8", "t": "f4", "x": "f4", "y": "f4", "depth": "f4", "cell": "u4"}
+    bad_cell = payloads.pack({**good, "cell": np.array([0, g.n_cells])}, kinds)  # a cell off the map
+    msgs = [codec.Message("usv_1", "all", TOPIC, p, k) for k, p in
+            enumerate([b"not a payload", payloads.pack(good, kinds), bad_cell, b"\x00" * 7])]
+    fusion = ShareSoundings("usv_0", g, Inbox(msgs), make_estimator("cell_kalman", g), n_vehicles=2)
+    fusion.receive_phase(1.0)
+    assert fusion.stats["garbled"] == 3 and fusion.stats["duplicates"] == 0

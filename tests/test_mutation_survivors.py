@@ -183,3 +183,15 @@ def test_share_soundings_counts_each_garbled_message_once():
     fusion = ShareSoundings("usv_0", g, Inbox(msgs), make_estimator("cell_kalman", g), n_vehicles=2)
     fusion.receive_phase(1.0)
     assert fusion.stats["garbled"] == 3 and fusion.stats["duplicates"] == 0
+
+
+def test_prune_forgets_partial_messages_older_than_the_age_only():
+    r = Reassembler()
+    old = encode("usv_0", "map", bytes(100), 1, chunk_chars=80)
+    new = encode("usv_1", "map", bytes(100), 1, chunk_chars=80)
+    r.feed(old[0], t=10.0)
+    r.feed(new[0], t=50.0)
+    assert r.pending == 2 and r.prune(60.0, max_age_s=30.0) == 1 and r.pending == 1
+    assert r.prune(80.0, max_age_s=30.0) == 0  # 30 s old: not older than the age
+    m = [r.feed(c, t=55.0) for c in new[1:]][-1]
+    assert m is not None and m.src == "usv_1"

@@ -71,3 +71,34 @@ def test_a_node_report_reaches_a_receiver_at_exactly_the_range():
     m.radios[0].send_node_report(0.0, 0.0, 2)
     assert m.radios[1].node_reports()["a"] == (0.0, 0.0, 0.0, 2)
     assert "a" not in m.radios[2].node_reports()
+
+
+def test_node_reports_counted_delayed_dropped_and_ranged_from_their_sender():
+    m = _medium(POS, comms_range_m=100.0, latency_s=1.5)
+    m.radios[1].send_node_report(60.0, 80.0, 2)  # from b: a at exactly 100 m, c at 89 m
+    assert m.radios[0].node_reports()["b"] == (1.5, 60.0, 80.0, 2)
+    assert m.radios[2].node_reports()["b"] == (1.5, 60.0, 80.0, 2)
+    m.radios[1].send_node_report(60.0, 80.0, 2)
+    report = "NAME=b,X=60.00,Y=80.00,HDG=90.0,SPD=0,TIME=0.00"  # the MOOS NODE_REPORT it stands for
+    assert m.radios[1].counts["node_reports_sent"] == 2 and m.radios[1].counts["node_report_bytes"] == 2 * len(report)
+    lossy = _medium([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], drop_prob=0.5)
+    for _ in range(400):
+        lossy.radios[0].send_node_report(0.0, 0.0, 0)
+    assert 150 < lossy.radios[1].heard_version < 250  # about half dropped, per receiver
+
+
+def test_node_reports_follow_the_range_schedule():
+    import channel_env.config
+    from channel_env.sim.faults import FaultPlan
+
+    cfg = channel_env.config.make_config({"n_vehicles": 3, "comms_range_m": 50.0,
+                                          "comms_range_schedule": [[10.0, 150.0]]})
+    clock = {"t": 0.0}
+    m = RadioMedium(["a", "b", "c"], lambda _t: np.asarray(POS, float), np.random.default_rng(0),
+                    clock=lambda: clock["t"], comms_range_m=50.0, faults=FaultPlan(cfg, ["usv_0", "usv_1", "usv_2"],
+                                                                                 np.random.default_rng(0)))
+    m.radios[0].send_node_report(0.0, 0.0, 0)
+    assert m.radios[1].node_reports() == {}
+    clock["t"] = 10.0
+    m.radios[0].send_node_report(0.0, 0.0, 0)
+    assert "a" in m.radios[1].node_reports() and "a" in m.radios[2].node_reports()

@@ -102,3 +102,32 @@ def test_node_reports_follow_the_range_schedule():
     clock["t"] = 10.0
     m.radios[0].send_node_report(0.0, 0.0, 0)
     assert "a" in m.radios[1].node_reports() and "a" in m.radios[2].node_reports()
+
+
+def _autonomy_with_channel_soundings(readings_per_cell, **kw):
+    """A one-vehicle autonomy (cell_kalman) that sounded column 4 of the straight map at 1 ft over the
+    threshold, ``readings_per_cell`` times each, then published its belief."""
+    from channel_env.onboard import MapGeometry, OnboardAutonomy
+    from tests.conftest import straight_map
+
+    g = MapGeometry.from_bathymetry(straight_map())
+    m = RadioMedium(["a"], lambda _t: np.zeros((1, 2)), np.random.default_rng(0), clock=lambda: 40.0)
+    auto = OnboardAutonomy("a", g, m.radios[0], estimator="cell_kalman", **kw)
+    col4 = np.flatnonzero((np.arange(g.n_cells) % g.shape[1]) == 4)
+    xy = np.repeat(g.centers_xy[col4], readings_per_cell, axis=0)
+    n = len(xy)
+    auto.add_soundings(np.linspace(0, 39, n), xy[:, 0], xy[:, 1], np.full(n, g.threshold_ft + 1.0),
+                       np.full(n, 100.0), np.repeat(col4, readings_per_cell))
+    assert auto.receive_phase(40.0)
+    return auto, [(r, 4) for r in range(g.shape[0])]
+
+
+def test_the_autonomy_applies_its_channel_rule_and_confidence():
+    # 1 ft over the threshold: the mean rule takes the column; the confident rule (z = 1.64 sigma)
+    # takes it once the per-cell sigma is under 0.6 ft (noise 1 ft: 4 readings give 0.5 ft), not with 1.
+    for rule, k, found in (("mean", 1, True), ("confident", 1, False), ("confident", 4, True)):
+        auto, column = _autonomy_with_channel_soundings(k, channel_test=rule, outlier_gate_k=None)
+        assert (auto.channel == column) if found else auto.channel is None, (rule, k, auto.channel)
+    auto, column = _autonomy_with_channel_soundings(4, channel_test="confident", channel_confidence=0.9999,
+                                                    outlier_gate_k=None)
+    assert auto.channel is None  # z = 3.7: 0.5 ft sigma is not enough

@@ -131,3 +131,26 @@ def test_the_autonomy_applies_its_channel_rule_and_confidence():
     auto, column = _autonomy_with_channel_soundings(4, channel_test="confident", channel_confidence=0.9999,
                                                     outlier_gate_k=None)
     assert auto.channel is None  # z = 3.7: 0.5 ft sigma is not enough
+
+
+@pytest.mark.parametrize("args, match", [
+    (("mean", 0.5), r"^channel_confidence must be a number in \(0.5, 1\), got 0.5$"),
+    (("mean", 1.0), r"^channel_confidence must be a number in \(0.5, 1\), got 1.0$"),
+    (("mean", "0.9"), r"^channel_confidence must be a number in \(0.5, 1\), got '0.9'$"),
+    (("mean", True), r"^channel_confidence must be a number in \(0.5, 1\), got True$"),
+    (("median", 0.95), r"^channel_test must be one of \('mean', 'confident'\), got 'median'$"),
+    (("mean", 0.95, 1), r"^channel_sounded must be True or False, got 1$"),
+])
+def test_channel_rule_arguments_are_checked_at_their_bounds(args, match):
+    from channel_env.onboard.autonomy import check_channel_test
+
+    with pytest.raises(ValueError, match=match):
+        check_channel_test(*args)
+
+
+def test_channel_rule_arguments_inside_their_bounds_pass():
+    from channel_env.onboard.autonomy import check_channel_test
+
+    for conf in (0.5000001, 0.95, 0.9999999):
+        check_channel_test("confident", conf)
+        check_channel_test("mean", conf, False)

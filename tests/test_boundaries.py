@@ -154,3 +154,11 @@ def test_channel_rule_arguments_inside_their_bounds_pass():
     for conf in (0.5000001, 0.95, 0.9999999):
         check_channel_test("confident", conf)
         check_channel_test("mean", conf, False)
+
+
+def test_confident_rule_keeps_the_navigable_and_sounded_masks():
+    mean = np.full(4, THR + 5.0)  # far over the threshold, sigma 0: every cell passes the z test
+    nav = np.array([True, False, True, True])
+    sounded = np.array([True, True, False, True])
+    got = passable_cells(mean, np.zeros(4), nav, THR, rule="confident", sounded=sounded)
+    np.testing.assert_array_equal(got, [True, False, False, True])

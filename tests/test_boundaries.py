@@ -162,3 +162,22 @@ def test_confident_rule_keeps_the_navigable_and_sounded_masks():
     sounded = np.array([True, True, False, True])
     got = passable_cells(mean, np.zeros(4), nav, THR, rule="confident", sounded=sounded)
     np.testing.assert_array_equal(got, [True, False, False, True])
+
+
+@pytest.mark.parametrize("sounded_rule", [True, False])
+def test_the_autonomy_applies_its_sounded_rule(sounded_rule):
+    # Column 4 sounded 100 ft deep except row 7: the exact GP carries the depth into the gap (about
+    # 24 ft > 20), so only the sounded rule refuses the channel through it.
+    from channel_env.onboard import MapGeometry, OnboardAutonomy
+    from tests.conftest import straight_map
+
+    g = MapGeometry.from_bathymetry(straight_map())
+    m = RadioMedium(["a"], lambda _t: np.zeros((1, 2)), np.random.default_rng(0), clock=lambda: 40.0)
+    auto = OnboardAutonomy("a", g, m.radios[0], estimator="exact_gp", channel_sounded=sounded_rule,
+                           outlier_gate_k=None)
+    cells = np.repeat([r * g.shape[1] + 4 for r in range(g.shape[0]) if r != 7], 5)
+    xy = g.centers_xy[cells]
+    auto.add_soundings(np.linspace(0, 39, len(cells)), xy[:, 0], xy[:, 1], np.full(len(cells), 100.0),
+                       np.full(len(cells), 100.0), cells)
+    assert auto.receive_phase(40.0) and auto.belief.mean[7, 4] > g.threshold_ft and not auto.belief.sounded[7, 4]
+    assert (auto.channel is None) if sounded_rule else (auto.channel == [(r, 4) for r in range(g.shape[0])])

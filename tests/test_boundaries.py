@@ -84,7 +84,7 @@ def test_node_reports_counted_delayed_dropped_and_ranged_from_their_sender():
     lossy = _medium([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], drop_prob=0.5)
     for _ in range(400):
         lossy.radios[0].send_node_report(0.0, 0.0, 0)
-    assert 150 < lossy.radios[1].heard_version < 250  # about half dropped, per receiver
+    assert all(150 < lossy.radios[j].heard_version < 250 for j in (1, 2))  # about half dropped, per receiver
 
 
 def test_node_reports_follow_the_range_schedule():

@@ -178,11 +178,12 @@ def test_share_soundings_counts_each_garbled_message_once():
             "cell": np.array([0, 1])}
     kinds = {"seq0": "i8", "t": "f4", "x": "f4", "y": "f4", "depth": "f4", "cell": "u4"}
     bad_cell = payloads.pack({**good, "cell": np.array([0, g.n_cells])}, kinds)  # a cell off the map
+    short_t = payloads.pack({**good, "t": np.ones(1)}, kinds)  # one time for two soundings
     msgs = [codec.Message("usv_1", "all", TOPIC, p, k) for k, p in
-            enumerate([b"not a payload", payloads.pack(good, kinds), bad_cell, b"\x00" * 7])]
+            enumerate([b"not a payload", payloads.pack(good, kinds), bad_cell, b"\x00" * 7, short_t])]
     fusion = ShareSoundings("usv_0", g, Inbox(msgs), make_estimator("cell_kalman", g), n_vehicles=2)
     fusion.receive_phase(1.0)
-    assert fusion.stats["garbled"] == 3 and fusion.stats["duplicates"] == 0
+    assert fusion.stats["garbled"] == 4 and fusion.stats["duplicates"] == 0
 
 
 def test_prune_forgets_partial_messages_older_than_the_age_only():

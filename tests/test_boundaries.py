@@ -131,6 +131,10 @@ def test_the_autonomy_applies_its_channel_rule_and_confidence():
     auto, column = _autonomy_with_channel_soundings(4, channel_test="confident", channel_confidence=0.9999,
                                                     outlier_gate_k=None)
     assert auto.channel is None  # z = 3.7: 0.5 ft sigma is not enough
+    auto, column = _autonomy_with_channel_soundings(1, outlier_gate_k=None)
+    thr = auto.geometry.threshold_ft
+    assert auto.channel_test() == column and auto.channel_test(threshold_ft=thr + 0.5) == column
+    assert auto.channel_test(threshold_ft=thr + 2.0) is None  # an explicit threshold is the one used
 
 
 @pytest.mark.parametrize("args, match", [

@@ -327,6 +327,21 @@ def env_bounds(scenario, vehicles: int, env: dict, seed: int) -> dict:
         e.close()
 
 
+def _recorded_env(cfg: dict) -> dict:
+    """The runs' env options: ``config.json``'s ``env``, plus any key its full ``env_config`` holds off
+    the default that ``env`` lacks (folders written before ``env`` recorded every option given, e.g.
+    the estimator of ``paper-fast_gpr-sample``); keys the env no longer has are left out."""
+    from channel_env.config import default_config
+
+    env = dict(cfg.get("env") or {})
+    defaults = default_config()
+    for k, v in (cfg.get("env_config") or {}).items():
+        if k in defaults and k not in env and k != "render_vehicle" and v != defaults[k] \
+                and json.dumps(v, default=str) != json.dumps(defaults[k], default=str) and (v or defaults[k]):
+            env[k] = v
+    return env
+
+
 def fill_rows(rows: list[dict], cfg: dict, cache_path=None) -> list[dict]:
     """Rows with ``bound_s`` / ``oracle_s`` computed where they are NaN (older ``results.csv`` files),
     from ``config.json``'s env, settings and options (the runs' own env); rows whose scenario is not a
@@ -348,12 +363,12 @@ def fill_rows(rows: list[dict], cfg: dict, cache_path=None) -> list[dict]:
             cache = json.load(f)
     n_cached = len(cache)
     known = set(channel_env.scenarios())
+    given = _recorded_env(cfg)
     for r in need:
         scen = str(r["scenario"])
         if not (scen in known or scen.startswith("random")):
             continue
-        env, _ = policy_settings(cfg.get("settings") or "default", r["policy"], cfg.get("env") or {},
-                                 cfg.get("options") or {})
+        env, _ = policy_settings(cfg.get("settings") or "default", r["policy"], given, cfg.get("options") or {})
         key = "|".join(["v1", scen, str(int(r["vehicles"])), json.dumps(env, sort_keys=True, default=str),
                         str(int(r["seed"])) if scen == "random" else ""])
         if key not in cache:

@@ -161,3 +161,15 @@ def test_a_results_csv_without_the_columns_is_read_filled_and_upgraded(tmp_path)
     # an unknown scenario keeps NaN (the report shows n/a)
     odd = dict(again[0], scenario="no-such-map", bound_s=math.nan, oracle_s=math.nan)
     assert math.isnan(fill_rows([odd], {})[0]["bound_s"])
+
+
+def test_a_folder_whose_env_lacks_an_option_takes_it_from_its_full_env_config():
+    # folders written before config.json's "env" held every option given (paper-fast_gpr-sample: its
+    # estimator only in env_config) get their bounds under the env they ran, not the default one
+    from baselines.bounds import _recorded_env
+
+    cfg = {"env": {"estimator_options": {"thin_radius_m": 5.0}},
+           "env_config": {"estimator": "fast_gpr", "estimator_options": {"thin_radius_m": 5.0},
+                          "summary": 16, "link_blackouts": [], "max_time_s": 8000.0}}
+    assert _recorded_env(cfg) == {"estimator": "fast_gpr", "estimator_options": {"thin_radius_m": 5.0}}
+    assert _recorded_env({"env": {"drop_prob": 0.3}}) == {"drop_prob": 0.3}

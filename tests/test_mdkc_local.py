@@ -65,3 +65,32 @@ def test_bad_local_option_is_refused():
     g = _geo()
     with pytest.raises(ValueError, match="local"):
         MDKC("usv_0", g, None, FixedEstimator(g, np.zeros(g.n_cells), np.ones(g.n_cells)), local="yes")
+
+
+def test_mdkc_with_and_without_the_local_fusion_agree():
+    """Two vehicles on 105 x 100 cells (over the 10,000 fused whole), one MDKC round through the radio:
+    ``local=True`` (default) and ``local=False`` publish the same map to the fusion's tolerance."""
+    from channel_env.onboard.fusion.mdkc import MDKC
+    from channel_env.sim.radio import RadioMedium
+    from tests.test_mdkc import FixedEstimator, _geo
+
+    g = _geo((105, 100), rot=0.0)
+    z, v, _ = _inputs(g.shape, np.random.default_rng(3))
+    out = []
+    for local in (True, False):
+        t = [0.0]
+        medium = RadioMedium(["usv_0", "usv_1"], lambda _t: np.zeros((2, 2)), np.random.default_rng(0),
+                             clock=lambda: t[0], comms_range_m=5000.0)
+        fs = [MDKC(n, g, medium.radios[i], FixedEstimator(g, z[i], v[i]), n_vehicles=2, local=local)
+              for i, n in enumerate(["usv_0", "usv_1"])]
+        done = False
+        while not done:
+            t[0] = min(f.next_event_time() for f in fs)
+            for f in fs:
+                f.send_phase(t[0])
+            done = all([f.receive_phase(t[0]) for f in fs])
+        out.append([(f.mean.copy(), f.var.copy()) for f in fs])
+    for (m1, v1), (m2, v2) in zip(out[0], out[1], strict=True):
+        assert np.abs(m1 - m2).max() < 1e-5      # MDKC solves the mean to a relative residual of 1e-8 (2e-6 ft here)
+        assert np.abs(v1 / v2 - 1).max() < 1e-4
+    assert not np.array_equal(out[0][0][1], out[1][0][1])      # the local path ran (banded noise differs)

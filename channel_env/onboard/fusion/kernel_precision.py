@@ -330,7 +330,7 @@ class _Band:
         return out.reshape(self.nblk * self.g, self.w)[:self.nb]
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=16)
 def kernel_precision(shape: tuple[int, int], cell_size_m: float, ks: float,
                      min_eigenvalue: float = MIN_EIGENVALUE, dense_max_cells: int = 6000,
                      strip_cells: int = STRIP_CELLS, halo_tol: float = HALO_TOL) -> KernelPrecision:

@@ -33,6 +33,7 @@ Arguments (:func:`fuse_local`): ``kp`` (the whole map's :class:`KernelPrecision`
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 from scipy import ndimage
@@ -46,6 +47,11 @@ ACTIVE_ATOL_FT = 1e-6
 QUANTUM = 16
 #: Above this fraction of the map in rectangles, the whole map is fused.
 MAX_FRACTION = 0.5
+#: The rectangles' structures kept (least recently used first out) up to this many cells in all: a
+#: structure holds ~1.5 kB a cell (its band blocks), so about 0.45 GB at most, shared by the vehicles.
+CACHE_CELLS = 300_000
+_CACHE: OrderedDict = OrderedDict()
+
 #: Maps of at most this many cells are always fused whole (every built-in and random map: their
 #: committed results stay bit for bit; a whole fusion costs at most ~0.1 s there).
 MIN_CELLS = 10_000
@@ -110,6 +116,19 @@ def rectangles(active: np.ndarray, halo: int, quantum: int = QUANTUM) -> list[tu
             if merged:
                 break
     return [tuple(b) for b in boxes]
+
+
+def cached(key, shape, build):
+    """``build()`` for a rectangle, cached under ``key`` (LRU, at most ``CACHE_CELLS`` cells in all)."""
+    kp = _CACHE.get(key)
+    if kp is not None:
+        _CACHE.move_to_end(key)
+        return kp
+    kp = build()
+    _CACHE[key] = kp
+    while len(_CACHE) > 1 and sum(k.m for k in _CACHE.values()) > CACHE_CELLS:
+        _CACHE.popitem(last=False)
+    return kp
 
 
 def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10):

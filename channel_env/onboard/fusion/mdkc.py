@@ -81,8 +81,8 @@ import numpy as np
 from channel_env.onboard import payloads
 from channel_env.onboard.codec import CodecError
 from channel_env.onboard.fusion.base import Fusion
-from channel_env.onboard.fusion.kernel_precision import MIN_EIGENVALUE, STRIP_CELLS, kernel_precision
-from channel_env.onboard.fusion.local_fusion import fuse_local, fusion_halo
+from channel_env.onboard.fusion.kernel_precision import MIN_EIGENVALUE, STRIP_CELLS, KernelPrecision, kernel_precision
+from channel_env.onboard.fusion.local_fusion import cached, fuse_local, fusion_halo
 
 TOPIC = "mdkc"
 #: Iterations per round by default: one per vehicle (the authors' rule) up to the paper's largest team.
@@ -169,8 +169,8 @@ class MDKC(Fusion):
     def _sub_kp(self, shape):
         """The structure of a rectangle of the map (the local fusion's; cached by shape)."""
         g = self.geometry
-        return kernel_precision(tuple(shape), g.cell_size_m, self.ks, self.min_eigenvalue, self.dense_max_cells,
-                                self.strip_cells)
+        key = (tuple(shape), g.cell_size_m, self.ks, self.min_eigenvalue, self.dense_max_cells, self.strip_cells)
+        return cached(key, shape, lambda: KernelPrecision(*key))
 
     # ------------------------------------------------------------------ schedule
     def _time(self, rnd: int, it: int) -> float:

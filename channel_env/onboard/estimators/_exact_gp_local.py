@@ -29,7 +29,7 @@ Cost of an update with ``r`` new observations: for each tile whose window holds 
 tile that has data, nothing for the others. Tiles without data hold the prior exactly.
 
 Arguments: ``shape`` (rows, cols), ``kh2`` (``ks h^2``), ``signal_var``, ``tile`` (cells; default
-``2 halo``), ``halo`` (cells; default the rule above).
+``max(2 halo, 40)``), ``halo`` (cells; default the rule above).
 """
 
 from __future__ import annotations

@@ -80,7 +80,7 @@ def test_mdkc_with_and_without_the_local_fusion_agree():
     for local in (True, False):
         t = [0.0]
         medium = RadioMedium(["usv_0", "usv_1"], lambda _t: np.zeros((2, 2)), np.random.default_rng(0),
-                             clock=lambda: t[0], comms_range_m=5000.0)
+                             clock=lambda t=t: t[0], comms_range_m=5000.0)
         fs = [MDKC(n, g, medium.radios[i], FixedEstimator(g, z[i], v[i]), n_vehicles=2, local=local)
               for i, n in enumerate(["usv_0", "usv_1"])]
         done = False

@@ -81,7 +81,12 @@ import numpy as np
 from channel_env.onboard import payloads
 from channel_env.onboard.codec import CodecError
 from channel_env.onboard.fusion.base import Fusion
-from channel_env.onboard.fusion.kernel_precision import MIN_EIGENVALUE, STRIP_CELLS, KernelPrecision, kernel_precision
+from channel_env.onboard.fusion.kernel_precision import (
+    MIN_EIGENVALUE,
+    STRIP_CELLS,
+    KernelPrecision,
+    kernel_precision,
+)
 from channel_env.onboard.fusion.local_fusion import cached, fuse_local, fusion_halo
 
 TOPIC = "mdkc"

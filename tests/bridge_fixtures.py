@@ -91,3 +91,42 @@ def _bridge(tmp_path, changes=None, vehicle="abe"):
 def _nav(c, x, y, hdg=180.0, spd=0.0, t=None):
     for k, v in (("NAV_X", x), ("NAV_Y", y), ("NAV_HEADING", hdg), ("NAV_SPEED", spd)):
         c.mail(k, v, t)
+
+
+def column_channel_mission(tmp_path, name: str, shape, channel_col: int, policy: str, origin_xy_m) -> Path:
+    """A two-vehicle (abe, ben) mission file on a ``shape`` map of 10 m cells, 10 ft flats and a 24 ft
+    channel down column ``channel_col`` (threshold 20 ft), ``cell_kalman`` with 20 s map rounds, lead 6 m,
+    stale ages 15 s: the small closed loops of the restart tests."""
+    import numpy as np
+
+    from channel_env.bathymetry import Bathymetry
+    from channel_env.loaders.arrays import save_npz
+
+    depth = np.full(tuple(shape), 10.0)
+    depth[:, channel_col] = 24.0
+    prior = tmp_path / f"{name}.npz"
+    save_npz(Bathymetry(depth, 10.0, origin_xy_m=tuple(origin_xy_m), threshold_ft=20.0, name=name), prior)
+    toml = tmp_path / f"{name}.toml"
+    toml.write_text(f"""
+[mission]
+name = "{name}"
+max_time_s = 900.0
+[datum]
+lat = 42.358456
+lon = -71.087589
+[survey]
+prior = "{prior}"
+[fleet]
+names = ["abe", "ben"]
+[policy]
+name = "{policy}"
+[onboard]
+estimator = "cell_kalman"
+map_period_s = 20.0
+[motion]
+lead_distance_m = 6.0
+[safety]
+nav_max_age_s = 15.0
+sonar_max_age_s = 15.0
+""")
+    return toml

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bridge_fixtures import T0, FakeClient, _mission
+from bridge_fixtures import T0, FakeClient, _mission, column_channel_mission
 
 from agents import POLICIES, policy_state
 from agents.team import make_team
@@ -17,8 +17,6 @@ from bridge.backseat import Backseat
 from bridge.fleet import run_fleet
 from bridge.mission_file import load_mission
 from bridge.safety import read_log
-from channel_env.bathymetry import Bathymetry
-from channel_env.loaders.arrays import save_npz
 
 SCRIPTED = ("pbacs", "pursuit", "ucb", "mvi", "lawnmower", "random")
 
@@ -105,36 +103,9 @@ def test_a_policy_state_is_checked_and_plain_json():
 
 # ----------------------------------------------------------------------------- closed loop
 def _pbacs_mission(tmp_path) -> Path:
-    """Two PBACS vehicles, cell_kalman, 20 s map rounds, on a 12 x 8 map of 10 m cells (a channel
-    down column 6). A restart at 60 s without the policy's state used to end at 380 s against 200 s
-    (the vehicle swept again)."""
-    depth = np.full((12, 8), 10.0)
-    depth[:, 6] = 24.0
-    save_npz(Bathymetry(depth, 10.0, origin_xy_m=(-40.0, 60.0), threshold_ft=20.0, name="small"), tmp_path / "s.npz")
-    toml = tmp_path / "small.toml"
-    toml.write_text(f"""
-[mission]
-name = "small"
-max_time_s = 900.0
-[datum]
-lat = 42.358456
-lon = -71.087589
-[survey]
-prior = "{tmp_path / 's.npz'}"
-[fleet]
-names = ["abe", "ben"]
-[policy]
-name = "pbacs"
-[onboard]
-estimator = "cell_kalman"
-map_period_s = 20.0
-[motion]
-lead_distance_m = 6.0
-[safety]
-nav_max_age_s = 15.0
-sonar_max_age_s = 15.0
-""")
-    return toml
+    """Two PBACS vehicles on a 12 x 8 map, a channel down column 6. A restart at 60 s without the
+    policy's state used to end at 380 s against 200 s (the vehicle swept again)."""
+    return column_channel_mission(tmp_path, "small", (12, 8), 6, "pbacs", (-40.0, 60.0))
 
 
 def test_a_pbacs_bridge_killed_mid_leg_resumes_its_policy_and_ends_like_a_fresh_mission(tmp_path):

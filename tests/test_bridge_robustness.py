@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bridge_fixtures import EXAMPLE, T0, FakeClient, _bridge, _mission, _nav
+from bridge_fixtures import EXAMPLE, T0, FakeClient, _bridge, _mission, _nav, column_channel_mission
 
 from bridge import cli, wire
 from bridge.backseat import HOLD_REPEAT_S, Backseat
@@ -22,7 +22,6 @@ from bridge.navigation import NavPairer, pair_fixes
 from bridge.safety import read_log
 from bridge.standin_db import StandInDB
 from channel_env.bathymetry import Bathymetry
-from channel_env.loaders.arrays import save_npz
 
 INPUTS = ("NAV_X", "NAV_Y", "NAV_HEADING", "NAV_SPEED", "PING_DISTANCE", "PING_CONFIDENCE")
 
@@ -90,35 +89,9 @@ def test_the_simulated_heron_stamps_each_nav_variable_apart_with_seeded_jitter()
 
 # ----------------------------------------------------------------------------- restart
 def _tiny_mission(tmp_path) -> Path:
-    """Two vehicles, lawnmower, cell_kalman, on an 8 x 6 map of 10 m cells (a channel down column 4).
-    (The restart in the closed loop: tests/test_bridge_restart.py.)"""
-    depth = np.full((8, 6), 10.0)
-    depth[:, 4] = 24.0
-    save_npz(Bathymetry(depth, 10.0, origin_xy_m=(-30.0, 40.0), threshold_ft=20.0, name="tiny"), tmp_path / "t.npz")
-    toml = tmp_path / "tiny.toml"
-    toml.write_text(f"""
-[mission]
-name = "tiny"
-max_time_s = 900.0
-[datum]
-lat = 42.358456
-lon = -71.087589
-[survey]
-prior = "{tmp_path / 't.npz'}"
-[fleet]
-names = ["abe", "ben"]
-[policy]
-name = "lawnmower"
-[onboard]
-estimator = "cell_kalman"
-map_period_s = 20.0
-[motion]
-lead_distance_m = 6.0
-[safety]
-nav_max_age_s = 15.0
-sonar_max_age_s = 15.0
-""")
-    return toml
+    """Two lawnmower vehicles on an 8 x 6 map, a channel down column 4 (the restart in the closed loop:
+    tests/test_bridge_restart.py)."""
+    return column_channel_mission(tmp_path, "tiny", (8, 6), 4, "lawnmower", (-30.0, 40.0))
 
 
 def test_resume_restores_the_pose_and_the_counters_and_decide_records_carry_the_post_time(tmp_path):

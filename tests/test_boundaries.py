@@ -137,13 +137,13 @@ def test_the_autonomy_applies_its_channel_rule_and_confidence():
     assert auto.channel_test(threshold_ft=thr + 2.0) is None  # an explicit threshold is the one used
 
 
-@pytest.mark.parametrize("args, match", [
-    (("mean", 0.5), r"^channel_confidence must be a number in \(0.5, 1\), got 0.5$"),
-    (("mean", 1.0), r"^channel_confidence must be a number in \(0.5, 1\), got 1.0$"),
-    (("mean", "0.9"), r"^channel_confidence must be a number in \(0.5, 1\), got '0.9'$"),
-    (("mean", True), r"^channel_confidence must be a number in \(0.5, 1\), got True$"),
-    (("median", 0.95), r"^channel_test must be one of \('mean', 'confident'\), got 'median'$"),
-    (("mean", 0.95, 1), r"^channel_sounded must be True or False, got 1$"),
+@pytest.mark.parametrize("args, match", [  # the messages of the typed setting (channel_env.onboard.settings)
+    (("mean", 0.5), r"^channel_confidence must be > 0.5 and < 1, got 0.5$"),
+    (("mean", 1.0), r"^channel_confidence must be > 0.5 and < 1, got 1.0$"),
+    (("mean", "0.9"), r"^channel_confidence must be a finite number > 0.5 and < 1, got '0.9'$"),
+    (("mean", True), r"^channel_confidence must be a finite number > 0.5 and < 1, got True$"),
+    (("median", 0.95), r"^channel_test must be one of 'mean', 'confident', got 'median'$"),
+    (("mean", 0.95, 1), r"^channel_sounded must be true or false, got 1$"),
 ])
 def test_channel_rule_arguments_are_checked_at_their_bounds(args, match):
     from channel_env.onboard.autonomy import check_channel_test

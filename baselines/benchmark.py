@@ -3,7 +3,7 @@
 Examples
 --------
 ``channel-bench`` (no arguments) = ``python -m baselines.benchmark --protocol quick``
-    The default is the quick protocol: 16 runs, about 20 s with 2 workers (see :mod:`baselines.protocol`).
+    The default is the quick protocol: 16 runs (see :mod:`baselines.protocol`; its time: the README's Figures table).
 ``python -m baselines.benchmark --protocol paper --workers 2 --out runs/paper``
     The paper's 640 runs (always asked for by name); rerun the same command after Ctrl-C or a crash
     to resume (an interrupted run prints the exact command, with its ``--out``).
@@ -192,7 +192,7 @@ def _check_scenarios(names) -> str | None:
     return None
 
 
-def _write_config(out, args, env, runs, options=None) -> str | None:
+def write_config(out, args, env, runs, options=None) -> str | None:
     from channel_env.config import make_config
 
     path = os.path.join(out, "config.json")
@@ -355,7 +355,9 @@ def main(argv=None) -> int:
     env, sweeps, options, runs = _settle(p, args)
     out = args.out or os.path.join("runs", time.strftime("bench-%Y%m%d-%H%M%S"))
     if sweeps is not None:
-        return _run_sweeps(args, argv, out, env, runs, sweeps, options)
+        from baselines.sweep import run_sweeps
+
+        return run_sweeps(args, argv, out, env, runs, sweeps, options)
     return _run(args, argv, out, env, runs, options)
 
 
@@ -425,7 +427,7 @@ def _settle(p, args) -> tuple[dict, list | None, dict, list]:
 def _run(args, argv, out, env, runs, options) -> int:
     """Run (or resume) ``runs`` into ``out``, profile one, write the report and the console summary."""
     os.makedirs(out, exist_ok=True)
-    err = _write_config(out, args, env, runs, options)
+    err = write_config(out, args, env, runs, options)
     if err:
         print(f"channel-bench: error: {err}", file=sys.stderr)
         return 2
@@ -459,51 +461,6 @@ def _run(args, argv, out, env, runs, options) -> int:
     print("\n".join(console_summary(out, runs)))
     print(f"report: {report}")
     return 1 if res["failed"] else 0
-
-
-def _run_sweeps(args, argv, out, env, runs, sweeps, options=None) -> int:
-    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``; every value runs
-    under the same ``--settings``/``--faithful`` and ``--option`` values as a plain run."""
-    import shlex
-
-    from baselines.execute import execute
-    from baselines.report import write_report
-    from baselines.sweep import folder, write_sweep_report
-
-    t0 = time.perf_counter()
-    failed = 0
-    n_total = len({folder(out, k, v, env) for k, vs in sweeps for v in vs}) * len(runs)
-    print(f"sweep: {n_total} runs ({len(runs)} per value; values that change nothing share baseline/) -> {out}",
-          flush=True)
-    done = set()
-    for key, values in sweeps:
-        for v in values:
-            sub = folder(out, key, v, env)
-            if sub in done:
-                continue
-            done.add(sub)
-            os.makedirs(sub, exist_ok=True)
-            env_v = env if sub.endswith(os.sep + "baseline") else {**env, key: v}
-            err = _write_config(sub, args, env_v, runs, options)
-            if err:
-                print(f"channel-bench: error: {err}", file=sys.stderr)
-                return 2
-            print(f"{key}={v!r}: {len(runs)} runs -> {sub}", flush=True)
-            try:
-                res = execute(runs, env_v, sub, workers=args.workers, dask_scheduler=args.dask_scheduler,
-                              progress=not args.no_progress, settings=args.settings, options=options)
-            except KeyboardInterrupt:
-                print(f"\ninterrupted: finished runs are saved in {out}; to resume, run\n  "
-                      f"{resume_command(argv, out)}", file=sys.stderr)
-                return 130
-            failed += res["failed"]
-            write_report(sub, map_figures=args.map_figures)
-    cmd = shlex.join(["channel-bench", *argv])
-    report = write_sweep_report(out, sweeps, env, cmd, time.perf_counter() - t0)
-    with open(report) as f:
-        print(f.read())
-    print(f"sweep report: {report}")
-    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ comms range 50 m to the whole field, the failure time of ``usv_1``); ``--scenari
 Success = the mission ended with a channel that is valid in the ground truth. Mean mission time is
 over every run (a run that timed out counts at ``max_time_s``), so a method that fails more shows a
 longer time.
+
+:func:`run_sweeps` runs them (the ``--sweep`` path of ``channel-bench``).
 """
 
 from __future__ import annotations
@@ -205,3 +207,51 @@ def _figure(out, key, labels, rows) -> list[str]:
         paths.append(p)
     plt.close(fig)
     return paths
+
+
+def run_sweeps(args, argv, out, env, runs, sweeps, options=None) -> int:
+    """Each value of each sweep into ``out/KEY=VALUE`` (resumable), then ``out/sweep.md``; every value runs
+    under the same ``--settings``/``--faithful`` and ``--option`` values as a plain run (``channel-bench
+    --sweep``; ``args`` its parsed arguments)."""
+    import shlex
+    import sys
+    import time
+
+    from baselines.benchmark import resume_command, write_config
+    from baselines.execute import execute
+    from baselines.report import write_report
+
+    t0 = time.perf_counter()
+    failed = 0
+    n_total = len({folder(out, k, v, env) for k, vs in sweeps for v in vs}) * len(runs)
+    print(f"sweep: {n_total} runs ({len(runs)} per value; values that change nothing share baseline/) -> {out}",
+          flush=True)
+    done = set()
+    for key, values in sweeps:
+        for v in values:
+            sub = folder(out, key, v, env)
+            if sub in done:
+                continue
+            done.add(sub)
+            os.makedirs(sub, exist_ok=True)
+            env_v = env if sub.endswith(os.sep + "baseline") else {**env, key: v}
+            err = write_config(sub, args, env_v, runs, options)
+            if err:
+                print(f"channel-bench: error: {err}", file=sys.stderr)
+                return 2
+            print(f"{key}={v!r}: {len(runs)} runs -> {sub}", flush=True)
+            try:
+                res = execute(runs, env_v, sub, workers=args.workers, dask_scheduler=args.dask_scheduler,
+                              progress=not args.no_progress, settings=args.settings, options=options)
+            except KeyboardInterrupt:
+                print(f"\ninterrupted: finished runs are saved in {out}; to resume, run\n  "
+                      f"{resume_command(argv, out)}", file=sys.stderr)
+                return 130
+            failed += res["failed"]
+            write_report(sub, map_figures=args.map_figures)
+    cmd = shlex.join(["channel-bench", *argv])
+    report = write_sweep_report(out, sweeps, env, cmd, time.perf_counter() - t0)
+    with open(report) as f:
+        print(f.read())
+    print(f"sweep report: {report}")
+    return 1 if failed else 0

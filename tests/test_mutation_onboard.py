@@ -1,0 +1,124 @@
+"""Tests for the mutants of the second mutation run (docs/mutation.md) that the fast test files let
+through: ``share_soundings``' receive path (a garbled message's counter, a message of more than
+a thousand soundings, duplicates counted across messages, an estimator that bins no cells) and
+``cell_kalman``'s sounding path by position. Each fails on its mutant (checked by hand)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from channel_env.onboard import MapGeometry, codec, payloads
+from channel_env.onboard.estimators import make_estimator
+from channel_env.onboard.fusion.share_soundings import TOPIC, ShareSoundings
+from tests.conftest import straight_map
+
+_KINDS = {"seq0": "i8", "t": "f4", "x": "f4", "y": "f4", "depth": "f4", "cell": "u4"}
+
+
+class _Inbox:
+    """A radio stand-in that delivers the given messages at the next receive."""
+
+    def __init__(self, msgs=()):
+        self.msgs = list(msgs)
+
+    def receive(self, topic):
+        assert topic == TOPIC
+        out, self.msgs = self.msgs, []
+        return out
+
+
+def _geometry():
+    return MapGeometry.from_bathymetry(straight_map())
+
+
+def _msg(fields, k=0, src="usv_1"):
+    return codec.Message(src, "all", TOPIC, payloads.pack(fields, _KINDS), k)
+
+
+def _soundings(g, seq0, cells, depth=20.0):
+    xy = g.centers_xy[cells]
+    n = len(cells)
+    return {"seq0": seq0, "t": np.arange(n, dtype=float), "x": xy[:, 0], "y": xy[:, 1],
+            "depth": np.full(n, depth), "cell": np.asarray(cells)}
+
+
+def test_a_first_message_with_mismatched_lengths_counts_one_garbled():
+    g = _geometry()
+    short_t = {**_soundings(g, 0, [0, 1]), "t": np.ones(1)}  # one time for two soundings
+    inbox = _Inbox([_msg(short_t)])
+    fusion = ShareSoundings("usv_0", g, inbox, make_estimator("cell_kalman", g), n_vehicles=2)
+    fusion.receive_phase(1.0)
+    assert fusion.stats["garbled"] == 1 and fusion.stats["soundings_received"] == 0
+    inbox.msgs = [_msg({**_soundings(g, 2, [0]), "cell": np.array([g.n_cells])}, 1)]  # a cell off the map
+    fusion.receive_phase(2.0)
+    assert fusion.stats["garbled"] == 2
+
+
+def test_a_message_of_thousands_of_soundings_is_applied_whole_and_once():
+    g = _geometry()
+    n = 3000
+    cells = np.arange(n) % g.n_cells
+    inbox = _Inbox([_msg(_soundings(g, 0, cells))])
+    est = make_estimator("cell_kalman", g)
+    fusion = ShareSoundings("usv_0", g, inbox, est, n_vehicles=2)
+    fusion.receive_phase(1.0)
+    assert fusion.stats["soundings_received"] == n and fusion.stats["duplicates"] == 0
+    np.testing.assert_array_equal(est.count, np.bincount(cells, minlength=g.n_cells))
+    # the same ids again, then half new and half old: duplicates add up across messages
+    inbox.msgs = [_msg(_soundings(g, 0, cells[:10]), 1), _msg(_soundings(g, n - 5, cells[:10]), 2)]
+    fusion.receive_phase(2.0)
+    assert fusion.stats["duplicates"] == 15 and fusion.stats["soundings_received"] == n + 5
+    assert fusion.stats["messages_used"] == 3
+
+
+def test_an_estimator_that_bins_no_cells_gets_each_new_soundings_time_position_and_depth():
+    g = _geometry()
+
+    class Recorder:
+        bins_cells = False
+        prior = (np.zeros(g.n_cells), np.ones(g.n_cells))
+
+        def __init__(self):
+            self.calls = []
+
+        def add(self, t, xy, depth_ft):
+            self.calls.append((t, xy, depth_ft))
+
+        def estimate(self, t):
+            return None
+
+    rec = Recorder()
+    f = _soundings(g, 0, [3, 7, 11], depth=21.5)
+    f["t"] = np.array([1.5, 2.5, 3.5])
+    inbox = _Inbox([_msg(f), _msg({**f, "seq0": 2}, 1)])  # the second repeats id 2 and adds 3, 4
+    fusion = ShareSoundings("usv_0", g, inbox, rec, n_vehicles=2)
+    fusion.receive_phase(1.0)
+    assert len(rec.calls) == 2
+    t, xy, d = rec.calls[0]
+    np.testing.assert_array_equal(t, [1.5, 2.5, 3.5])
+    np.testing.assert_allclose(xy, g.centers_xy[[3, 7, 11]].astype(np.float32))
+    assert xy.shape == (3, 2) and xy.dtype == float and d.dtype == float
+    np.testing.assert_array_equal(d, [21.5] * 3)
+    t, xy, d = rec.calls[1]
+    np.testing.assert_array_equal(t, [2.5, 3.5])
+    np.testing.assert_allclose(xy, g.centers_xy[[7, 11]].astype(np.float32))
+    assert fusion.stats["duplicates"] == 1 and fusion.stats["soundings_received"] == 5
+    assert fusion.sounded[[3, 7, 11]].all() and fusion.sounded.sum() == 3
+
+
+def test_cell_kalman_adds_soundings_by_position_and_ignores_those_off_the_map():
+    g = _geometry()
+    est = make_estimator("cell_kalman", g, noise_var_ft2=4.0, prior_var_ft2=25.0)
+    c = g.centers_xy
+    xy = np.array([c[5], c[5] + 3.0, c[12], [-1e4, -1e4]])  # two in cell 5, one in 12, one off the map
+    est.add(np.zeros(4), xy, np.array([10.0, 14.0, 30.0, 99.0]))
+    est.add(np.ones(1), c[12], np.array([32.0]))  # one sounding as a bare (x, y) pair
+    mean, var = est.estimate(2.0)
+    v5 = 1.0 / (1 / 25.0 + 2 / 4.0)
+    v12 = 1.0 / (1 / 25.0 + 2 / 4.0)
+    assert mean[5] == pytest.approx(v5 * 24.0 / 4.0) and var[5] == pytest.approx(v5)
+    assert mean[12] == pytest.approx(v12 * 62.0 / 4.0) and var[12] == pytest.approx(v12)
+    others = np.ones(g.n_cells, bool)
+    others[[5, 12]] = False
+    assert (mean[others] == 0).all() and (var[others] == 25.0).all()

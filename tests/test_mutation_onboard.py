@@ -122,3 +122,30 @@ def test_cell_kalman_adds_soundings_by_position_and_ignores_those_off_the_map():
     others = np.ones(g.n_cells, bool)
     others[[5, 12]] = False
     assert (mean[others] == 0).all() and (var[others] == 25.0).all()
+
+
+def test_soundings_wait_for_the_share_time_and_go_out_once_with_their_ids():
+    g = _geometry()
+
+    class Outbox(_Inbox):
+        def __init__(self):
+            super().__init__()
+            self.sent = []
+
+        def send(self, payload, topic):
+            self.sent.append((payload, topic))
+
+    radio = Outbox()
+    fusion = ShareSoundings("usv_0", g, radio, make_estimator("cell_kalman", g), n_vehicles=2,
+                            share_period_s=10.0, map_period_s=40.0)
+    xy = g.centers_xy[[2, 3]]
+    fusion.on_own_soundings(np.array([1.0, 2.0]), xy, np.array([20.0, 21.0]))
+    fusion.send_phase(5.0)  # before the share time: nothing goes out
+    assert radio.sent == [] and fusion.next_event_time() == 10.0
+    fusion.send_phase(10.0)
+    assert len(radio.sent) == 1 and radio.sent[0][1] == TOPIC and fusion.next_event_time() == 20.0
+    f = payloads.unpack(radio.sent[0][0])
+    assert f["seq0"][0] == 0 and list(f["cell"]) == [2, 3] and list(f["depth"]) == [20.0, 21.0]
+    fusion.on_own_soundings(np.array([11.0]), xy[:1], np.array([22.0]))
+    fusion.send_phase(20.0)
+    assert len(radio.sent) == 2 and payloads.unpack(radio.sent[1][0])["seq0"][0] == 2

@@ -149,3 +149,15 @@ def test_soundings_wait_for_the_share_time_and_go_out_once_with_their_ids():
     fusion.on_own_soundings(np.array([11.0]), xy[:1], np.array([22.0]))
     fusion.send_phase(20.0)
     assert len(radio.sent) == 2 and payloads.unpack(radio.sent[1][0])["seq0"][0] == 2
+
+
+def test_skip_to_drops_the_rounds_before_the_time_and_counts_them():
+    g = _geometry()
+    fusion = ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=2,
+                            share_period_s=15.0, map_period_s=40.0)
+    assert fusion.skip_to(95.0) == 2  # the map rounds of 40 s and 80 s
+    assert (fusion._next_map, fusion._next_share) == (120.0, 105.0) and fusion.next_event_time() == 105.0
+    assert fusion.skip_to(120.0) == 0  # a round at the time itself is kept
+    assert fusion._next_map == 120.0 and fusion._next_share == 120.0
+    assert fusion.skip_to(10.0) == 0 and fusion._next_map == 120.0  # never backwards
+    assert fusion.skip_to(200.0 + 1e-12) == 2 and fusion._next_map == 200.0  # within the tolerance

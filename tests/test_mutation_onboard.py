@@ -138,17 +138,31 @@ def test_soundings_wait_for_the_share_time_and_go_out_once_with_their_ids():
     radio = Outbox()
     fusion = ShareSoundings("usv_0", g, radio, make_estimator("cell_kalman", g), n_vehicles=2,
                             share_period_s=10.0, map_period_s=40.0)
-    xy = g.centers_xy[[2, 3]]
-    fusion.on_own_soundings(np.array([1.0, 2.0]), xy, np.array([20.0, 21.0]))
+    xy = g.centers_xy[[2, 3, 4]]
+    fusion.on_own_soundings(np.array([1.0, 2.0, 3.0]), xy, np.array([20.0, 21.0, 22.5]))
     fusion.send_phase(5.0)  # before the share time: nothing goes out
     assert radio.sent == [] and fusion.next_event_time() == 10.0
     fusion.send_phase(10.0)
     assert len(radio.sent) == 1 and radio.sent[0][1] == TOPIC and fusion.next_event_time() == 20.0
     f = payloads.unpack(radio.sent[0][0])
-    assert f["seq0"][0] == 0 and list(f["cell"]) == [2, 3] and list(f["depth"]) == [20.0, 21.0]
-    fusion.on_own_soundings(np.array([11.0]), xy[:1], np.array([22.0]))
-    fusion.send_phase(20.0)
-    assert len(radio.sent) == 2 and payloads.unpack(radio.sent[1][0])["seq0"][0] == 2
+    assert f["seq0"][0] == 0 and list(f["cell"]) == [2, 3, 4] and list(f["depth"]) == [20.0, 21.0, 22.5]
+    np.testing.assert_allclose(np.stack([f["x"], f["y"]], 1), xy.astype(np.float32))
+    # the documented wire types: 18 bytes a sounding
+    assert {k: v.dtype.str for k, v in f.items()} == {"seq0": "<i8", "t": "<f4", "x": "<f4", "y": "<f4",
+                                                      "depth": "<f4", "cell": "<u4"}
+    for k, t_ in enumerate([11.0, 21.0]):
+        fusion.on_own_soundings(np.array([t_]), xy[:1], np.array([22.0]))
+        fusion.send_phase(20.0 + 10 * k)
+    assert [payloads.unpack(p)["seq0"][0] for p, _ in radio.sent] == [0, 3, 4]
+
+
+def test_receive_phase_publishes_an_epoch_at_map_times_only():
+    g = _geometry()
+    fusion = ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=2,
+                            map_period_s=40.0)
+    assert fusion.receive_phase(39.0) is False and fusion.stats["epochs"] == 0
+    assert fusion.receive_phase(40.0) is True and fusion.stats["epochs"] == 1
+    assert fusion._next_map == 80.0 and fusion.receive_phase(41.0) is False
 
 
 def test_skip_to_drops_the_rounds_before_the_time_and_counts_them():

@@ -175,3 +175,18 @@ def test_skip_to_drops_the_rounds_before_the_time_and_counts_them():
     assert fusion._next_map == 120.0 and fusion._next_share == 120.0
     assert fusion.skip_to(10.0) == 0 and fusion._next_map == 120.0  # never backwards
     assert fusion.skip_to(200.0 + 1e-12) == 2 and fusion._next_map == 200.0  # within the tolerance
+
+
+def test_cell_kalman_defaults_and_its_argument_checks():
+    g = _geometry()
+    rng = np.random.default_rng(3)
+    est = make_estimator("cell_kalman", g, rng=rng)
+    assert est.rng is rng and est.noise_var_ft2 == 1.0 and est.prior_var_ft2 == 1.0e4
+    est.add_cells(np.array([4]), np.array([20.0]))
+    mean, var = est.estimate(0.0)
+    assert var[4] == pytest.approx(1.0 / (1e-4 + 1.0)) and mean[4] == pytest.approx(20.0 * var[4])
+    assert make_estimator("cell_kalman", g, prior_var_ft2=0.5).prior_var_ft2 == 0.5
+    with pytest.raises(ValueError, match=r"^prior_var_ft2 must be > 0, got 0$"):
+        make_estimator("cell_kalman", g, prior_var_ft2=0)
+    with pytest.raises(TypeError, match="unknown option.*'bogus'"):
+        make_estimator("cell_kalman", g, bogus=1)

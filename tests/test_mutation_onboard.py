@@ -163,6 +163,51 @@ def test_receive_phase_publishes_an_epoch_at_map_times_only():
     assert fusion.receive_phase(39.0) is False and fusion.stats["epochs"] == 0
     assert fusion.receive_phase(40.0) is True and fusion.stats["epochs"] == 1
     assert fusion._next_map == 80.0 and fusion.receive_phase(41.0) is False
+    assert fusion.receive_phase(80.0) is True and fusion.stats["epochs"] == 2
+
+
+def test_receive_phase_asks_the_estimator_at_the_map_time_and_keeps_its_estimate():
+    g = _geometry()
+
+    class Clocked:
+        bins_cells = True
+        prior = (np.zeros(g.n_cells), np.ones(g.n_cells))
+
+        def __init__(self):
+            self.asked = []
+
+        def estimate(self, t):
+            self.asked.append(t)
+            return np.full(g.n_cells, t), np.full(g.n_cells, 2.0)
+
+    est = Clocked()
+    fusion = ShareSoundings("usv_0", g, _Inbox(), est, n_vehicles=2, map_period_s=40.0)
+    fusion.receive_phase(40.0)
+    assert est.asked == [40.0] and (fusion.mean == 40.0).all() and (fusion.var == 2.0).all()
+
+
+def test_share_soundings_arguments_and_what_it_queues():
+    g = _geometry()
+    rng = np.random.default_rng(1)
+    f = ShareSoundings("usv_3", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=2, rng=rng,
+                       map_period_s=30.0)
+    assert f.owner == "usv_3" and f.rng is rng and f.share_period_s == 30.0 and f.map_period_s == 30.0
+    for bad in (0, -1.0, float("inf"), float("nan"), "10"):
+        with pytest.raises(ValueError, match=rf"^map_period_s must be a positive number of seconds, got {bad!r}$"):
+            ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), share_period_s=10.0,
+                          map_period_s=bad)
+    with pytest.raises(ValueError, match=r"^share_period_s must be a positive number of seconds, got 0$"):
+        ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), share_period_s=0)
+    with pytest.raises(TypeError, match="bogus"):
+        ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), bogus=1)
+    xy = g.centers_xy[[1, 2]]
+    alone = ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=1)
+    alone.on_own_soundings(np.ones(2), xy, np.ones(2))
+    f.on_own_soundings(np.zeros(0), np.zeros((0, 2)), np.zeros(0))
+    assert alone._queue == [] and f._queue == []  # alone: nothing to share; no soundings: nothing queued
+    f.on_own_soundings(np.ones(2), xy, np.ones(2), cells=np.array([7, 9]))  # the caller's cells win
+    f.on_own_soundings(np.ones(2), xy, np.ones(2))
+    assert [list(q[3]) for q in f._queue] == [[7, 9], [1, 2]]
 
 
 def test_skip_to_drops_the_rounds_before_the_time_and_counts_them():

@@ -192,6 +192,7 @@ def test_share_soundings_arguments_and_what_it_queues():
     f = ShareSoundings("usv_3", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=2, rng=rng,
                        map_period_s=30.0)
     assert f.owner == "usv_3" and f.rng is rng and f.share_period_s == 30.0 and f.map_period_s == 30.0
+    assert ShareSoundings("usv_0", g, _Inbox(), f.estimator, share_period_s=0.5, map_period_s=0.5).map_period_s == 0.5
     for bad in (0, -1.0, float("inf"), float("nan"), "10"):
         with pytest.raises(ValueError, match=rf"^map_period_s must be a positive number of seconds, got {bad!r}$"):
             ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), share_period_s=10.0,
@@ -201,7 +202,7 @@ def test_share_soundings_arguments_and_what_it_queues():
     with pytest.raises(TypeError, match="bogus"):
         ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), bogus=1)
     xy = g.centers_xy[[1, 2]]
-    alone = ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g), n_vehicles=1)
+    alone = ShareSoundings("usv_0", g, _Inbox(), make_estimator("cell_kalman", g))  # one vehicle by default
     alone.on_own_soundings(np.ones(2), xy, np.ones(2))
     f.on_own_soundings(np.zeros(0), np.zeros((0, 2)), np.zeros(0))
     assert alone._queue == [] and f._queue == []  # alone: nothing to share; no soundings: nothing queued

@@ -236,3 +236,27 @@ def test_cell_kalman_defaults_and_its_argument_checks():
         make_estimator("cell_kalman", g, prior_var_ft2=0)
     with pytest.raises(TypeError, match="unknown option.*'bogus'"):
         make_estimator("cell_kalman", g, bogus=1)
+
+
+def test_payloads_default_types_every_code_and_the_errors():
+    data = payloads.pack({"i": np.array([1, -2]), "b": np.array([True, False]), "f": 2.5, "e": np.zeros(0)})
+    out = payloads.unpack(data)
+    assert {k: v.dtype.str for k, v in out.items()} == {"i": "<i8", "b": "|u1", "f": "<f8", "e": "<f8"}
+    assert list(out["i"]) == [1, -2] and list(out["b"]) == [1, 0] and list(out["f"]) == [2.5] and out["e"].size == 0
+    codes = ["f4", "f8", "i4", "i8", "u1", "u2", "u4"]
+    out = payloads.unpack(payloads.pack({c: np.array([3, 7]) for c in codes}, {c: c for c in codes}))
+    assert list(out) == codes and all(list(v) == [3, 7] and v.dtype.str[1:] == c for c, v in out.items())
+    assert len(payloads.pack({"ab": np.arange(3)}, {"ab": "u2"})) == 4 + 1 + 2 + 2 + 4 + 6
+    with pytest.raises(codec.CodecError, match=r"^unknown dtype code 'f2' for field 'x'$"):
+        payloads.pack({"x": 1.0}, {"x": "f2"})
+    good = payloads.pack({"x": np.arange(2.0)})
+    with pytest.raises(codec.CodecError, match="^payload does not start with the CP1 tag$"):
+        payloads.unpack(b"CP2" + good[3:])
+    with pytest.raises(codec.CodecError, match=r"^payload truncated inside field 'x'$"):
+        payloads.unpack(good[:-1])
+    with pytest.raises(codec.CodecError, match=r"^payload has 2 trailing bytes$"):
+        payloads.unpack(good + b"\x00\x00")
+    with pytest.raises(codec.CodecError, match=r"^payload field 'x' has unknown dtype code 'zz'$"):
+        payloads.unpack(good.replace(b"f8", b"zz"))
+    with pytest.raises(codec.CodecError, match=r"^malformed payload \("):
+        payloads.unpack(good[:8])

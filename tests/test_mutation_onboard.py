@@ -260,3 +260,10 @@ def test_payloads_default_types_every_code_and_the_errors():
         payloads.unpack(good.replace(b"f8", b"zz"))
     with pytest.raises(codec.CodecError, match=r"^malformed payload \("):
         payloads.unpack(good[:8])
+
+
+def test_payloads_carry_up_to_255_fields_and_names_of_255_characters():
+    many = {f"f{k}": np.array([k]) for k in range(200)}
+    assert {k: list(v) for k, v in payloads.unpack(payloads.pack(many)).items()} == {k: list(v) for k, v in many.items()}
+    long = "n" * 255
+    assert list(payloads.unpack(payloads.pack({long: np.arange(2.0)}))[long]) == [0.0, 1.0]

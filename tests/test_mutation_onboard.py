@@ -267,3 +267,24 @@ def test_payloads_carry_up_to_255_fields_and_names_of_255_characters():
     assert {k: list(v) for k, v in payloads.unpack(payloads.pack(many)).items()} == {k: list(v) for k, v in many.items()}
     long = "n" * 255
     assert list(payloads.unpack(payloads.pack({long: np.arange(2.0)}))[long]) == [0.0, 1.0]
+
+
+def test_outlier_gate_median_limits_and_groups():
+    from channel_env.onboard.outlier_gate import OutlierGate, _median
+
+    rng = np.random.default_rng(0)
+    for n in range(1, 10):
+        a = rng.normal(size=n)
+        assert _median(a) == pytest.approx(np.median(a))
+    keep = OutlierGate(2.0, 5.0)(np.zeros(5, int), [10, 10, 10, 10, 18])  # floor k * sd = 10 ft
+    assert keep.all()
+    assert list(OutlierGate(1.0, 5.0)(np.zeros(3, int), [10, 10, 40])) == [True, True, False]  # 3 suffice
+    assert OutlierGate(1.0, 5.0)(np.zeros(5, int), [10, 10, 10, 10, 15]).all()  # at the limit: kept
+    # cells 0 and 1 interleaved: each has fewer than 3 readings, so nothing is gated
+    assert OutlierGate(1.0, 5.0)(np.array([0, 1, 0]), [10, 50, 10]).all()
+    keep = OutlierGate(1.0, 5.0)(np.array([0, 0, 1, 1, 1]), [10, 10, 10, 10, 40])
+    assert list(keep) == [True, True, True, True, False]
+    gate = OutlierGate(1.0, 5.0)
+    for _ in range(12):
+        gate(np.zeros(1, int), [10.0])
+    assert len(gate.recent[0]) == 8

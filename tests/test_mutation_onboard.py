@@ -282,8 +282,8 @@ def test_outlier_gate_median_limits_and_groups():
     assert OutlierGate(1.0, 5.0)(np.zeros(5, int), [10, 10, 10, 10, 15]).all()  # at the limit: kept
     # cells 0 and 1 interleaved: each has fewer than 3 readings, so nothing is gated
     assert OutlierGate(1.0, 5.0)(np.array([0, 1, 0]), [10, 50, 10]).all()
-    keep = OutlierGate(1.0, 5.0)(np.array([0, 0, 1, 1, 1]), [10, 10, 10, 10, 40])
-    assert list(keep) == [True, True, True, True, False]
+    keep = OutlierGate(1.0, 5.0)(np.array([0, 0, 1, 1, 1]), [10, 10, 40, 10, 10])  # cell 1 as one group
+    assert list(keep) == [True, True, False, True, True]
     gate = OutlierGate(1.0, 5.0)
     for _ in range(12):
         gate(np.zeros(1, int), [10.0])

@@ -1,7 +1,7 @@
 """The training run behind ``channel-train`` (:func:`train`): PPO / MaskablePPO with parameter sharing.
 
 Every vehicle of every mission is one sub-environment, wrapped in SB3's ``VecMonitor``. When the
-config is one the vector core runs (:func:`vector_supported`: one map entry, ``cell_kalman``, heading
+config is one the vector core runs (:mod:`baselines.rl.training_venv`: one map entry, ``cell_kalman``, heading
 moves) the ``envs`` missions are stepped together in this process by
 :class:`~baselines.rl.vector_vec_env.VectorVecEnv`; otherwise by a
 :class:`~baselines.rl.vec_env.ParallelVecEnv` (one copy runs in the training process; with ``envs > 1``
@@ -39,7 +39,6 @@ Files in the output folder
 from __future__ import annotations
 
 import csv
-import functools
 import json
 import os
 import sys
@@ -50,6 +49,7 @@ import numpy as np
 from baselines import provenance
 from baselines.rl import require
 from baselines.rl.progress import TrainProgress, rollout_note, rollout_steps, summary
+from baselines.rl.training_venv import make_venv, vector_supported  # noqa: F401  (public here too)
 
 #: The packages a model file names.
 _RL_PACKAGES = ("channel-env", "numpy", "gymnasium", "pettingzoo", "torch", "stable_baselines3", "sb3_contrib")
@@ -292,47 +292,6 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
                 self.progress.close()
 
     return Run()
-
-
-def vector_supported(cfg: dict) -> str | None:
-    """Why the vector core cannot run this :func:`train` config (None: it can): it needs one map entry
-    (a scenario name, ``"random"`` or a ``Bathymetry``), no ``min_cell_m`` filter, and an env config in
-    :func:`channel_env.vector.check_vector_config`'s set (``cell_kalman``, heading moves)."""
-    from channel_env.config import make_config
-    from channel_env.vector import check_vector_config
-
-    if len(cfg["maps"]) != 1:
-        return f"{len(cfg['maps'])} training maps (the vector core plays one map entry)"
-    if cfg["min_cell_m"] is not None:
-        return "a min_cell_m filter on the random maps"
-    try:
-        check_vector_config(make_config({**cfg["env_options"], "n_vehicles": cfg["vehicles"]}))
-    except ValueError as e:
-        return str(e)
-    return None
-
-
-def make_venv(cfg: dict):
-    """The training ``VecEnv`` (wrapped in ``VecMonitor``) of a :func:`train` config: the vector core's
-    :class:`~baselines.rl.vector_vec_env.VectorVecEnv` (``envs`` missions stepped together in this
-    process) whenever :func:`vector_supported` allows it, else a ``ParallelVecEnv`` (``envs`` copies, one
-    worker process each when more than one)."""
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    from baselines.rl.map_pool import MapPool
-    from baselines.rl.vec_env import ParallelVecEnv
-
-    if vector_supported(cfg) is None:
-        from baselines.rl.vector_vec_env import VectorVecEnv
-
-        entry = cfg["maps"][0]
-        entry = entry.strip() if isinstance(entry, str) else entry
-        return VecMonitor(VectorVecEnv(cfg["envs"], scenario=entry, n_vehicles=cfg["vehicles"],
-                                       **cfg["env_options"]))
-    fn = functools.partial(MapPool, cfg["maps"], min_cell_m=cfg["min_cell_m"], n_vehicles=cfg["vehicles"],
-                           **cfg["env_options"])
-    venv = ParallelVecEnv([fn] * cfg["envs"], processes=cfg["envs"] > 1)
-    return VecMonitor(venv)
 
 
 def build_model(cfg: dict, venv):

@@ -80,10 +80,13 @@ class PursuitPolicy(VehiclePolicy):
                  prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0, ext_sd_ft: float = 1.5,
                  step_cost: float = 0.05, hedge_cost: float = 3.0, sweep="auto", claims: bool = True,
                  stale_s: float = 120.0, pending_s: float = 120.0, lookahead: int = 3,
-                 measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None):
+                 measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None,
+                 along_cells: float | None = None, open_cost: float = 0.0):
         super().__init__(ctx)
         if not 0.5 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0.5, 1), got {confidence}")
+        if along_cells is not None and not along_cells > 0:
+            raise ValueError(f"along_cells must be None or > 0, got {along_cells!r}")
         if not (length_cells > 0 and prior_weight > 0 and prior_sd_ft > 0 and ext_sd_ft >= 0):
             raise ValueError("need length_cells > 0, prior_weight > 0, prior_sd_ft > 0 and ext_sd_ft >= 0")
         if not 0.0 < measured_frac < 1.0:
@@ -93,13 +96,17 @@ class PursuitPolicy(VehiclePolicy):
         self.confidence = float(confidence)
         self.belief_options = dict(length_cells=float(length_cells), prior_weight=float(prior_weight),
                                    prior_offset_ft=float(prior_offset_ft), prior_sd_ft=float(prior_sd_ft),
-                                   ext_sd_ft=float(ext_sd_ft))
+                                   ext_sd_ft=float(ext_sd_ft),
+                                   along_cells=None if along_cells is None else float(along_cells))
         self.step_cost, self.hedge_cost = float(step_cost), float(hedge_cost)
         self.hysteresis = float(hysteresis)
         if horizon_cells is not None and not (isinstance(horizon_cells, (int, np.integer))
                                               and not isinstance(horizon_cells, bool) and horizon_cells >= 1):
             raise ValueError(f"horizon_cells must be None or an integer >= 1, got {horizon_cells!r}")
         self.horizon_cells = None if horizon_cells is None else int(horizon_cells)
+        if not (np.isfinite(open_cost) and open_cost >= 0):
+            raise ValueError(f"open_cost must be a number >= 0, got {open_cost!r}")
+        self.open_cost = float(open_cost)
         self.claims_on = bool(claims)
         self.stale_s, self.pending_s = float(stale_s), float(pending_s)
         self.lookahead = int(lookahead)
@@ -197,8 +204,13 @@ class PursuitPolicy(VehiclePolicy):
         self._replan = False
         p, measured = self._belief()
         pending = self._pending(measured, t)
-        found = pb.candidate(p, self.ctx.geometry, self.step_cost)
-        found = self._keep_or_switch(found, p, measured, t)
+        visit = None
+        if self.open_cost > 0:  # cells someone must still go to: not measured, not visited this epoch
+            visit = np.where(measured, 0.0, self.open_cost)
+            for c in pending:
+                visit[c] = 0.0
+        found = pb.candidate(p, self.ctx.geometry, self.step_cost, extra=visit)
+        found = self._keep_or_switch(found, p, measured, t, visit)
         self.candidate_path = found[0] if found else None
         epoch_t = float(self.view.t_updated)
         alive = self._alive(t)
@@ -242,7 +254,7 @@ class PursuitPolicy(VehiclePolicy):
             self.ctx.radio.send(pb.encode_claim(run, epoch_t, self.cols, g.n_cells), pb.TOPIC)
         self.events.append((t, "plan", (len(cells), len(run))))
 
-    def _keep_or_switch(self, found, p, measured, t):
+    def _keep_or_switch(self, found, p, measured, t, visit=None):
         """Hysteresis: keep the previous candidate while no measured cell refutes it and it costs at
         most ``hysteresis`` nats more than the new best (two near-equal channels would otherwise swap
         at every epoch, and every swap costs a turn-around)."""
@@ -255,6 +267,8 @@ class PursuitPolicy(VehiclePolicy):
             self.events.append((t, "refuted", len(old)))
             return found
         cost = float(pb.path_costs(pc).sum() + self.step_cost * grid.path_length_cells(old))
+        if visit is not None:
+            cost += float(visit[cells[:, 0], cells[:, 1]].sum())
         if cost <= found[1] + self.hysteresis:
             return old, cost
         return found

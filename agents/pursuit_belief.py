@@ -9,7 +9,9 @@ heard, used by :class:`agents.pursuit.PursuitPolicy`:
   nothing about where the channel runs): ``mu = (w0 prior_mean + sum_i w_i m_i) / (w0 + sum_i w_i)``,
   ``w_i = exp(-d_i^2 / (2 length^2))`` (``d`` in cells), ``sd = sqrt(ext_sd^2 + prior_sd^2 w0 / (w0 + W))``,
   ``P = Phi((mu - thr) / sd)``. Channels are long and narrow: a cell next to measured deep cells is
-  likely deep, one next to measured shallow cells likely shallow.
+  likely deep, one next to measured shallow cells likely shallow. With ``along_cells`` the Gaussian is
+  ``along_cells`` wide along the start-to-goal axis and ``length_cells`` across
+  (:func:`extrapolation_sigma`).
 * :func:`candidate`: the path from the start edge to the goal edge maximising ``prod P`` (least
   ``sum -log P`` plus a small cost per cell of length) through :func:`channel_env.grid.cheapest_path`.
   One shallow cell refutes a path, so the path of greatest probability is the one most worth testing.
@@ -46,7 +48,8 @@ def _phi(z: np.ndarray) -> np.ndarray:
 
 def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: float = 1.5,
                      prior_weight: float = 0.5, prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0,
-                     ext_sd_ft: float = 1.5, meas_sd_ft: float = 0.3, sounded=None) -> tuple[np.ndarray, np.ndarray]:
+                     ext_sd_ft: float = 1.5, meas_sd_ft: float = 0.3, sounded=None,
+                     along_cells: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(P, measured)``: probability each cell is at least ``threshold`` deep, and the measured mask.
     ``sounded`` (bool, optional): only sounded cells count as measured (a fused variance can be low at a
     cell nobody sounded: on 5 m cells the GP's neighbour correlation is 0.88)."""
@@ -60,9 +63,10 @@ def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: 
     if sounded is not None:
         measured &= np.asarray(sounded, dtype=bool)
     m = np.where(measured, mean, 0.0)
-    scale = 2.0 * math.pi * length_cells ** 2  # centre weight 1
-    num = gaussian_filter(m, length_cells, mode="constant", truncate=3.0) * scale
-    den = gaussian_filter(measured.astype(float), length_cells, mode="constant", truncate=3.0) * scale
+    sigma = extrapolation_sigma(geometry, length_cells, along_cells)
+    scale = 2.0 * math.pi * sigma[0] * sigma[1]  # centre weight 1
+    num = gaussian_filter(m, sigma, mode="constant", truncate=3.0) * scale
+    den = gaussian_filter(measured.astype(float), sigma, mode="constant", truncate=3.0) * scale
     w0 = float(prior_weight)
     mu = (w0 * (thr + prior_offset_ft) + num) / (w0 + den)
     sd = np.sqrt(ext_sd_ft ** 2 + prior_sd_ft ** 2 * w0 / (w0 + den))
@@ -71,6 +75,22 @@ def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: 
     p = np.where(measured, pm, p)
     p[~nav] = 0.0
     return p, measured
+
+
+def extrapolation_sigma(geometry, length_cells: float, along_cells: float | None) -> tuple[float, float]:
+    """``(rows, cols)`` widths (cells) of the extrapolation's Gaussian: ``length_cells`` both ways, or,
+    with ``along_cells``, ``along_cells`` on the grid axis nearer the start-to-goal direction (from the
+    start edge's centroid to the goal edge's) and ``length_cells`` across it. A channel runs from the
+    start edge to the goal edge, so a reading says more about the cells before and after it along that
+    direction than about those beside it."""
+    if along_cells is None:
+        return float(length_cells), float(length_cells)
+    s = np.argwhere(np.asarray(geometry.start_mask, dtype=bool)).mean(axis=0)
+    g = np.argwhere(np.asarray(geometry.goal_mask, dtype=bool)).mean(axis=0)
+    dr, dc = np.abs(g - s)
+    if dr >= dc:
+        return float(along_cells), float(length_cells)
+    return float(length_cells), float(along_cells)
 
 
 def path_costs(p: np.ndarray) -> np.ndarray:

@@ -80,6 +80,25 @@ def test_deep_probability_measured_and_extrapolated():
     assert p[11, 11] == pytest.approx(0.5, abs=0.05)     # far from everything: the neutral prior
 
 
+def test_along_cells_extrapolates_along_the_start_to_goal_axis():
+    # one measured deep cell: with along_cells the cells before and after it toward the goal edge
+    # (rows, in this geometry) inherit more of its depth than the cells beside it; isotropic otherwise
+    g = geometry(rows=12, cols=12)
+    mean = np.zeros(g.shape)
+    var = np.ones(g.shape)
+    mean[5, 5], var[5, 5] = 26.0, 0.01
+    iso, _ = pb.deep_probability(mean, var, g, measured_var=0.5)
+    p, _ = pb.deep_probability(mean, var, g, measured_var=0.5, along_cells=3.0)
+    assert iso[7, 5] == pytest.approx(iso[5, 7])
+    assert p[7, 5] > p[5, 7] + 0.05 and p[7, 5] > iso[7, 5] + 0.05
+    assert p[5, 7] == pytest.approx(iso[5, 7], abs=0.02)   # across: the same width as before
+    assert pb.extrapolation_sigma(g, 1.5, None) == (1.5, 1.5)
+    assert pb.extrapolation_sigma(g, 1.5, 3.0) == (3.0, 1.5)
+    side = MapGeometry((6, 5), 10.0, g.navigable[:6, :5], np.eye(6, 5, dtype=bool) * 0 + (np.arange(5) == 0),
+                       np.zeros((6, 5), dtype=bool) | (np.arange(5) == 4), 20.0)
+    assert pb.extrapolation_sigma(side, 1.5, 3.0) == (1.5, 3.0)  # start and goal edges left and right
+
+
 def test_open_cells_never_confirm_by_extrapolation():
     # A cell next to deep ones has P > confidence by extrapolation, but only a measurement confirms it:
     # counting it as confirmed made every vehicle idle beside an untested channel.
@@ -177,6 +196,31 @@ def test_pursuit_options_are_checked():
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="horizon_cells"):
             make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), horizon_cells=bad)
+    for key, bad in (("along_cells", 0.0), ("open_cost", -1.0), ("open_cost", float("nan"))):
+        with pytest.raises(ValueError, match=key):
+            make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), **{key: bad})
+
+
+def test_open_cost_prefers_the_path_through_sounded_cells():
+    # Lane 1 is sounded and confirmed deep, lane 2 beside it unsounded below row 1 but extrapolated a
+    # little likelier: without open_cost the candidate takes lane 2 (every cell of it to visit), with it
+    # the candidate keeps to the sounded lane (nothing left to visit there: no turn-back for a lane switch).
+    env = make_env(n=1)
+    env.reset(seed=0)
+    paths = {}
+    for cost in (0.0, 1.0):
+        team = make_team(env, POLICIES["pursuit"], np.random.SeedSequence(0), sweep=False, open_cost=cost)
+        pol = next(iter(team.policies.values()))
+        g = pol.ctx.geometry
+        p = np.full(g.shape, 1e-4)
+        measured = np.ones(g.shape, dtype=bool)
+        p[:, 1], p[:, 2] = 0.96, 0.999
+        measured[2:, 2] = False
+        pol._belief = lambda p=p, m=measured: (p, m)
+        pol._plan(0.0)
+        paths[cost] = pol.candidate_path
+    assert any(c[1] == 2 and c[0] >= 2 for c in paths[0.0])
+    assert all(measured[c] for c in paths[1.0])
 
 
 def test_pursuit_runs_under_the_benchmark(tmp_path):

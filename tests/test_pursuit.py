@@ -152,7 +152,8 @@ def test_pursuit_with_a_horizon_splits_only_cells_near_data():
     env = make_env(n=3)
     u = env.unwrapped
     obs, infos = env.reset(seed=2)
-    team = make_team(env, POLICIES["pursuit"], np.random.SeedSequence([2, 0x5EED]), horizon_cells=3, sweep=False)
+    team = make_team(env, POLICIES["pursuit"], np.random.SeedSequence([2, 0x5EED]), horizon_cells=3, sweep=False,
+                     open_cost=0.0)  # with open_cost the first candidate may run through visited start cells
     far = 0
     while env.agents:
         obs, _, _, _, infos = env.step(team.actions(obs, infos, u.mission_time_s))

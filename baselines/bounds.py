@@ -377,7 +377,7 @@ def fill_rows(rows: list[dict], cfg: dict, cache_path=None) -> list[dict]:
         r["bound_s"], r["oracle_s"] = (math.nan if v is None else float(v) for v in cache[key])
     if cache_path and len(cache) > n_cached:
         with open(cache_path, "w") as f:
-            json.dump({k: [None if not math.isfinite(x) else x for x in v] for k, v in cache.items()}, f,
+            json.dump({k: [None if x is None or not math.isfinite(x) else x for x in v] for k, v in cache.items()}, f,
                       indent=0, sort_keys=True)
     return rows
 

@@ -173,3 +173,23 @@ def test_a_folder_whose_env_lacks_an_option_takes_it_from_its_full_env_config():
                           "summary": 16, "link_blackouts": [], "max_time_s": 8000.0}}
     assert _recorded_env(cfg) == {"estimator": "fast_gpr", "estimator_options": {"thin_radius_m": 5.0}}
     assert _recorded_env({"env": {"drop_prob": 0.3}}) == {"drop_prob": 0.3}
+
+
+def test_a_cache_holding_a_map_without_channel_is_saved_again(tmp_path, monkeypatch):
+    # bounds.json keeps NaN (a map without a true channel) as null; adding a row later re-saves the
+    # whole cache, nulls included (it raised TypeError on the null once)
+    import json
+
+    import baselines.bounds as bounds
+
+    values = {"random": (math.nan, math.nan)}
+    monkeypatch.setattr(bounds, "env_bounds", lambda scen, n, env, seed: dict(
+        zip(("bound_s", "oracle_s"), values["random"] if seed == 1 else (400.0, 450.0))))
+    row = {"scenario": "random", "policy": "pursuit", "vehicles": 3, "seed": 1,
+           "bound_s": math.nan, "oracle_s": math.nan}
+    cache = tmp_path / "bounds.json"
+    assert math.isnan(fill_rows([dict(row)], {}, cache)[0]["bound_s"])
+    assert list(json.loads(cache.read_text()).values()) == [[None, None]]
+    out = fill_rows([dict(row), dict(row, seed=2)], {}, cache)
+    assert math.isnan(out[0]["bound_s"]) and out[1]["bound_s"] == 400.0
+    assert sorted(json.loads(cache.read_text()).values(), key=str) == [[400.0, 450.0], [None, None]]

@@ -62,3 +62,15 @@ def deep_equal(a, b) -> bool:
     if isinstance(a, np.ndarray):
         return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
     return a == b
+
+
+def need_rllib():
+    """Import ``ray.rllib`` (the ``rllib`` extra) or skip, naming the install; in CI (``CI=true``, as
+    ``.ci/run`` runs, which installs the extra) a missing RLlib is a failure, not a skip."""
+    import os
+
+    if os.environ.get("CI") == "true":
+        import ray.rllib
+
+        return ray.rllib
+    return pytest.importorskip("ray.rllib", reason='RLlib is not installed: pip install "channel-env[rllib]"')

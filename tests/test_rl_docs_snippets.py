@@ -1,9 +1,9 @@
 """The code snippets of ``docs/rl.md`` run, each where its library is importable.
 
-A snippet is the ```python block after a ``<!-- snippet: NAME -->`` line. RLlib and BenchMARL are
-not in the ``rl`` extra: RLlib (``ray[rllib]``) is a heavy install, and BenchMARL 1.5.2 requires
-torchrl < 0.12 and torchvision, which conflict with the extra's torchrl 0.15 for torch 2.13; their
-snippets are skipped where the library is missing, with that reason.
+A snippet is the ```python block after a ``<!-- snippet: NAME -->`` line. RLlib (the ``rllib`` extra) runs
+in CI: with ``CI=true`` a missing RLlib fails instead of skipping. No BenchMARL release imports beside the
+``rl`` extra's TorchRL 0.15 (docs/rl.md states the conflict): its TorchRL-only part (``benchmarl-env``)
+is tested here, the Task over it skips where BenchMARL is missing.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ import pathlib
 import re
 
 import pytest
+
+from tests.conftest import need_rllib
 
 DOC = pathlib.Path(__file__).resolve().parents[1] / "docs" / "rl.md"
 _BLOCK = re.compile(r"<!-- snippet: (\S+) -->\s*```python\n(.*?)```", re.S)
@@ -23,11 +25,14 @@ def snippets() -> dict[str, str]:
 
 def test_the_doc_has_its_snippets():
     # Breaks if a snippet is renamed or its marker lost (the tests below would then test nothing).
-    assert {"sb3", "torchrl", "rllib", "benchmarl"} <= set(snippets())
+    assert {"sb3", "torchrl", "rllib", "benchmarl-env", "benchmarl"} <= set(snippets())
 
 
-def _run(name):
-    exec(compile(snippets()[name], f"docs/rl.md:{name}", "exec"), {"__name__": f"snippet_{name}"})
+def _run(name, namespace=None):
+    """Run snippet ``name`` (in ``namespace``, to continue an earlier snippet); return its namespace."""
+    namespace = {"__name__": f"snippet_{name}"} if namespace is None else namespace
+    exec(compile(snippets()[name], f"docs/rl.md:{name}", "exec"), namespace)
+    return namespace
 
 
 def test_sb3_snippet():
@@ -42,13 +47,32 @@ def test_torchrl_snippet():
     _run("torchrl")
 
 
-def test_rllib_snippet():
-    pytest.importorskip("ray.rllib", reason="RLlib (ray[rllib]) is not installed: not in the rl extra (a heavy "
-                                            "install); pip install 'ray[rllib]' to run this snippet")
-    _run("rllib")
+def test_rllib_snippet(monkeypatch):
+    # PPO, two iterations, two env runners on a local Ray instance (the slowest test here: Ray's start).
+    need_rllib()
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    result = _run("rllib")["result"]
+    assert result["training_iteration"] == 2
+    assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 2 * 256
 
 
+@pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested:UserWarning")
+def test_benchmarl_env_snippet():
+    pytest.importorskip("torchrl", reason="torchrl is not installed (the rl extra)")
+    ns = _run("benchmarl-env")
+    env, spec_of = ns["env"], ns["spec_of"]
+    assert set(env.group_map) == {"usv"}
+    for key in ("observation", "action_mask", "info"):
+        assert list(spec_of(env, key)["usv"].keys()) == [key]
+    assert set(env.observation_spec["usv"].keys()) >= {"observation", "action_mask", "info"}  # not pruned
+    td = env.rollout(5, break_when_any_done=False)
+    assert td["usv", "observation"].shape[:2] == (5, 2)
+
+
+@pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested:UserWarning")
 def test_benchmarl_snippet():
-    pytest.importorskip("benchmarl", reason="BenchMARL is not installed: 1.5.2 requires torchrl<0.12 and "
-                                            "torchvision, which conflict with the rl extra's torchrl 0.15 (torch 2.13)")
-    _run("benchmarl")
+    pytest.importorskip("torchrl", reason="torchrl is not installed (the rl extra)")
+    pytest.importorskip("benchmarl", reason="BenchMARL is not importable beside the rl extra's torchrl 0.15 "
+                                            "(docs/rl.md: 1.5.2 requires torchrl<0.12; 1.5.1 imports "
+                                            "torchrl.collectors.SyncDataCollector, gone in 0.15)")
+    _run("benchmarl", _run("benchmarl-env"))

@@ -127,9 +127,8 @@ def _build_module_class():
 
 def __getattr__(name):
     if name == _CLASS_NAME:
-        cls = _build_module_class()
-        globals()[name] = cls
-        return cls
+        globals()[name] = _build_module_class()  # built once: later look-ups find the module attribute
+        return globals()[name]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -144,7 +143,7 @@ def ppo_config(env_config: dict, *, num_env_runners: int = 2, hiddens: tuple[int
     if not isinstance(env_config, dict):
         raise TypeError(f"env_config must be a dict (the env's config), got {type(env_config).__name__}")
     make_config(env_config)  # a bad key or value fails here, naming it, not inside a Ray actor
-    module = __getattr__(_CLASS_NAME)
+    module = globals().get(_CLASS_NAME) or __getattr__(_CLASS_NAME)
     return (PPOConfig()
             .environment(register(), env_config=dict(env_config))
             .multi_agent(policies={"shared"}, policy_mapping_fn=_shared)

@@ -8,6 +8,7 @@
 | :mod:`~baselines.rl.features` | ``ChannelFeatures``: the CNN feature extractor over the observation (SB3) |
 | :mod:`~baselines.rl.model_file` | writing the model file: the SB3 zip plus the env config it was trained with |
 | :mod:`~baselines.rl.progress` | what ``channel-train`` says: the rounded step budget, the progress display, the summary |
+| :mod:`~baselines.rl.rllib_masking` | RLlib: the action-masking PPO RLModule and a ``PPOConfig`` (``channel-env[rllib]``) |
 | :mod:`~baselines.rl.training` | the training run behind ``channel-train`` (callbacks, evaluation, curve) |
 
 Nothing here is imported by ``import baselines``; each module imports torch / Stable-Baselines3

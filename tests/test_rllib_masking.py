@@ -121,3 +121,26 @@ def test_the_env_runner_samples_only_legal_actions():
             steps += len(actions)
             forbidden += int((masks[:, 0] == 0).sum())
     assert steps >= 200 and forbidden >= steps // 4  # the bias toward ahead-left was tested where it is forbidden
+
+
+def _sampled(seed):
+    from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+
+    from baselines.rl.rllib_masking import ppo_config
+
+    runner = MultiAgentEnvRunner(config=ppo_config(ENV, num_env_runners=0, hiddens=(8,), seed=seed))
+    try:
+        episodes = runner.sample(num_timesteps=60, random_actions=False)
+    finally:
+        runner.stop()
+    return [(np.asarray(a.get_actions(slice(0, len(a)))).tolist(),
+             np.asarray(a.get_observations(slice(0, len(a)))["observation"]).tobytes())
+            for e in episodes for a in e.agent_episodes.values()]
+
+
+def test_one_seed_one_sample():
+    # ppo_config's seed fixes the module's initial weights, the action draws and the env's episodes.
+    need_rllib()
+    first = _sampled(5)
+    assert first == _sampled(5)
+    assert first != _sampled(6)

@@ -1,4 +1,4 @@
-"""RLlib (new API stack) for ``channel_search_v0``: an action-masking PPO RLModule and the env factory.
+"""RLlib (new API stack) for the channel search env: an action-masking PPO RLModule and the env factory.
 
 RLlib's default PPO module has no encoder for the env's ``Dict(action_mask, observation)`` observation.
 :class:`MaskedPPOTorchRLModule` builds RLlib's default PPO networks on the ``observation`` part and
@@ -16,7 +16,7 @@ algo.train()
 
 | | |
 |---|---|
-| Env | ``ParallelPettingZooEnv(channel_env.parallel_env(**env_config))``, registered with Tune as ``ENV_NAME`` (``"channel_search_v0"``) by :func:`register` |
+| Env | ``ParallelPettingZooEnv(channel_env.parallel_env(**env_config))``, registered with Tune as ``ENV_NAME`` (``"channel_search"``) by :func:`register` |
 | Observation (module input) | ``Dict(action_mask=Box(int8, (A,)), observation=Box(float32, (N,)))``: the env's, unchanged |
 | Action | ``Discrete(A)``; the module's action distribution inputs are ``A`` logits, the forbidden ones at the float32 minimum |
 | Policies | one policy, ``"shared"``, for every vehicle (parameter sharing) |
@@ -37,7 +37,7 @@ from __future__ import annotations
 from channel_env.config import make_config
 
 RLLIB_HINT = 'RLlib is not installed: pip install "channel-env[rllib]"'
-ENV_NAME = "channel_search_v0"
+ENV_NAME = "channel_search"
 MASK_KEY = "action_mask"
 OBS_KEY = "observation"
 _CLASS_NAME = "MaskedPPOTorchRLModule"

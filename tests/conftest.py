@@ -70,7 +70,9 @@ def need_rllib():
     import os
 
     if os.environ.get("CI") == "true":
-        import ray.rllib
-
+        try:
+            import ray.rllib
+        except ImportError as e:
+            raise ImportError('CI=true and RLlib is missing: .ci/run installs it, pip install -e ".[rllib]"') from e
         return ray.rllib
     return pytest.importorskip("ray.rllib", reason='RLlib is not installed: pip install "channel-env[rllib]"')

@@ -10,7 +10,8 @@ entropy are computed over the legal actions only). The critic sees the ``observa
 import ray
 from baselines.rl.rllib_masking import ppo_config
 ray.init(num_cpus=2, include_dashboard=False)
-algo = ppo_config({"scenario": "test-straight", "n_vehicles": 2, "illegal_action": "raise"}).build_algo()
+algo = ppo_config({"scenario": "test-straight", "n_vehicles": 2, "estimator": "cell_kalman",
+                   "illegal_action": "raise"}).build_algo()
 algo.train()
 ```
 

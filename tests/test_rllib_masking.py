@@ -59,6 +59,7 @@ def _batch(env, masks):
 
 
 def test_forbidden_actions_get_probability_zero_in_every_forward():
+    need_rllib()
     import torch
     from ray.rllib.core.columns import Columns
 

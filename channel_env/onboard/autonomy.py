@@ -62,7 +62,7 @@ from channel_env import grid
 from channel_env.onboard.config import CHANNEL_TESTS, SETTINGS, OnboardConfig, OnboardConfigError
 from channel_env.onboard.estimators import make_estimator
 from channel_env.onboard.fusion import fusion_class
-from channel_env.onboard.outlier_gate import OutlierGate
+from channel_env.onboard.outlier_gate import OutlierGate, gate_batches
 
 
 class BeliefView:
@@ -225,7 +225,8 @@ class OnboardAutonomy:
             SETTINGS["outlier_gate_k"].check(outlier_gate_k)
         except ValueError as e:
             raise OnboardConfigError("outlier_gate_k", str(e)) from None
-        self.gate = None if outlier_gate_k is None else OutlierGate(float(np.sqrt(noise_var_ft2)), outlier_gate_k)
+        self.gate = None if outlier_gate_k is None else OutlierGate(float(np.sqrt(noise_var_ft2)), outlier_gate_k,
+                                                                     geometry.n_cells)
         self.estimator = make_estimator(estimator, geometry, noise_var_ft2=noise_var_ft2, rng=self.rng,
                                         **(estimator_options or {}))
         fname = fusion or self.estimator.default_fusion
@@ -280,10 +281,15 @@ class OnboardAutonomy:
     # ----------------------------------------------------------------- intake
     def add_soundings(self, t, x, y, depth_ft, confidence, flat_idx=None) -> int:
         """Take sonar readings; returns how many were accepted. ``flat_idx`` is an optional fast path
-        (the caller already knows each reading's cell)."""
+        (the caller already knows each reading's cell). :func:`add_soundings_many` is the same intake
+        for many vehicles' batches in one call (the outlier gate batched over them)."""
+        return add_soundings_many([self], [(t, x, y, depth_ft, confidence, flat_idx)])[0]
+
+    def _intake_filter(self, t, x, y, depth_ft, confidence, flat_idx):
+        """The confidence, grid and interval rules: the readings that reach the outlier gate."""
         t = np.asarray(t, dtype=float).ravel()
         if t.size == 0:
-            return 0
+            return t, t, t, t, np.zeros(0, dtype=np.int64)
         d = np.asarray(depth_ft, dtype=float).ravel()
         x = np.asarray(x, dtype=float).ravel()
         y = np.asarray(y, dtype=float).ravel()
@@ -304,10 +310,10 @@ class OnboardAutonomy:
             ok = keep
         if not ok.all():
             t, x, y, d, idx = t[ok], x[ok], y[ok], d[ok], idx[ok]
-        if self.gate is not None and t.size:
-            good = self.gate(idx, d)
-            if not good.all():
-                t, x, y, d, idx = t[good], x[good], y[good], d[good], idx[good]
+        return t, x, y, d, idx
+
+    def _intake_commit(self, t, x, y, d, idx) -> int:
+        """Accepted readings (past the gate) into the counts, the estimator and the fusion."""
         n = int(t.size)
         if n == 0:
             return 0
@@ -396,3 +402,19 @@ class OnboardAutonomy:
         self._mean2d = _ro(self._mean)
         self._var2d = _ro(self._var)
         self._sounded2d = _ro(self.fusion.sounded.reshape(self.geometry.shape))
+
+
+def add_soundings_many(autonomies: list[OnboardAutonomy], batches: list[tuple]) -> list[int]:
+    """:meth:`OnboardAutonomy.add_soundings` of ``batches[j]`` (``(t, x, y, depth_ft, confidence,
+    flat_idx)``, ``flat_idx`` may be None) on ``autonomies[j]``, for many vehicles at once: the outlier
+    gate runs once over every batch (:func:`~channel_env.onboard.outlier_gate.gate_batches`). A vehicle
+    given several batches takes them in list order, as one call each. Returns the counts accepted."""
+    kept = [a._intake_filter(*b) for a, b in zip(autonomies, batches)]
+    gated = [j for j, (a, k) in enumerate(zip(autonomies, kept)) if a.gate is not None and k[0].size]
+    if gated:
+        goods = gate_batches([autonomies[j].gate for j in gated], [kept[j][4] for j in gated],
+                             [kept[j][3] for j in gated])
+        for j, good in zip(gated, goods):
+            if not good.all():
+                kept[j] = tuple(v[good] for v in kept[j])
+    return [a._intake_commit(*k) for a, k in zip(autonomies, kept)]

@@ -19,11 +19,16 @@ the seabed under a cell truly differs from its earlier readings.
 Gaussian noise is rejected with probability ~6e-7 at k = 5; an outlier of 15 ft at 1 ft noise is
 rejected unless it is among the first readings of its cell. Measured effect on outlier-free
 missions: ``docs/faults.md``.
+
+Batched: :func:`gate_batches` gates the batches of many vehicles (each with its own
+:class:`OutlierGate` state) in one array program (grouped medians by sorting, every (batch, cell)
+group at once); ``OutlierGate.__call__`` is that function on one batch, so the env's one mission
+and the vector core's thousands run the same code. State per gate: a ring of the last ``RECENT``
+accepted readings per cell (``(cells, RECENT)`` floats and a count written per cell), grown as cells
+appear; :attr:`OutlierGate.recent` shows it as ``{cell: [readings, oldest first]}``.
 """
 
 from __future__ import annotations
-
-import collections
 
 import numpy as np
 
@@ -35,50 +40,128 @@ MIN_SCALE_FT = 0.5
 
 
 class OutlierGate:
-    """Per-vehicle state of the gate: the recent accepted readings of each cell."""
+    """Per-vehicle state of the gate: the recent accepted readings of each cell (``n_cells``: the
+    map's cell count, to allocate once; the state grows to any larger cell index it is given)."""
 
-    def __init__(self, noise_sd_ft: float, k: float):
+    def __init__(self, noise_sd_ft: float, k: float, n_cells: int = 0):
         self.noise_sd = max(float(noise_sd_ft), MIN_SCALE_FT)
         self.k = float(k)
-        self.recent: dict[int, collections.deque] = {}
+        self.ring = np.zeros((int(n_cells), RECENT))
+        self.written = np.zeros(int(n_cells), dtype=np.int64)
         self.rejected = 0
+
+    def _grow(self, n_cells: int) -> None:
+        if n_cells > self.written.size:
+            extra = n_cells - self.written.size
+            self.ring = np.concatenate([self.ring, np.zeros((extra, RECENT))])
+            self.written = np.concatenate([self.written, np.zeros(extra, dtype=np.int64)])
+
+    @property
+    def recent(self) -> dict[int, list[float]]:
+        """``{cell: its last accepted readings (at most RECENT), oldest first}`` for the cells seen."""
+        out = {}
+        for cell in np.flatnonzero(self.written):
+            w = int(self.written[cell])
+            n = min(w, RECENT)
+            out[int(cell)] = [float(self.ring[cell, (w - n + j) % RECENT]) for j in range(n)]
+        return out
 
     def __call__(self, idx: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Boolean keep-mask over the batch (flat cell indices ``idx``, depths in ft)."""
-        idx = np.asarray(idx)
-        depth = np.asarray(depth, float)
-        keep = np.ones(depth.size, dtype=bool)
-        if depth.size == 0:
-            return keep
-        # A batch is one step's readings (tens, in one or two cells): numpy's per-call overhead dominates,
-        # so one cell is the fast path, and medians come from np.partition (np.median's own cost is 5x).
-        if idx[0] == idx[-1] and (idx == idx[0]).all():
-            groups = [(int(idx[0]), None)]
-        else:
-            order = np.argsort(idx, kind="stable")        # each cell's readings in time order
-            s = idx[order]
-            cuts = np.flatnonzero(s[1:] != s[:-1]) + 1
-            starts = [0, *cuts.tolist()]
-            groups = [(int(s[a]), sel) for a, sel in zip(starts, np.split(order, cuts))]
-        lim_floor = self.k * self.noise_sd
-        for cell, sel in groups:
-            d = depth if sel is None else depth[sel]
-            old = self.recent.get(cell)
-            ref = d if old is None else np.concatenate([np.fromiter(old, float, len(old)), d])
-            if ref.size >= MIN_REFERENCE:
-                med = _median(ref)
-                lim = max(lim_floor, self.k * (MAD_TO_SD * _median(np.abs(ref - med))))
-                ok = np.abs(d - med) <= lim
-                if sel is None:
-                    keep = ok
-                else:
-                    keep[sel] = ok
-                d = d[ok]
-            if old is None:
-                old = self.recent[cell] = collections.deque(maxlen=RECENT)
-            old.extend(d[-RECENT:].tolist())
-        self.rejected += int(keep.size - np.count_nonzero(keep))
-        return keep
+        return gate_batches([self], [idx], [depth])[0]
+
+
+def gate_batches(gates: list[OutlierGate], idx_list: list, depth_list: list) -> list[np.ndarray]:
+    """Gate batch ``j`` (cells ``idx_list[j]``, depths ``depth_list[j]``) with ``gates[j]``; returns the
+    keep-masks. A gate given several batches takes them in list order (each one's accepted readings
+    join the reference of the next), exactly as one call per batch."""
+    out: list[np.ndarray | None] = [None] * len(gates)
+    seen: dict[int, int] = {}
+    rounds: list[list[int]] = []
+    for j, g in enumerate(gates):
+        r = seen.get(id(g), 0)
+        seen[id(g)] = r + 1
+        if r == len(rounds):
+            rounds.append([])
+        rounds[r].append(j)
+    for sel in rounds:
+        for j, keep in zip(sel, _gate_round([gates[j] for j in sel], [idx_list[j] for j in sel],
+                                            [depth_list[j] for j in sel])):
+            out[j] = keep
+    return out
+
+
+def _group_medians(values: np.ndarray, group: np.ndarray, n_groups: int):
+    """Median of ``values`` per group (0 .. n_groups-1; every group non-empty), as ``np.median``."""
+    order = np.lexsort((values, group))
+    v = values[order]
+    n = np.bincount(group, minlength=n_groups)
+    start = np.cumsum(n) - n
+    return (v[start + (n - 1) // 2] + v[start + n // 2]) / 2.0
+
+
+def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
+    """One batch per gate (distinct gates)."""
+    idx = [np.asarray(i, dtype=np.int64).ravel() for i in idx_list]
+    dep = [np.asarray(d, dtype=float).ravel() for d in depth_list]
+    sizes = np.array([i.size for i in idx], dtype=np.int64)
+    keeps = [np.ones(s, dtype=bool) for s in sizes]
+    if not sizes.sum():
+        return keeps
+    for g, i in zip(gates, idx):
+        if i.size:
+            g._grow(int(i.max()) + 1)
+    width = max(int(g.written.size) for g in gates) + 1
+    batch = np.repeat(np.arange(len(gates)), sizes)
+    cell = np.concatenate(idx)
+    d = np.concatenate(dep)
+    key = batch * width + cell
+    ukey, grp = np.unique(key, return_inverse=True)          # groups: (batch, cell), sorted
+    G = ukey.size
+    gb, gc = ukey // width, ukey % width
+    # each group's recent readings (the ring), gathered batch by batch
+    written = np.empty(G, dtype=np.int64)
+    ring = np.empty((G, RECENT))
+    bounds = np.searchsorted(gb, np.arange(len(gates) + 1))
+    for j, g in enumerate(gates):
+        a, b = bounds[j], bounds[j + 1]
+        if b > a:
+            written[a:b] = g.written[gc[a:b]]
+            ring[a:b] = g.ring[gc[a:b]]
+    n_old = np.minimum(written, RECENT)
+    has_old = np.arange(RECENT)[None, :] < n_old[:, None]
+    og, _ = np.nonzero(has_old)
+    ref_v = np.concatenate([ring[has_old], d])
+    ref_g = np.concatenate([og, grp])
+    n_ref = np.bincount(ref_g, minlength=G)
+    med = _group_medians(ref_v, ref_g, G)
+    mad = _group_medians(np.abs(ref_v - med[ref_g]), ref_g, G)
+    ok = np.ones(d.size, dtype=bool)
+    gated = n_ref[grp] >= MIN_REFERENCE
+    if gated.any():
+        k = np.array([g.k for g in gates])[gb]
+        floor = np.array([g.k * g.noise_sd for g in gates])[gb]
+        lim = np.maximum(floor, k * (MAD_TO_SD * mad))
+        ok = ~gated | (np.abs(d - med[grp]) <= lim[grp])
+    # the last RECENT accepted readings of each group join its ring, in time order
+    acc = np.flatnonzero(ok)
+    acc = acc[np.argsort(grp[acc], kind="stable")]                 # by group, each in time order
+    ag = grp[acc]
+    n_acc = np.bincount(ag, minlength=G)
+    rank_from_end = (np.cumsum(n_acc) - 1)[ag] - np.arange(acc.size)   # 0 = the group's last accepted
+    put = rank_from_end < RECENT
+    acc, ag, rank = acc[put], ag[put], rank_from_end[put]
+    pos = (written[ag] + n_acc[ag] - 1 - rank) % RECENT
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    for j, g in enumerate(gates):
+        keeps[j] = ok[start[j]:start[j + 1]]
+        a, b = bounds[j], bounds[j + 1]
+        if b > a:
+            sel = (ag >= a) & (ag < b)
+            g.ring[gc[ag[sel]], pos[sel]] = d[acc[sel]]
+            g.written[gc[a:b]] += n_acc[a:b]
+        g.rejected += int(sizes[j] - np.count_nonzero(keeps[j]))
+    return keeps
 
 
 def _median(a: np.ndarray) -> float:

@@ -30,6 +30,7 @@ import numpy as np
 from channel_env import grid
 from channel_env.kinematics import MoveTable, default_start_poses, make_moves, moves_for_config, outcome_probs
 from channel_env.onboard import MapGeometry, OnboardAutonomy, OnboardConfig
+from channel_env.onboard.autonomy import add_soundings_many
 from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
@@ -104,6 +105,8 @@ class Mission:
         self.time_in_cell = np.zeros((n, bathy.shape[0] * bathy.shape[1]))
         self.track: list[list[tuple[int, int]]] = [[(int(r), int(c))] for r, c in zip(self.r, self.c)]
         self._pending: list[tuple | None] = [None] * n
+        self._intake: list[tuple] = []  # readings handed over, not yet taken in (run_intake)
+        self.defer_intake = False
         self._moves_version = 0
         self._pos_cache: tuple = (None, None)
         self.medium = RadioMedium(self.names, self.positions, np.random.default_rng(s_radio), clock=self.now,
@@ -241,13 +244,35 @@ class Mission:
         ts, xy, depth, conf, cells, k0 = p
         k1 = len(ts) if t is None else int(np.searchsorted(ts, t - TIME_EPS, side="left"))
         if k1 > k0:
-            self.onboard[i].add_soundings(ts[k0:k1], xy[k0:k1, 0], xy[k0:k1, 1], depth[k0:k1], conf[k0:k1],
-                                          flat_idx=cells[k0:k1])
+            self._intake.append((i, (ts[k0:k1], xy[k0:k1, 0], xy[k0:k1, 1], depth[k0:k1], conf[k0:k1], cells[k0:k1])))
         self._pending[i] = None if k1 >= len(ts) else (ts, xy, depth, conf, cells, k1)
+
+    def take_intake(self) -> list[tuple]:
+        """The handed-over readings not yet taken in, as ``(autonomy, batch)`` pairs (cleared): what
+        :meth:`run_intake` gives :func:`~channel_env.onboard.autonomy.add_soundings_many`. A host batching
+        many missions (the vector core) collects them from every mission into one call."""
+        out = [(self.onboard[i], b) for i, b in self._intake]
+        self._intake = []
+        return out
+
+    def run_intake(self) -> None:
+        """Give every vehicle the readings handed to it so far (one batched intake call)."""
+        if self._intake:
+            pairs = self.take_intake()
+            add_soundings_many([a for a, _ in pairs], [b for _, b in pairs])
 
     # ----------------------------------------------------------------- time
     def advance(self) -> list[int]:
-        """Run to the next decision point; returns the vehicles that must decide now."""
+        """Run to the next decision point; returns the vehicles that must decide now. The readings
+        handed over on the way are taken in before it returns, unless ``defer_intake`` is set (then the
+        host calls :meth:`run_intake`, or batches :meth:`take_intake` over missions, before anything
+        reads the vehicles' beliefs); onboard events always see every reading before them."""
+        out = self._advance()
+        if not self.defer_intake:
+            self.run_intake()
+        return out
+
+    def _advance(self) -> list[int]:
         if self.done:
             return []
         self.failed_now = []
@@ -325,6 +350,7 @@ class Mission:
         due = [int(i) for i in live if self.onboard[i].next_event_time() <= t_ev + TIME_EPS]
         for i in live:
             self.flush(int(i), t_ev)
+        self.run_intake()
         for i in due:
             self.onboard[i].send_phase(t_ev)
         for i in due:

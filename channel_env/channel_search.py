@@ -222,9 +222,15 @@ class ChannelSearchEnv(ParallelEnv):
         self.mission = Mission(self.bathymetry, cfg, self.possible_agents, mission_seq,
                                start_poses=options.get("start_poses"))
         m = self.mission
-        self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
-                                           summary_cells=self.config["summary_cells"],
-                                           max_time_s=self.config["max_time_s"])
+        shared = getattr(self, "_shared_builder", None)
+        if shared is not None and shared.fits(m.geometry):
+            # a builder shared by the vector core's missions on one map: this mission's slots start afresh
+            shared.forget([(self._builder_tag, a) for a in self.possible_agents])
+            self._builder = shared
+        else:
+            self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
+                                               summary_cells=self.config["summary_cells"],
+                                               max_time_s=self.config["max_time_s"])
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
@@ -234,6 +240,14 @@ class ChannelSearchEnv(ParallelEnv):
         return obs, self._infos(final=False, dt=0.0)
 
     def step(self, actions):
+        t0 = self._step_move(actions)
+        self.mission.run_intake()
+        return self._step_result(t0)
+
+    def _step_move(self, actions) -> float:
+        """The first part of :meth:`step`: check the actions, start the moves, advance the mission to the
+        next decision point with the readings handed over but not yet taken in (the vector core takes
+        them in for many missions at once: ``Mission.take_intake``). Returns the step's start time."""
         m = self.mission
         if m is None or not self.agents:
             raise RuntimeError("step() called on an environment that needs reset()")
@@ -262,14 +276,21 @@ class ChannelSearchEnv(ParallelEnv):
             i = self._index[a]
             if m.deciding[i]:
                 self._illegal[a] = m.apply(i, checked[a], illegal=self.config["illegal_action"])
+        m.defer_intake = True
         m.advance()
+        return t0
+
+    def _step_result(self, t0: float, vecs=None):
+        """The rest of :meth:`step` (after the intake): rewards, observations, infos, agents. ``vecs``:
+        the live agents' observation vectors when the host built them (the vector core, batched)."""
+        m = self.mission
         dt = m.t - t0
         r = -dt / self.config["reward_time_scale_s"]
         term = m.done and not m.truncated
         trunc = m.truncated
         if term and m.channel is not None:
             r += self.config["reward_valid"] if m.valid() else self.config["reward_false"]
-        obs = self._observe()
+        obs = self._observe() if vecs is None else self._observe_outputs(list(self.agents), vecs)
         infos = self._infos(final=m.done, dt=dt)
         agents = list(self.agents)
         rewards = dict.fromkeys(agents, float(r))
@@ -287,20 +308,43 @@ class ChannelSearchEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     # ----------------------------------------------------------------- observations
+    _shared_builder = None  # the vector core sets these: one ObservationBuilder for its missions on one map
+    _builder_tag = None
+
     def _observe(self) -> dict:
+        agents, inputs = self._observe_inputs()
+        return self._observe_outputs(agents, self._builder.build_many(*inputs) if agents else None)
+
+    def _observe_inputs(self):
+        """The live agents and :meth:`ObservationBuilder.build_many`'s arguments for them (each vehicle's
+        own onboard state only: its belief view, the pose of its own navigation, the teammates it heard)."""
         m = self.mission
-        out = {}
-        for a in self.agents:
+        agents = list(self.agents)
+        views, rows, cols, heads, needs, mates = [], [], [], [], [], []
+        for a in agents:
             i = self._index[a]
             ob = m.onboard[i]
             ob.poll()
-            mates = [divmod(f, m.cols) for f in ob.teammate_cells]
-            deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
+            mates.append([divmod(f, m.cols) for f in ob.teammate_cells])
+            needs.append(bool(m.deciding[i]) and not m.done and bool(m.alive[i]))
             r, c, h = ob.pose  # the vehicle's own navigation, as the bridge has it
-            vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates)
+            views.append(ob.view)
+            rows.append(r)
+            cols.append(c)
+            heads.append(h)
+        keys = None if self._builder_tag is None else [(self._builder_tag, a) for a in agents]
+        return agents, (views, rows, cols, heads, m.t, needs, mates, keys)
+
+    def _observe_outputs(self, agents, vecs) -> dict:
+        """The observation dict from the built vectors ``[len(agents), size]`` (and the masks)."""
+        m = self.mission
+        out = {}
+        for j, a in enumerate(agents):
+            i = self._index[a]
+            deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
             mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
-            out[a] = {"observation": vec, "action_mask": mask}
-            self._last_obs[a] = vec
+            out[a] = {"observation": vecs[j], "action_mask": mask}
+            self._last_obs[a] = vecs[j]
         return out
 
     def state(self) -> np.ndarray:

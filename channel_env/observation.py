@@ -80,7 +80,13 @@ def split_observation(obs: np.ndarray, config=None, *, window: int | None = None
 
 
 class ObservationBuilder:
-    """Builds observations for one mission map; one cache entry per vehicle."""
+    """Builds observations for one mission map, for any number of vehicles at once.
+
+    :meth:`build_many` builds the vectors of K vehicles as array programs over ``[K, ...]`` (the env's
+    vehicles of a mission, or the vector core's B x N vehicles when its missions share one map);
+    :meth:`build` is it for one vehicle. A vehicle is a *slot*, keyed by any hashable ``key`` (default
+    its belief view's name); each slot caches its belief channels, refreshed when its belief version or
+    sample count changes; :meth:`forget` drops slots (a host that reuses keys for a new mission)."""
 
     def __init__(self, geometry, *, window: int, summary_cells: int, max_time_s: float):
         self.geometry = geometry
@@ -98,73 +104,133 @@ class ObservationBuilder:
         static = np.stack([geometry.navigable, geometry.start_mask, geometry.goal_mask]).astype(np.float32)
         self._static_pad = np.pad(static, ((0, 0), (p, p), (p, p)))
         self._static_sum = self._pool(static)
-        self._cache: dict[str, dict] = {}
-        self._stamps: dict[int, np.ndarray] = {}
+        self._nav = np.asarray(geometry.navigable, dtype=bool)
+        self._slots: dict = {}
+        self._free: list[int] = []
+        self._padded = np.zeros((0, 6, self.rows + 2 * p, self.cols + 2 * p), dtype=np.float32)
+        self._template = np.zeros((0, self.size), dtype=np.float32)
+        self._version = np.zeros(0, dtype=object)
+        self._count = np.zeros(0, dtype=np.int64)
+
+    def fits(self, geometry) -> bool:
+        """Whether this builder serves ``geometry`` too (the same grid, masks and threshold)."""
+        g = self.geometry
+        return g is geometry or (g.shape == geometry.shape and g.threshold_ft == geometry.threshold_ft
+                                 and all(np.array_equal(getattr(g, k), getattr(geometry, k))
+                                         for k in ("navigable", "start_mask", "goal_mask")))
 
     def _pool(self, maps: np.ndarray) -> np.ndarray:
+        """Area-pool the last two axes (rows, cols) to (S, S)."""
         return np.matmul(np.matmul(self.wr, maps), self.wc.T).astype(np.float32)
 
-    def _belief_maps(self, view):
-        """Padded window source (channels 0-5) and an output template holding the pooled summary
-        (channels 0-5), cached per vehicle and refreshed when its belief or sample count changes."""
-        c = self._cache.get(view.name)
-        p = self.pad
-        nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * self.S ** 2
-        if c is None:
-            padded = np.zeros((6, self.rows + 2 * p, self.cols + 2 * p), dtype=np.float32)
-            padded[3:] = self._static_pad
-            template = np.zeros(self.size, dtype=np.float32)
-            template[nw:nw + ns].reshape(N_CHANNELS, self.S, self.S)[3:6] = self._static_sum
-            c = self._cache[view.name] = {"version": None, "count": None, "padded": padded,
-                                          "template": template}
-        summary = c["template"][nw:nw + ns].reshape(N_CHANNELS, self.S, self.S)
-        nav = self.geometry.navigable
-        inner = c["padded"][:, p:p + self.rows, p:p + self.cols]
-        if c["version"] != view.version:
-            thr = self.geometry.threshold_ft
-            m = np.clip((view.mean - thr) / 10.0, *CHANNEL_LIMITS[0])
-            v = np.clip(np.log10(np.maximum(view.var, 1e-12)) / 4.0, *CHANNEL_LIMITS[1])
-            inner[0] = np.where(nav, m, 0.0)
-            inner[1] = np.where(nav, v, 0.0)
-            summary[:2] = self._pool(inner[:2])
-            c["version"] = view.version
-        total = view.n_samples
-        if c["count"] != total:
-            inner[2] = _COUNT_LUT[np.minimum(view.sample_count, _COUNT_LUT.size - 1)]  # 0 where never sounded
-            summary[2] = self._pool(inner[2])
-            c["count"] = total
-        return c["padded"], c["template"]
+    def _slot(self, key) -> int:
+        k = self._slots.get(key)
+        if k is not None:
+            return k
+        if not self._free:
+            n = len(self._count)
+            grow = max(n, 4)
+            nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * self.S ** 2
+            padded = np.zeros((grow,) + self._padded.shape[1:], dtype=np.float32)
+            padded[:, 3:] = self._static_pad
+            template = np.zeros((grow, self.size), dtype=np.float32)
+            template[:, nw:nw + ns].reshape(grow, N_CHANNELS, self.S, self.S)[:, 3:6] = self._static_sum
+            self._padded = np.concatenate([self._padded, padded])
+            self._template = np.concatenate([self._template, template])
+            self._version = np.concatenate([self._version, np.full(grow, None, dtype=object)])
+            self._count = np.concatenate([self._count, np.full(grow, -1, dtype=np.int64)])
+            self._free = list(range(n + grow - 1, n - 1, -1))
+        k = self._slots[key] = self._free.pop()
+        self._version[k] = None
+        self._count[k] = -1
+        return k
 
-    def _stamp(self, r: int, c: int) -> np.ndarray:
-        """Pooled footprint of one cell on the summary grid (cached)."""
-        key = r * self.cols + c
-        st = self._stamps.get(key)
-        if st is None:
-            st = self._stamps[key] = np.outer(self._wr32[:, r], self._wc32[:, c])
-        return st
+    def forget(self, keys) -> None:
+        """Drop these slots (their caches): the next build of a key starts afresh."""
+        for key in keys:
+            k = self._slots.pop(key, None)
+            if k is not None:
+                self._free.append(k)
+
+    def _refresh(self, slots: np.ndarray, views) -> None:
+        """Recompute the cached belief channels (0-2, window source and pooled summary) of the slots
+        whose belief version or sample count changed."""
+        p, R, C, S = self.pad, self.rows, self.cols, self.S
+        nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * S * S
+        versions = [v.version for v in views]
+        counts = np.array([v.n_samples for v in views], dtype=np.int64)
+        stale_b = [j for j, (k, ver) in enumerate(zip(slots, versions)) if self._version[k] != ver]
+        stale_c = np.flatnonzero(self._count[slots] != counts)
+        summary = self._template[:, nw:nw + ns].reshape(-1, N_CHANNELS, S, S)
+        if stale_b:
+            ks = slots[stale_b]
+            thr = self.geometry.threshold_ft
+            mean = np.stack([views[j].mean for j in stale_b])
+            var = np.stack([views[j].var for j in stale_b])
+            m = np.clip((mean - thr) / 10.0, *CHANNEL_LIMITS[0])
+            v = np.clip(np.log10(np.maximum(var, 1e-12)) / 4.0, *CHANNEL_LIMITS[1])
+            inner = np.stack([np.where(self._nav, m, 0.0), np.where(self._nav, v, 0.0)], axis=1).astype(np.float32)
+            self._padded[ks, :2, p:p + R, p:p + C] = inner
+            summary[ks, :2] = self._pool(inner)
+            for j in stale_b:
+                self._version[slots[j]] = versions[j]
+        if stale_c.size:
+            ks = slots[stale_c]
+            cnt = np.stack([views[j].sample_count for j in stale_c])
+            lut = _COUNT_LUT[np.minimum(cnt, _COUNT_LUT.size - 1)]  # 0 where never sounded
+            self._padded[ks, 2, p:p + R, p:p + C] = lut
+            summary[ks, 2] = self._pool(lut)
+            self._count[ks] = counts[stale_c]
+
+    def build_many(self, views, rows, cols, headings, t, needs_action, teammate_cells, keys=None) -> np.ndarray:
+        """``[K, size]`` float32: the observations of K vehicles on this map. ``views``: their belief
+        views; ``rows``, ``cols``, ``headings``: their poses; ``t``: mission times (a number or K);
+        ``needs_action``: K bools; ``teammate_cells``: per vehicle a list of ``(row, col)``; ``keys``:
+        the slots (default each view's name)."""
+        W, S, p = self.W, self.S, self.pad
+        nw, ns = N_CHANNELS * W * W, N_CHANNELS * S * S
+        K = len(views)
+        keys = [v.name for v in views] if keys is None else keys
+        slots = np.fromiter((self._slot(key) for key in keys), dtype=np.int64, count=K)
+        self._refresh(slots, views)
+        r = np.asarray(rows, dtype=np.int64)
+        c = np.asarray(cols, dtype=np.int64)
+        out = self._template[slots]
+        ar = np.arange(W)
+        win = self._padded[slots[:, None, None, None], np.arange(6)[None, :, None, None],
+                           (r[:, None] + ar)[:, None, :, None], (c[:, None] + ar)[:, None, None, :]]
+        out[:, :6 * W * W] = win.reshape(K, -1)
+        n_mates = np.fromiter((len(m) for m in teammate_cells), dtype=np.int64, count=K)
+        if n_mates.any():
+            who = np.repeat(np.arange(K), n_mates)
+            mc = np.array([rc for m in teammate_cells for rc in m], dtype=np.int64).reshape(-1, 2)
+            dr, dc = mc[:, 0] - r[who] + p, mc[:, 1] - c[who] + p
+            inw = (dr >= 0) & (dr < W) & (dc >= 0) & (dc < W)
+            out[who[inw], 6 * W * W + dr[inw] * W + dc[inw]] = 1.0
+            # each teammate's pooled footprint on the summary, summed per vehicle (capped at 1 when several)
+            order = np.arange(who.size) - np.repeat(np.cumsum(n_mates) - n_mates, n_mates)
+            a = np.zeros((K, S, int(n_mates.max())), dtype=np.float32)
+            b = np.zeros((K, int(n_mates.max()), S), dtype=np.float32)
+            a[who, :, order] = self._wr32[:, mc[:, 0]].T
+            b[who, order, :] = self._wc32[:, mc[:, 1]].T
+            sm6 = out[:, nw + 6 * S * S:nw + ns].reshape(K, S, S)
+            sm6 += np.matmul(a, b)
+            many = n_mates > 1
+            if many.any():
+                sm6[many] = np.minimum(sm6[many], 1.0)
+        v = nw + ns
+        kk = np.arange(K)
+        out[kk, v + np.asarray(headings, dtype=np.int64)] = 1.0
+        out[:, v + 8] = r / max(self.rows - 1, 1)
+        out[:, v + 9] = c / max(self.cols - 1, 1)
+        tt = np.broadcast_to(np.asarray(t, dtype=float), (K,))
+        out[:, v + 10] = np.clip(tt / self.max_time_s, 0.0, 1.0)
+        t_upd = np.fromiter((view.t_updated for view in views), dtype=float, count=K)
+        out[:, v + 11] = np.clip((tt - t_upd) / _UPDATE_SCALE_S, 0.0, 1.0)
+        out[:, v + 12] = np.asarray(needs_action, dtype=bool)
+        return out
 
     def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,
               teammate_cells: list[tuple[int, int]]) -> np.ndarray:
-        W, S = self.W, self.S
-        nw, ns = N_CHANNELS * W * W, N_CHANNELS * S * S
-        padded, template = self._belief_maps(view)
-        out = template.copy()
-        out[:6 * W * W].reshape(6, W, W)[:] = padded[:, row:row + W, col:col + W]
-        if teammate_cells:
-            win6 = out[6 * W * W:nw].reshape(W, W)
-            sm6 = out[nw + 6 * S * S:nw + ns].reshape(S, S)
-            for r, c in teammate_cells:
-                dr, dc = r - row + self.pad, c - col + self.pad
-                if 0 <= dr < W and 0 <= dc < W:
-                    win6[dr, dc] = 1.0
-                sm6 += self._stamp(r, c)
-            if len(teammate_cells) > 1:
-                np.minimum(sm6, 1.0, out=sm6)
-        v = nw + ns
-        out[v + heading] = 1.0
-        out[v + 8] = row / max(self.rows - 1, 1)
-        out[v + 9] = col / max(self.cols - 1, 1)
-        out[v + 10] = min(max(t / self.max_time_s, 0.0), 1.0)
-        out[v + 11] = min(max((t - view.t_updated) / _UPDATE_SCALE_S, 0.0), 1.0)
-        out[v + 12] = 1.0 if needs_action else 0.0
-        return out
+        """One vehicle's observation: :meth:`build_many` of one."""
+        return self.build_many([view], [row], [col], [heading], t, [needs_action], [teammate_cells])[0]

@@ -83,6 +83,7 @@ from gymnasium.vector import AutoresetMode
 
 from channel_env.channel_search import ChannelSearchEnv
 from channel_env.config import make_config
+from channel_env.onboard.autonomy import add_soundings_many
 
 #: What the vector core runs (:func:`check_vector_config`): config key -> accepted values.
 SUPPORTED = {"estimator": ("cell_kalman",), "move_model": ("heading",)}
@@ -123,6 +124,8 @@ class VectorChannelEnv:
         self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP if autoreset_mode == "same_step"
                          else AutoresetMode.DISABLED}
         self.envs = [ChannelSearchEnv(**config) for _ in range(B)]
+        for b, env in enumerate(self.envs):
+            env._builder_tag = b  # observation slots (b, agent): missions on one map share a builder
         first = self.envs[0]
         self.possible_agents = list(first.possible_agents)
         self.n_agents = N = len(self.possible_agents)
@@ -193,6 +196,31 @@ class VectorChannelEnv:
             return {"observation": self._obs.copy(), "action_mask": self._mask.copy()}
         return {"observation": self._obs, "action_mask": self._mask}
 
+    def _build_observations(self) -> list:
+        """Every running mission's live agents' observation vectors, built in one
+        :meth:`~channel_env.observation.ObservationBuilder.build_many` call per map (one for a fixed map)."""
+        groups: dict[int, tuple] = {}
+        vecs: list = [None] * self.num_envs
+        for b, env in enumerate(self.envs):
+            if self._ended[b] or not env.agents:
+                continue
+            agents, inp = env._observe_inputs()
+            g = groups.setdefault(id(env._builder), (env._builder, [], [[] for _ in range(8)]))
+            g[1].append((b, len(agents)))
+            cols = g[2]
+            for j, v in enumerate(inp):
+                if j == 4:  # the mission time, one per vehicle
+                    cols[4].extend([v] * len(agents))
+                else:
+                    cols[j].extend(v)
+        for builder, members, cols in groups.values():
+            out = builder.build_many(*cols)
+            k = 0
+            for b, n in members:
+                vecs[b] = out[k:k + n]
+                k += n
+        return vecs
+
     # ----------------------------------------------------------------- API
     def reset(self, seed=None, options=None):
         """Reset every mission: ``seed`` None (each continues its own stream), an int ``s`` (mission ``b``
@@ -209,6 +237,9 @@ class VectorChannelEnv:
         infos = self._new_infos()
         for b, env in enumerate(self.envs):
             obs, env_infos = env.reset(seed=seeds[b], options=options)
+            if b == 0:  # one ObservationBuilder for every mission on this map (a random map gets its own)
+                for e in self.envs:
+                    e._shared_builder = env._builder
             self._write_obs(b, obs)
             self._write_infos(infos, b, env, env_infos)
         self._ended[:] = False
@@ -257,14 +288,23 @@ class VectorChannelEnv:
         infos = self._new_infos()
         ended = np.zeros(B, dtype=bool)
         final_obs = final_info = final_channel = None
+        t0 = [0.0] * B
+        pairs = []
+        for b, env in enumerate(self.envs):  # every mission's moves, then one intake for them all
+            if not self._ended[b]:
+                row = act[b]
+                t0[b] = env._step_move({a: row[self._agent_index[a]] for a in env.agents})
+                pairs += env.mission.take_intake()
+        if pairs:
+            add_soundings_many([a for a, _ in pairs], [p for _, p in pairs])
+        vecs = self._build_observations()
         for b, env in enumerate(self.envs):
             if self._ended[b]:  # autoreset disabled: an ended mission stays ended
                 self._obs[b] = 0.0
                 self._mask[b] = self._idle
                 infos["mission_time_s"][b] = env.mission_time_s
                 continue
-            row = act[b]
-            obs, rew, te, tr, env_infos = env.step({a: row[self._agent_index[a]] for a in env.agents})
+            obs, rew, te, tr, env_infos = env._step_result(t0[b], vecs[b])
             r = 0.0
             for a, v in rew.items():
                 i = self._agent_index[a]

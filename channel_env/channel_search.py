@@ -241,13 +241,13 @@ class ChannelSearchEnv(ParallelEnv):
 
     def step(self, actions):
         t0 = self._step_move(actions)
-        self.mission.run_intake()
+        self.mission.advance()
         return self._step_result(t0)
 
     def _step_move(self, actions) -> float:
-        """The first part of :meth:`step`: check the actions, start the moves, advance the mission to the
-        next decision point with the readings handed over but not yet taken in (the vector core takes
-        them in for many missions at once: ``Mission.take_intake``). Returns the step's start time."""
+        """The first part of :meth:`step`: check the actions and start the moves; then the host advances
+        the mission (:meth:`Mission.advance`, or the vector core many at once:
+        :func:`~channel_env.sim.mission.advance_many`). Returns the step's start time."""
         m = self.mission
         if m is None or not self.agents:
             raise RuntimeError("step() called on an environment that needs reset()")
@@ -276,8 +276,6 @@ class ChannelSearchEnv(ParallelEnv):
             i = self._index[a]
             if m.deciding[i]:
                 self._illegal[a] = m.apply(i, checked[a], illegal=self.config["illegal_action"])
-        m.defer_intake = True
-        m.advance()
         return t0
 
     def _step_result(self, t0: float, vecs=None):

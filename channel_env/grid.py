@@ -87,15 +87,27 @@ def grid_edges(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 def connects(passable: np.ndarray, start_mask: np.ndarray, goal_mask: np.ndarray) -> bool:
     """True when some passable start cell reaches some passable goal cell (8-connected)."""
+    return bool(connects_many(np.asarray(passable, dtype=bool)[None], start_mask, goal_mask)[0])
+
+
+def connects_many(passable: np.ndarray, start_mask: np.ndarray, goal_mask: np.ndarray) -> np.ndarray:
+    """:func:`connects` of each ``passable[k]`` (``(K, rows, cols)`` bool, one map's masks): bool ``(K,)``,
+    from one labelling of the stack (cells connect within a layer only)."""
     from scipy import ndimage
 
-    labels, n = ndimage.label(passable, structure=_EIGHT)
+    passable = np.asarray(passable, dtype=bool)
+    out = np.zeros(passable.shape[0], dtype=bool)
+    structure = np.zeros((3, 3, 3), dtype=bool)
+    structure[1] = _EIGHT
+    labels, n = ndimage.label(passable, structure=structure)
     if n == 0:
-        return False
-    s = np.unique(labels[start_mask & passable])
-    g = np.unique(labels[goal_mask & passable])
-    s = s[s > 0]
-    return bool(np.intersect1d(s, g, assume_unique=True).size)
+        return out
+    has_goal = np.zeros(n + 1, dtype=bool)
+    has_goal[labels[:, np.asarray(goal_mask, dtype=bool)].ravel()] = True
+    has_goal[0] = False
+    k, r, c = np.nonzero(passable & np.asarray(start_mask, dtype=bool)[None])
+    out[k[has_goal[labels[k, r, c]]]] = True
+    return out
 
 
 #: Weight of the tie-breaking key per cell: far below any difference between two path lengths

@@ -359,14 +359,16 @@ class OnboardAutonomy:
         self.version, self.t_updated = int(version), float(t_updated)
         self._publish()
 
-    def receive_phase(self, t: float) -> bool:
-        """Run the fusion's receive step; on a new epoch publish the belief and test for a channel."""
+    def receive_phase(self, t: float, test: bool = True) -> bool:
+        """Run the fusion's receive step; on a new epoch publish the belief and test for a channel
+        (``test=False``: the host tests later, e.g. many vehicles at once with :func:`channel_tests_many`)."""
         if not self.fusion.receive_phase(float(t)):
             return False
         self.version += 1
         self.t_updated = float(t)
         self._publish()
-        self.channel = self.channel_test()
+        if test:
+            channel_tests_many([self])
         return True
 
     def _publish(self):
@@ -379,11 +381,12 @@ class OnboardAutonomy:
     # ----------------------------------------------------------------- channel test
     def channel_test(self, threshold_ft: float | None = None) -> list[tuple[int, int]] | None:
         """Shortest path from a start to a goal cell through cells passing the channel rule, or None."""
+        return grid.shortest_path(self._passable(threshold_ft), self.geometry.start_mask, self.geometry.goal_mask)
+
+    def _passable(self, threshold_ft: float | None = None) -> np.ndarray:
         thr = self.geometry.threshold_ft if threshold_ft is None else float(threshold_ft)
-        return grid.shortest_path(passable_cells(self._mean, self._var, self.geometry.navigable, thr,
-                                                 self.channel_rule, self.channel_confidence,
-                                                 self._sounded2d if self.channel_sounded else None),
-                                  self.geometry.start_mask, self.geometry.goal_mask)
+        return passable_cells(self._mean, self._var, self.geometry.navigable, thr, self.channel_rule,
+                              self.channel_confidence, self._sounded2d if self.channel_sounded else None)
 
     @property
     def belief(self) -> BeliefView:
@@ -418,3 +421,21 @@ def add_soundings_many(autonomies: list[OnboardAutonomy], batches: list[tuple]) 
             if not good.all():
                 kept[j] = tuple(v[good] for v in kept[j])
     return [a._intake_commit(*k) for a, k in zip(autonomies, kept)]
+
+
+def channel_tests_many(autonomies: list[OnboardAutonomy]) -> None:
+    """Set each vehicle's :attr:`~OnboardAutonomy.channel` from its published belief (the channel test of a
+    new map epoch), for many vehicles at once: one batched connectivity check per map
+    (:func:`channel_env.grid.connects_many`), the shortest path only where a channel exists."""
+    groups: dict[int, list[int]] = {}
+    for j, a in enumerate(autonomies):
+        if "channel_test" in vars(a) or type(a).channel_test is not OnboardAutonomy.channel_test:
+            a.channel = a.channel_test()  # a replaced channel test (a subclass, a test double) is its own
+        else:
+            groups.setdefault(id(a.geometry), []).append(j)
+    for members in groups.values():
+        geo = autonomies[members[0]].geometry
+        passable = np.stack([autonomies[j]._passable() for j in members])
+        found = grid.connects_many(passable, geo.start_mask, geo.goal_mask)
+        for j, p, ok in zip(members, passable, found):
+            autonomies[j].channel = grid.shortest_path(p, geo.start_mask, geo.goal_mask) if ok else None

@@ -30,7 +30,7 @@ import numpy as np
 from channel_env import grid
 from channel_env.kinematics import MoveTable, default_start_poses, make_moves, moves_for_config, outcome_probs
 from channel_env.onboard import MapGeometry, OnboardAutonomy, OnboardConfig
-from channel_env.onboard.autonomy import add_soundings_many
+from channel_env.onboard.autonomy import add_soundings_many, channel_tests_many
 from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
@@ -266,13 +266,21 @@ class Mission:
         """Run to the next decision point; returns the vehicles that must decide now. The readings
         handed over on the way are taken in before it returns, unless ``defer_intake`` is set (then the
         host calls :meth:`run_intake`, or batches :meth:`take_intake` over missions, before anything
-        reads the vehicles' beliefs); onboard events always see every reading before them."""
-        out = self._advance()
-        if not self.defer_intake:
-            self.run_intake()
+        reads the vehicles' beliefs); onboard events always see every reading before them.
+        :func:`advance_many` advances many missions so, their intake and channel tests batched."""
+        return advance_many([self])[0]
+
+    def advance_steps(self):
+        """:meth:`advance` as a generator: it yields the work it waits on, ``("intake", mission)`` (run
+        :meth:`run_intake`) or ``("tests", autonomies)`` (their channel tests,
+        :func:`~channel_env.onboard.autonomy.channel_tests_many`), and returns advance's value;
+        :func:`advance_many` serves many missions' waits at once."""
+        out = yield from self._advance()
+        if not self.defer_intake and self._intake:
+            yield ("intake", self)
         return out
 
-    def _advance(self) -> list[int]:
+    def _advance(self):
         if self.done:
             return []
         self.failed_now = []
@@ -287,7 +295,7 @@ class Mission:
             t_stop = min(t_dec, self.medium.next_wake(), t_end_or_fail)
             t_ev = min(self.onboard[i].next_event_time() for i in live)
             if t_ev <= t_stop + TIME_EPS:
-                if self._run_events(t_ev, live):
+                if (yield from self._run_events(t_ev, live)):
                     return []
                 continue
             break
@@ -350,12 +358,15 @@ class Mission:
         due = [int(i) for i in live if self.onboard[i].next_event_time() <= t_ev + TIME_EPS]
         for i in live:
             self.flush(int(i), t_ev)
-        self.run_intake()
+        if self._intake:
+            yield ("intake", self)
         for i in due:
             self.onboard[i].send_phase(t_ev)
-        for i in due:
-            if self.onboard[i].receive_phase(t_ev) and self.onboard[i].channel is not None \
-                    and self.found_by is None:
+        new = [i for i in due if self.onboard[i].receive_phase(t_ev, test=False)]
+        if new:
+            yield ("tests", [self.onboard[i] for i in new])
+        for i in new:
+            if self.onboard[i].channel is not None and self.found_by is None:
                 self.found_by = i
                 self.channel = self.onboard[i].channel
         if self.found_by is not None:
@@ -384,3 +395,35 @@ class Mission:
                         0.0)
         part = np.clip(frac, 0, 1) * self.cfg["speed_mps"] * (self.t_arr - self.t_dep)
         return self.distance_m + np.where(self.deciding, 0.0, part)
+
+
+def advance_many(missions: list[Mission]) -> list[list[int]]:
+    """:meth:`Mission.advance` of every mission, in lockstep: each runs until it waits on an intake or
+    on channel tests (:meth:`Mission.advance_steps`), then the waits of all are served together (one
+    :func:`~channel_env.onboard.autonomy.add_soundings_many`, one
+    :func:`~channel_env.onboard.autonomy.channel_tests_many`) and each goes on. Mission by mission the
+    same as advancing each alone (the waits are each mission's own work)."""
+    gens = [m.advance_steps() for m in missions]
+    out: list = [None] * len(missions)
+
+    def resume(j):
+        try:
+            return next(gens[j])
+        except StopIteration as stop:
+            out[j] = stop.value
+            return None
+
+    waiting = {j: w for j in range(len(gens)) if (w := resume(j)) is not None}
+    while waiting:
+        pairs, tests = [], []
+        for kind, what in waiting.values():
+            if kind == "intake":
+                pairs += what.take_intake()
+            else:
+                tests += what
+        if pairs:
+            add_soundings_many([a for a, _ in pairs], [b for _, b in pairs])
+        if tests:
+            channel_tests_many(tests)
+        waiting = {j: w for j in waiting if (w := resume(j)) is not None}
+    return out

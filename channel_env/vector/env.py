@@ -84,6 +84,7 @@ from gymnasium.vector import AutoresetMode
 from channel_env.channel_search import ChannelSearchEnv
 from channel_env.config import make_config
 from channel_env.onboard.autonomy import add_soundings_many
+from channel_env.sim.mission import advance_many
 
 #: What the vector core runs (:func:`check_vector_config`): config key -> accepted values.
 SUPPORTED = {"estimator": ("cell_kalman",), "move_model": ("heading",)}
@@ -289,12 +290,15 @@ class VectorChannelEnv:
         ended = np.zeros(B, dtype=bool)
         final_obs = final_info = final_channel = None
         t0 = [0.0] * B
-        pairs = []
-        for b, env in enumerate(self.envs):  # every mission's moves, then one intake for them all
+        running = []
+        for b, env in enumerate(self.envs):  # every mission's moves, then all advanced in lockstep
             if not self._ended[b]:
                 row = act[b]
                 t0[b] = env._step_move({a: row[self._agent_index[a]] for a in env.agents})
-                pairs += env.mission.take_intake()
+                env.mission.defer_intake = True
+                running.append(env.mission)
+        advance_many(running)
+        pairs = [p for m in running for p in m.take_intake()]  # the arrivals' readings: one intake
         if pairs:
             add_soundings_many([a for a, _ in pairs], [p for _, p in pairs])
         vecs = self._build_observations()

@@ -153,14 +153,16 @@ def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
     acc, ag, rank = acc[put], ag[put], rank_from_end[put]
     pos = (written[ag] + n_acc[ag] - 1 - rank) % RECENT
     start = np.concatenate([[0], np.cumsum(sizes)])
+    put_at = np.searchsorted(ag, bounds)                 # ag is sorted: each gate's entries are a run
+    n_ok = np.bincount(batch[ok], minlength=len(gates))
     for j, g in enumerate(gates):
         keeps[j] = ok[start[j]:start[j + 1]]
         a, b = bounds[j], bounds[j + 1]
         if b > a:
-            sel = (ag >= a) & (ag < b)
-            g.ring[gc[ag[sel]], pos[sel]] = d[acc[sel]]
+            u, v = put_at[j], put_at[j + 1]
+            g.ring[gc[ag[u:v]], pos[u:v]] = d[acc[u:v]]
             g.written[gc[a:b]] += n_acc[a:b]
-        g.rejected += int(sizes[j] - np.count_nonzero(keeps[j]))
+            g.rejected += int(sizes[j] - n_ok[j])
     return keeps
 
 

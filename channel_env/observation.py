@@ -41,6 +41,7 @@ CHANNEL_LIMITS = [(-5.0, 5.0), (-3.0, 3.0), (0.0, 3.0), (0.0, 1.0), (0.0, 1.0), 
 _UPDATE_SCALE_S = 400.0
 #: log1p(count) / 5, clipped: a table, since counts are integers (the channel saturates at e^15 readings).
 _COUNT_LUT = np.clip(np.log1p(np.arange(1 << 16)) / 5.0, *CHANNEL_LIMITS[2]).astype(np.float32)
+_CHUNK = 512  # vehicles per refresh chunk (bounds build_many's temporaries)
 
 
 def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
@@ -128,22 +129,29 @@ class ObservationBuilder:
         if k is not None:
             return k
         if not self._free:
-            n = len(self._count)
-            grow = max(n, 4)
-            nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * self.S ** 2
-            padded = np.zeros((grow,) + self._padded.shape[1:], dtype=np.float32)
-            padded[:, 3:] = self._static_pad
-            template = np.zeros((grow, self.size), dtype=np.float32)
-            template[:, nw:nw + ns].reshape(grow, N_CHANNELS, self.S, self.S)[:, 3:6] = self._static_sum
-            self._padded = np.concatenate([self._padded, padded])
-            self._template = np.concatenate([self._template, template])
-            self._version = np.concatenate([self._version, np.full(grow, None, dtype=object)])
-            self._count = np.concatenate([self._count, np.full(grow, -1, dtype=np.int64)])
-            self._free = list(range(n + grow - 1, n - 1, -1))
+            self.reserve(2 * len(self._count) or 4)
         k = self._slots[key] = self._free.pop()
         self._version[k] = None
         self._count[k] = -1
         return k
+
+    def reserve(self, n_slots: int) -> None:
+        """Room for at least ``n_slots`` vehicles (one allocation; a host that knows its batch calls it)."""
+        n = len(self._count)
+        grow = int(n_slots) - n
+        if grow <= 0:
+            return
+        nw, ns = N_CHANNELS * self.W ** 2, N_CHANNELS * self.S ** 2
+        padded = np.zeros((n + grow,) + self._padded.shape[1:], dtype=np.float32)
+        padded[:n] = self._padded
+        padded[n:, 3:] = self._static_pad
+        template = np.zeros((n + grow, self.size), dtype=np.float32)
+        template[:n] = self._template
+        template[n:, nw:nw + ns].reshape(grow, N_CHANNELS, self.S, self.S)[:, 3:6] = self._static_sum
+        self._padded, self._template = padded, template
+        self._version = np.concatenate([self._version, np.full(grow, None, dtype=object)])
+        self._count = np.concatenate([self._count, np.full(grow, -1, dtype=np.int64)])
+        self._free = list(range(n + grow - 1, n - 1, -1)) + self._free
 
     def forget(self, keys) -> None:
         """Drop these slots (their caches): the next build of a key starts afresh."""
@@ -162,25 +170,25 @@ class ObservationBuilder:
         stale_b = [j for j, (k, ver) in enumerate(zip(slots, versions)) if self._version[k] != ver]
         stale_c = np.flatnonzero(self._count[slots] != counts)
         summary = self._template[:, nw:nw + ns].reshape(-1, N_CHANNELS, S, S)
-        if stale_b:
-            ks = slots[stale_b]
-            thr = self.geometry.threshold_ft
-            mean = np.stack([views[j].mean for j in stale_b])
-            var = np.stack([views[j].var for j in stale_b])
-            m = np.clip((mean - thr) / 10.0, *CHANNEL_LIMITS[0])
-            v = np.clip(np.log10(np.maximum(var, 1e-12)) / 4.0, *CHANNEL_LIMITS[1])
+        thr = self.geometry.threshold_ft
+        for at in range(0, len(stale_b), _CHUNK):  # in chunks: bounded temporaries at any K
+            part = stale_b[at:at + _CHUNK]
+            ks = slots[part]
+            m = np.clip((np.stack([views[j].mean for j in part]) - thr) / 10.0, *CHANNEL_LIMITS[0])
+            v = np.clip(np.log10(np.maximum(np.stack([views[j].var for j in part]), 1e-12)) / 4.0, *CHANNEL_LIMITS[1])
             inner = np.stack([np.where(self._nav, m, 0.0), np.where(self._nav, v, 0.0)], axis=1).astype(np.float32)
             self._padded[ks, :2, p:p + R, p:p + C] = inner
             summary[ks, :2] = self._pool(inner)
-            for j in stale_b:
+            for j in part:
                 self._version[slots[j]] = versions[j]
-        if stale_c.size:
-            ks = slots[stale_c]
-            cnt = np.stack([views[j].sample_count for j in stale_c])
+        for at in range(0, stale_c.size, _CHUNK):
+            part = stale_c[at:at + _CHUNK]
+            ks = slots[part]
+            cnt = np.stack([views[j].sample_count for j in part])
             lut = _COUNT_LUT[np.minimum(cnt, _COUNT_LUT.size - 1)]  # 0 where never sounded
             self._padded[ks, 2, p:p + R, p:p + C] = lut
             summary[ks, 2] = self._pool(lut)
-            self._count[ks] = counts[stale_c]
+            self._count[ks] = counts[part]
 
     def build_many(self, views, rows, cols, headings, t, needs_action, teammate_cells, keys=None) -> np.ndarray:
         """``[K, size]`` float32: the observations of K vehicles on this map. ``views``: their belief

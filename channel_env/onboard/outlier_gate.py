@@ -24,8 +24,8 @@ Batched: :func:`gate_batches` gates the batches of many vehicles (each with its 
 :class:`OutlierGate` state) in one array program (grouped medians by sorting, every (batch, cell)
 group at once); ``OutlierGate.__call__`` is that function on one batch, so the env's one mission
 and the vector core's thousands run the same code. State per gate: a ring of the last ``RECENT``
-accepted readings per cell (``(cells, RECENT)`` floats and a count written per cell), grown as cells
-appear; :attr:`OutlierGate.recent` shows it as ``{cell: [readings, oldest first]}``.
+accepted readings per cell seen (a row of ``RECENT`` floats and a count written, allocated when the cell
+first appears); :attr:`OutlierGate.recent` shows it as ``{cell: [readings, oldest first]}``.
 """
 
 from __future__ import annotations
@@ -40,30 +40,48 @@ MIN_SCALE_FT = 0.5
 
 
 class OutlierGate:
-    """Per-vehicle state of the gate: the recent accepted readings of each cell (``n_cells``: the
-    map's cell count, to allocate once; the state grows to any larger cell index it is given)."""
+    """Per-vehicle state of the gate: the recent accepted readings of each cell it has seen, in a ring
+    row per cell allocated when the cell first appears (``n_cells``: the map's cell count, to size the
+    cell index once; it grows to any larger cell index it is given)."""
 
     def __init__(self, noise_sd_ft: float, k: float, n_cells: int = 0):
         self.noise_sd = max(float(noise_sd_ft), MIN_SCALE_FT)
         self.k = float(k)
-        self.ring = np.zeros((int(n_cells), RECENT))
-        self.written = np.zeros(int(n_cells), dtype=np.int64)
+        self.row_of = np.full(int(n_cells), -1, dtype=np.int64)  # cell -> its ring row (-1: not seen)
+        self.ring = np.zeros((0, RECENT))
+        self.written = np.zeros(0, dtype=np.int64)                 # readings written per ring row
+        self.n_rows = 0
         self.rejected = 0
 
-    def _grow(self, n_cells: int) -> None:
-        if n_cells > self.written.size:
-            extra = n_cells - self.written.size
-            self.ring = np.concatenate([self.ring, np.zeros((extra, RECENT))])
-            self.written = np.concatenate([self.written, np.zeros(extra, dtype=np.int64)])
+    def rows_for(self, cells: np.ndarray) -> np.ndarray:
+        """The ring rows of these (distinct) cells, allocating rows for cells not seen before."""
+        top = int(cells.max()) + 1 if cells.size else 0
+        if top > self.row_of.size:
+            self.row_of = np.concatenate([self.row_of, np.full(top - self.row_of.size, -1, dtype=np.int64)])
+        rows = self.row_of[cells]
+        new = rows < 0
+        if new.any():
+            n_new = int(np.count_nonzero(new))
+            need = self.n_rows + n_new
+            if need > self.written.size:
+                cap = max(need, 2 * self.written.size, 16)
+                self.ring = np.concatenate([self.ring, np.zeros((cap - self.written.size, RECENT))])
+                self.written = np.concatenate([self.written, np.zeros(cap - self.written.size, dtype=np.int64)])
+            rows[new] = np.arange(self.n_rows, need)
+            self.row_of[cells[new]] = rows[new]
+            self.n_rows = need
+        return rows
 
     @property
     def recent(self) -> dict[int, list[float]]:
         """``{cell: its last accepted readings (at most RECENT), oldest first}`` for the cells seen."""
         out = {}
-        for cell in np.flatnonzero(self.written):
-            w = int(self.written[cell])
+        for cell in np.flatnonzero(self.row_of >= 0):
+            row = int(self.row_of[cell])
+            w = int(self.written[row])
             n = min(w, RECENT)
-            out[int(cell)] = [float(self.ring[cell, (w - n + j) % RECENT]) for j in range(n)]
+            if n:
+                out[int(cell)] = [float(self.ring[row, (w - n + j) % RECENT]) for j in range(n)]
         return out
 
     def __call__(self, idx: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -108,10 +126,7 @@ def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
     keeps = [np.ones(s, dtype=bool) for s in sizes]
     if not sizes.sum():
         return keeps
-    for g, i in zip(gates, idx):
-        if i.size:
-            g._grow(int(i.max()) + 1)
-    width = max(int(g.written.size) for g in gates) + 1
+    width = max(int(i.max()) if i.size else 0 for i in idx) + 1
     batch = np.repeat(np.arange(len(gates)), sizes)
     cell = np.concatenate(idx)
     d = np.concatenate(dep)
@@ -123,11 +138,13 @@ def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
     written = np.empty(G, dtype=np.int64)
     ring = np.empty((G, RECENT))
     bounds = np.searchsorted(gb, np.arange(len(gates) + 1))
+    rows_g = np.empty(G, dtype=np.int64)                     # each group's ring row in its gate
     for j, g in enumerate(gates):
         a, b = bounds[j], bounds[j + 1]
         if b > a:
-            written[a:b] = g.written[gc[a:b]]
-            ring[a:b] = g.ring[gc[a:b]]
+            rows = rows_g[a:b] = g.rows_for(gc[a:b])
+            written[a:b] = g.written[rows]
+            ring[a:b] = g.ring[rows]
     n_old = np.minimum(written, RECENT)
     has_old = np.arange(RECENT)[None, :] < n_old[:, None]
     og, _ = np.nonzero(has_old)
@@ -160,8 +177,8 @@ def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
         a, b = bounds[j], bounds[j + 1]
         if b > a:
             u, v = put_at[j], put_at[j + 1]
-            g.ring[gc[ag[u:v]], pos[u:v]] = d[acc[u:v]]
-            g.written[gc[a:b]] += n_acc[a:b]
+            g.ring[rows_g[ag[u:v]], pos[u:v]] = d[acc[u:v]]
+            g.written[rows_g[a:b]] += n_acc[a:b]
             g.rejected += int(sizes[j] - n_ok[j])
     return keeps
 

@@ -239,6 +239,7 @@ class VectorChannelEnv:
         for b, env in enumerate(self.envs):
             obs, env_infos = env.reset(seed=seeds[b], options=options)
             if b == 0:  # one ObservationBuilder for every mission on this map (a random map gets its own)
+                env._builder.reserve(B * self.n_agents)
                 for e in self.envs:
                     e._shared_builder = env._builder
             self._write_obs(b, obs)

@@ -110,12 +110,24 @@ def gate_batches(gates: list[OutlierGate], idx_list: list, depth_list: list) -> 
 
 
 def _group_medians(values: np.ndarray, group: np.ndarray, n_groups: int):
-    """Median of ``values`` per group (0 .. n_groups-1; every group non-empty), as ``np.median``."""
-    order = np.lexsort((values, group))
-    v = values[order]
+    """Median of ``values`` per group (0 .. n_groups-1; every group non-empty), as ``np.median``; and
+    the padded ``(n_groups, longest)`` layout of the groups' values (``inf`` past each group's end) with
+    each value's place in it, for a second median over the same groups (:func:`_padded_medians`)."""
+    order = np.argsort(group, kind="stable")
     n = np.bincount(group, minlength=n_groups)
     start = np.cumsum(n) - n
-    return (v[start + (n - 1) // 2] + v[start + n // 2]) / 2.0
+    place = np.empty(values.size, dtype=np.int64)
+    place[order] = np.arange(values.size) - np.repeat(start, n)
+    table = np.full((n_groups, int(n.max())), np.inf)
+    table[group, place] = values
+    return _padded_medians(table.copy(), n), table, place, n
+
+
+def _padded_medians(table: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Row medians of a padded table (row k's first ``n[k]`` entries; ``inf`` after), sorted in place."""
+    table.sort(axis=1)
+    rows = np.arange(n.size)
+    return (table[rows, (n - 1) // 2] + table[rows, n // 2]) / 2.0
 
 
 def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
@@ -150,9 +162,9 @@ def _gate_round(gates, idx_list, depth_list) -> list[np.ndarray]:
     og, _ = np.nonzero(has_old)
     ref_v = np.concatenate([ring[has_old], d])
     ref_g = np.concatenate([og, grp])
-    n_ref = np.bincount(ref_g, minlength=G)
-    med = _group_medians(ref_v, ref_g, G)
-    mad = _group_medians(np.abs(ref_v - med[ref_g]), ref_g, G)
+    med, table, place, n_ref = _group_medians(ref_v, ref_g, G)
+    table[ref_g, place] = np.abs(ref_v - med[ref_g])           # the absolute deviations, same layout
+    mad = _padded_medians(table, n_ref)
     ok = np.ones(d.size, dtype=bool)
     gated = n_ref[grp] >= MIN_REFERENCE
     if gated.any():

@@ -19,6 +19,12 @@ sends nor receives, its onboard events stop); :attr:`Mission.failed_now` lists t
 during the last :meth:`advance`, and when every vehicle has failed the mission ends
 (:attr:`Mission.all_failed`). Link blackouts and a range schedule act in the radio; sonar bias and
 navigation jitter on each move's readings.
+
+Batching: :meth:`Mission.advance` is :meth:`Mission.advance_steps` (a generator that yields the work it
+waits on: the onboard intake of the readings handed over, the channel tests of new map epochs) driven by
+:func:`advance_many`, which serves many missions' waits in one call each (the vector core's lockstep;
+the env's one mission is the case B = 1). The readings' draws stay per mission and per move, so the
+random streams are those of one mission alone.
 """
 
 from __future__ import annotations

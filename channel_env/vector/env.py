@@ -7,7 +7,13 @@ and channel) because it *is* the env's code path: each mission runs on one
 :class:`~channel_env.channel_search.ChannelSearchEnv` (its :class:`~channel_env.sim.mission.Mission`,
 onboard autonomy and observation builder), so there is one implementation of the maps, moves,
 diagonal rule, sonar, radio, belief, rewards and observation layout (the equivalence tests,
-``tests/test_vector_equivalence.py``, check the batching, seeding and autoreset around it).
+``tests/test_vector_equivalence.py``, check the batching, seeding and autoreset around it). What is
+batched over the missions is the work they share: a step starts every mission's moves, advances all
+missions in lockstep (:func:`~channel_env.sim.mission.advance_many`: the sonar intake with the outlier
+gate and the channel tests that missions wait on are served in one call each), takes in every arrival's
+readings in one call (:func:`~channel_env.onboard.autonomy.add_soundings_many`) and builds every
+observation of a map in one call (:meth:`~channel_env.observation.ObservationBuilder.build_many`, one
+builder shared by the missions of a fixed map); the env runs the same functions for its one mission.
 
 ```python
 from channel_env.vector import VectorChannelEnv
@@ -238,7 +244,7 @@ class VectorChannelEnv:
         infos = self._new_infos()
         for b, env in enumerate(self.envs):
             obs, env_infos = env.reset(seed=seeds[b], options=options)
-            if b == 0:  # one ObservationBuilder for every mission on this map (a random map gets its own)
+            if b == 0 and not env._random_maps:  # one ObservationBuilder for every mission on the map
                 env._builder.reserve(B * self.n_agents)
                 for e in self.envs:
                     e._shared_builder = env._builder

@@ -19,6 +19,12 @@ sends nor receives, its onboard events stop); :attr:`Mission.failed_now` lists t
 during the last :meth:`advance`, and when every vehicle has failed the mission ends
 (:attr:`Mission.all_failed`). Link blackouts and a range schedule act in the radio; sonar bias and
 navigation jitter on each move's readings.
+
+Batching: :meth:`Mission.advance` is :meth:`Mission.advance_steps` (a generator that yields the work it
+waits on: the onboard intake of the readings handed over, the channel tests of new map epochs) driven by
+:func:`advance_many`, which serves many missions' waits in one call each (the vector core's lockstep;
+the env's one mission is the case B = 1). The readings' draws stay per mission and per move, so the
+random streams are those of one mission alone.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import numpy as np
 from channel_env import grid
 from channel_env.kinematics import MoveTable, default_start_poses, make_moves, moves_for_config, outcome_probs
 from channel_env.onboard import MapGeometry, OnboardAutonomy, OnboardConfig
+from channel_env.onboard.autonomy import add_soundings_many, channel_tests_many
 from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
@@ -104,6 +111,8 @@ class Mission:
         self.time_in_cell = np.zeros((n, bathy.shape[0] * bathy.shape[1]))
         self.track: list[list[tuple[int, int]]] = [[(int(r), int(c))] for r, c in zip(self.r, self.c)]
         self._pending: list[tuple | None] = [None] * n
+        self._intake: list[tuple] = []  # readings handed over, not yet taken in (run_intake)
+        self.defer_intake = False
         self._moves_version = 0
         self._pos_cache: tuple = (None, None)
         self.medium = RadioMedium(self.names, self.positions, np.random.default_rng(s_radio), clock=self.now,
@@ -241,13 +250,43 @@ class Mission:
         ts, xy, depth, conf, cells, k0 = p
         k1 = len(ts) if t is None else int(np.searchsorted(ts, t - TIME_EPS, side="left"))
         if k1 > k0:
-            self.onboard[i].add_soundings(ts[k0:k1], xy[k0:k1, 0], xy[k0:k1, 1], depth[k0:k1], conf[k0:k1],
-                                          flat_idx=cells[k0:k1])
+            self._intake.append((i, (ts[k0:k1], xy[k0:k1, 0], xy[k0:k1, 1], depth[k0:k1], conf[k0:k1], cells[k0:k1])))
         self._pending[i] = None if k1 >= len(ts) else (ts, xy, depth, conf, cells, k1)
+
+    def take_intake(self) -> list[tuple]:
+        """The handed-over readings not yet taken in, as ``(autonomy, batch)`` pairs (cleared): what
+        :meth:`run_intake` gives :func:`~channel_env.onboard.autonomy.add_soundings_many`. A host batching
+        many missions (the vector core) collects them from every mission into one call."""
+        out = [(self.onboard[i], b) for i, b in self._intake]
+        self._intake = []
+        return out
+
+    def run_intake(self) -> None:
+        """Give every vehicle the readings handed to it so far (one batched intake call)."""
+        if self._intake:
+            pairs = self.take_intake()
+            add_soundings_many([a for a, _ in pairs], [b for _, b in pairs])
 
     # ----------------------------------------------------------------- time
     def advance(self) -> list[int]:
-        """Run to the next decision point; returns the vehicles that must decide now."""
+        """Run to the next decision point; returns the vehicles that must decide now. The readings
+        handed over on the way are taken in before it returns, unless ``defer_intake`` is set (then the
+        host calls :meth:`run_intake`, or batches :meth:`take_intake` over missions, before anything
+        reads the vehicles' beliefs); onboard events always see every reading before them.
+        :func:`advance_many` advances many missions so, their intake and channel tests batched."""
+        return advance_many([self])[0]
+
+    def advance_steps(self):
+        """:meth:`advance` as a generator: it yields the work it waits on, ``("intake", mission)`` (run
+        :meth:`run_intake`) or ``("tests", autonomies)`` (their channel tests,
+        :func:`~channel_env.onboard.autonomy.channel_tests_many`), and returns advance's value;
+        :func:`advance_many` serves many missions' waits at once."""
+        out = yield from self._advance()
+        if not self.defer_intake and self._intake:
+            yield ("intake", self)
+        return out
+
+    def _advance(self):
         if self.done:
             return []
         self.failed_now = []
@@ -262,7 +301,7 @@ class Mission:
             t_stop = min(t_dec, self.medium.next_wake(), t_end_or_fail)
             t_ev = min(self.onboard[i].next_event_time() for i in live)
             if t_ev <= t_stop + TIME_EPS:
-                if self._run_events(t_ev, live):
+                if (yield from self._run_events(t_ev, live)):
                     return []
                 continue
             break
@@ -325,11 +364,15 @@ class Mission:
         due = [int(i) for i in live if self.onboard[i].next_event_time() <= t_ev + TIME_EPS]
         for i in live:
             self.flush(int(i), t_ev)
+        if self._intake:
+            yield ("intake", self)
         for i in due:
             self.onboard[i].send_phase(t_ev)
-        for i in due:
-            if self.onboard[i].receive_phase(t_ev) and self.onboard[i].channel is not None \
-                    and self.found_by is None:
+        new = [i for i in due if self.onboard[i].receive_phase(t_ev, test=False)]
+        if new:
+            yield ("tests", [self.onboard[i] for i in new])
+        for i in new:
+            if self.onboard[i].channel is not None and self.found_by is None:
                 self.found_by = i
                 self.channel = self.onboard[i].channel
         if self.found_by is not None:
@@ -358,3 +401,35 @@ class Mission:
                         0.0)
         part = np.clip(frac, 0, 1) * self.cfg["speed_mps"] * (self.t_arr - self.t_dep)
         return self.distance_m + np.where(self.deciding, 0.0, part)
+
+
+def advance_many(missions: list[Mission]) -> list[list[int]]:
+    """:meth:`Mission.advance` of every mission, in lockstep: each runs until it waits on an intake or
+    on channel tests (:meth:`Mission.advance_steps`), then the waits of all are served together (one
+    :func:`~channel_env.onboard.autonomy.add_soundings_many`, one
+    :func:`~channel_env.onboard.autonomy.channel_tests_many`) and each goes on. Mission by mission the
+    same as advancing each alone (the waits are each mission's own work)."""
+    gens = [m.advance_steps() for m in missions]
+    out: list = [None] * len(missions)
+
+    def resume(j):
+        try:
+            return next(gens[j])
+        except StopIteration as stop:
+            out[j] = stop.value
+            return None
+
+    waiting = {j: w for j in range(len(gens)) if (w := resume(j)) is not None}
+    while waiting:
+        pairs, tests = [], []
+        for kind, what in waiting.values():
+            if kind == "intake":
+                pairs += what.take_intake()
+            else:
+                tests += what
+        if pairs:
+            add_soundings_many([a for a, _ in pairs], [b for _, b in pairs])
+        if tests:
+            channel_tests_many(tests)
+        waiting = {j: w for j in waiting if (w := resume(j)) is not None}
+    return out

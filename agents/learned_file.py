@@ -45,11 +45,12 @@ RENAMED_KEYS = {"summary": "summary_cells"}
 #: under the default config as before; ``channel_test`` / ``channel_confidence`` at their defaults, the
 #: paper's mean-only test, the only one before they existed; ``channel_sounded`` at its default True: on
 #: cells of 20 m and more (the shipped model's ``--min-cell-m 20``) an unsounded cell's GP mean stays far
-#: below any threshold, so the rule changed no result there (the 16 quick-protocol missions are identical).
+#: below any threshold, so the rule changed no result there (the 16 quick-protocol missions are identical);
+#: ``observation`` at ``"v0"``, the only layout before ``channel_search_v1``.
 ADDED_KEYS = {"sonar_outlier_ft": None, "sonar_bias_ft": {}, "nav_jitter_std_m": 0.0, "outlier_gate_k": 5.0,
               "comms_range_schedule": None, "link_blackouts": [], "vehicle_failures": {},
               "failure_rate_per_h": 0.0, "channel_test": "mean", "channel_confidence": 0.95,
-              "channel_sounded": True}
+              "channel_sounded": True, "observation": "v0"}
 
 
 def _zip(path) -> zipfile.ZipFile:

@@ -21,7 +21,9 @@ activation) -> ``action_net``; its output is the normalised action logits SB3's 
 ``MaskableCategorical`` (its constructor normalises again when it applies no mask), so the values,
 the most probable move and the sampled moves are bit for bit SB3's own.
 
-Network record (``channel_env.json``'s ``network``): ``extractor`` (``"channel"``), ``window``,
+Network record (``channel_env.json``'s ``network``): ``extractor`` (``"channel"``, or ``"actions"``: the
+per-action extractor of ``channel_search_v1`` observations, :mod:`agents.learned_action_net`, with its own
+keys), ``window``,
 ``summary``, ``channels``, ``features_dim``, ``n_mask``, ``pi`` (hidden sizes), ``activation``
 (``"tanh"`` or ``"relu"``), ``n_actions``, ``distribution`` (``"categorical"`` or
 ``"maskable_categorical"``).
@@ -101,25 +103,34 @@ class PolicyNetwork(nn.Module):
     def __init__(self, spec: dict):
         super().__init__()
         spec = dict(spec)
-        if spec.get("extractor", "channel") != "channel":
-            raise ValueError(f"network extractor {spec.get('extractor')!r}: only 'channel' is known")
+        if spec.get("extractor", "channel") not in ("channel", "actions"):
+            raise ValueError(f"network extractor {spec.get('extractor')!r}: 'channel' and 'actions' are known")
         if spec.get("activation") not in ACTIVATIONS:
             raise ValueError(f"network activation {spec.get('activation')!r}: choose one of {sorted(ACTIVATIONS)}")
         if spec.get("distribution") not in DISTRIBUTIONS:
             raise ValueError(f"network distribution {spec.get('distribution')!r}: choose one of "
                              f"{sorted(DISTRIBUTIONS)}")
         self.spec = spec
-        self.pi_features_extractor = ChannelEncoder(window=spec["window"], summary=spec["summary"],
-                                                    features_dim=spec["features_dim"], channels=spec["channels"],
-                                                    n_mask=spec["n_mask"])
-        layers, last = [], int(spec["features_dim"])
+        if spec.get("extractor", "channel") == "actions":
+            from agents.learned_action_net import ActionEncoder
+
+            enc = ActionEncoder(window=spec["window"], summary=spec["summary"], n_actions=spec["n_actions"],
+                                hidden=spec["hidden"], grids=spec["grids"], channels=spec["channels"],
+                                features_dim=spec["features_dim"], n_mask=spec["n_mask"])
+            last, size = enc.features_dim, enc.observation_size
+        else:
+            enc = ChannelEncoder(window=spec["window"], summary=spec["summary"], features_dim=spec["features_dim"],
+                                 channels=spec["channels"], n_mask=spec["n_mask"])
+            last, size = int(spec["features_dim"]), observation_size(spec["window"], spec["summary"])
+        self.pi_features_extractor = enc
+        layers = []
         with torch.random.fork_rng(devices=[]):   # (as in ChannelEncoder)
             for n in spec["pi"]:
                 layers += [nn.Linear(last, int(n)), ACTIVATIONS[spec["activation"]]()]
                 last = int(n)
             self.policy_net = nn.Sequential(*layers)
             self.action_net = nn.Linear(last, int(spec["n_actions"]))
-        self.observation_size = observation_size(spec["window"], spec["summary"])
+        self.observation_size = size
         self._passes = DISTRIBUTIONS[spec["distribution"]]
         self.eval()
 
@@ -146,14 +157,23 @@ class PolicyNetwork(nn.Module):
     def from_sb3(cls, sb3_policy) -> PolicyNetwork:
         """The actor of a live SB3 policy (training's evaluation and DAgger): a copy of its weights."""
         fe = sb3_policy.pi_features_extractor
-        if not hasattr(fe, "window_net"):
-            raise ValueError(f"feature extractor {type(fe).__name__} is not the channel extractor")
+        if not hasattr(fe, "window_net") and not hasattr(fe, "action_mlp"):
+            raise ValueError(f"feature extractor {type(fe).__name__} is not the channel or the actions extractor")
         acts = {type(m) for m in sb3_policy.mlp_extractor.policy_net if not isinstance(m, nn.Linear)}
         names = [k for k, v in ACTIVATIONS.items() if {v} == acts]
         state = {k: v.detach().clone() for k, v in sb3_policy.state_dict().items()}
         masked = type(sb3_policy.action_dist).__name__.startswith("Maskable")
-        spec = spec_from_weights(state, window=fe.window, summary=fe.summary, activation=names[0] if names else "tanh",
-                                 distribution="maskable_categorical" if masked else "categorical")
+        activation = names[0] if names else "tanh"
+        distribution = "maskable_categorical" if masked else "categorical"
+        if hasattr(fe, "action_mlp"):
+            spec = {"extractor": "actions", "window": fe.window, "summary": fe.summary, "n_actions": fe.n_actions,
+                    "hidden": fe.hidden, "grids": fe.grids, "channels": int(fe.channels),
+                    "features_dim": int(fe.head_dim), "n_mask": int(fe.n_mask),
+                    "pi": [int(m.out_features) for m in sb3_policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)],
+                    "activation": activation, "distribution": distribution}
+        else:
+            spec = spec_from_weights(state, window=fe.window, summary=fe.summary, activation=activation,
+                                     distribution=distribution)
         return cls(spec).load_sb3_state(state)
 
 

@@ -160,14 +160,10 @@ class PursuitPolicy(VehiclePolicy):
 
     # ----------------------------------------------------------------- planning
     def _belief(self):
-        var = np.asarray(self.view.var, dtype=float)
-        nav = np.asarray(self.ctx.geometry.navigable, dtype=bool)
         # "measured": variance below a share of the largest (an unmeasured cell keeps the prior's, which
         # the fusion rescales: 1 / n_vehicles^2 of the estimator's after MDKC consensus)
-        vmax = float(np.nanmax(var[nav])) if nav.any() else 1.0
-        return pb.deep_probability(self.view.mean, var, self.ctx.geometry,
-                                   measured_var=self.measured_frac * vmax, sounded=self.view.sounded,
-                                   **self.belief_options)
+        return pb.belief_probability(self.view, self.ctx.geometry, measured_frac=self.measured_frac,
+                                     **self.belief_options)
 
     def _pending(self, measured: np.ndarray, t: float) -> set:
         return {c for c, tv in self._visits.items() if t - tv <= self.pending_s and not measured[c]}

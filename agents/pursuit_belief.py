@@ -3,18 +3,10 @@
 Pure functions of one vehicle's own belief (mean, variance), the map geometry and what its radio
 heard, used by :class:`agents.pursuit.PursuitPolicy`:
 
-* :func:`deep_probability`: ``P(depth >= threshold)`` per cell. A *measured* cell (variance below
-  ``measured_var``, and sounded when ``sounded`` is given) uses its posterior: ``Phi((mean - thr) / sqrt(var + meas_sd^2))``. An unmeasured
-  cell uses a local extrapolation of the measured cells' means (the estimator's zero prior mean says
-  nothing about where the channel runs): ``mu = (w0 prior_mean + sum_i w_i m_i) / (w0 + sum_i w_i)``,
-  ``w_i = exp(-d_i^2 / (2 length^2))`` (``d`` in cells), ``sd = sqrt(ext_sd^2 + prior_sd^2 w0 / (w0 + W))``,
-  ``P = Phi((mu - thr) / sd)``. Channels are long and narrow: a cell next to measured deep cells is
-  likely deep, one next to measured shallow cells likely shallow.
-* :func:`candidate`: the path from the start edge to the goal edge maximising ``prod P`` (least
-  ``sum -log P`` plus a small cost per cell of length) through :func:`channel_env.grid.cheapest_path`.
-  One shallow cell refutes a path, so the path of greatest probability is the one most worth testing.
-* :func:`open_cells`: the cells of a path still to measure (unmeasured, or measured and undecided;
-  not visited since the belief's last epoch).
+* :func:`deep_probability`, :func:`belief_probability`, :func:`candidate`, :func:`open_cells`,
+  :func:`path_costs`: ``P(cell deep)``, the most probable channel and its cells still to measure
+  (:mod:`channel_env.candidate_channel`, re-exported here: the v1 observation describes the same
+  candidate to a learned policy).
 * :func:`within_horizon`: the open cells near data (pursuit's ``horizon_cells``).
 * :func:`split`: open cells cut into contiguous runs, one per available vehicle, assigned to minimise
   the longest ``distance to the run + run length`` (all permutations, at most 8! for 8 vehicles; more
@@ -31,76 +23,11 @@ import math
 
 import numpy as np
 
-from channel_env import grid
+from channel_env.candidate_channel import (P_FLOOR, belief_probability, candidate, deep_probability,  # noqa: F401
+                                          open_cells, path_costs)
 from channel_env.onboard import payloads
 
 TOPIC = "pursuit"
-P_FLOOR = 1e-6
-
-
-def _phi(z: np.ndarray) -> np.ndarray:
-    from scipy.special import ndtr
-
-    return ndtr(z)
-
-
-def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: float = 1.5,
-                     prior_weight: float = 0.5, prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0,
-                     ext_sd_ft: float = 1.5, meas_sd_ft: float = 0.3, sounded=None) -> tuple[np.ndarray, np.ndarray]:
-    """``(P, measured)``: probability each cell is at least ``threshold`` deep, and the measured mask.
-    ``sounded`` (bool, optional): only sounded cells count as measured (a fused variance can be low at a
-    cell nobody sounded: on 5 m cells the GP's neighbour correlation is 0.88)."""
-    from scipy.ndimage import gaussian_filter
-
-    thr = float(geometry.threshold_ft)
-    nav = np.asarray(geometry.navigable, dtype=bool)
-    mean = np.asarray(mean, dtype=float)
-    var = np.asarray(var, dtype=float)
-    measured = nav & (var < measured_var)
-    if sounded is not None:
-        measured &= np.asarray(sounded, dtype=bool)
-    m = np.where(measured, mean, 0.0)
-    scale = 2.0 * math.pi * length_cells ** 2  # centre weight 1
-    num = gaussian_filter(m, length_cells, mode="constant", truncate=3.0) * scale
-    den = gaussian_filter(measured.astype(float), length_cells, mode="constant", truncate=3.0) * scale
-    w0 = float(prior_weight)
-    mu = (w0 * (thr + prior_offset_ft) + num) / (w0 + den)
-    sd = np.sqrt(ext_sd_ft ** 2 + prior_sd_ft ** 2 * w0 / (w0 + den))
-    p = _phi((mu - thr) / sd)
-    pm = _phi((mean - thr) / np.sqrt(np.maximum(var, 0.0) + meas_sd_ft ** 2))
-    p = np.where(measured, pm, p)
-    p[~nav] = 0.0
-    return p, measured
-
-
-def path_costs(p: np.ndarray) -> np.ndarray:
-    """``-log P`` per cell (P floored at 1e-6)."""
-    return -np.log(np.clip(p, P_FLOOR, 1.0))
-
-
-def candidate(p: np.ndarray, geometry, step_cost: float = 0.05, extra=None):
-    """``(path, cost)`` of greatest ``prod P`` (plus ``step_cost`` per cell of length), or None.
-
-    ``extra``: an optional per-cell cost added (e.g. to steer away from another path)."""
-    c = path_costs(p)
-    if extra is not None:
-        c = c + extra
-    return grid.cheapest_path(c, geometry.navigable, geometry.start_mask, geometry.goal_mask, step_cost)
-
-
-def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: float) -> list:
-    """Cells of ``path`` (in order) still to measure: unmeasured ones (an extrapolated P confirms
-    nothing) and measured ones still undecided (``1 - confidence < P < confidence``); cells in
-    ``pending`` (visited, awaiting the next epoch) are left out."""
-    out = []
-    for cell in path:
-        r, c = cell
-        if (r, c) in pending:
-            continue
-        if measured[r, c] and (p[r, c] >= confidence or p[r, c] <= 1.0 - confidence):
-            continue
-        out.append((int(r), int(c)))
-    return out
 
 
 def within_horizon(path, cells, anchor, horizon: int) -> list:

@@ -89,6 +89,9 @@ def _parser() -> argparse.ArgumentParser:
                         "with probability 1 - 0.5^k, labelled by the scripted policy; default 0)")
     p.add_argument("--dagger-episodes", type=int, default=None, metavar="N",
                    help="missions per DAgger round (default: --bc-episodes)")
+    p.add_argument("--network-grids", action="store_true",
+                   help="v1 observations: the network also reads the window and summary grids (default: the "
+                        "per-action features only)")
     p.add_argument("--out", default=None, help="output folder (default runs/train-YYYYmmdd-HHMMSS)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress display (default: a tqdm bar with the progress extra, else a line on stderr every 30 s)")
@@ -154,7 +157,7 @@ def main(argv=None) -> int:
            "bc_policy": args.bc_policy, "bc_options": bc_options if args.bc_policy else {},
            "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs, "bc_vehicles": args.bc_vehicles,
            "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,
-           "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
+           "network_grids": args.network_grids, "command": ["channel-train", *(sys.argv[1:] if argv is None else argv)]}
     try:
         cfg = check_train_config(cfg)          # the typed keys' checks (baselines.rl.train_config)
     except ValueError as e:

@@ -6,7 +6,8 @@ The public API:
 * :func:`scenarios` / :func:`make_scenario` - the built-in maps (``paper-1`` ... ``paper-10``,
   ``charles``, ``test-straight``, ``random`` / ``random:SEED``).
 * :func:`load_bathymetry` - arrays, ``.npy``/``.npz``, CSV/XYZ soundings, GeoTIFF/BAG/NetCDF.
-* :func:`parallel_env` / :func:`env` - the PettingZoo environment ``channel_search_v0``.
+* :func:`parallel_env` / :func:`env` - the PettingZoo environment ``channel_search_v1`` (``observation="v0"``:
+  the observation layout of ``channel_search_v0``).
 * :mod:`channel_env.onboard` - the vehicle's onboard autonomy (belief, fusion, channel test,
   radio codec), written to run unchanged behind a hardware bridge.
 
@@ -37,6 +38,8 @@ _LAZY = {
 #: Submodules reached as attributes without an import statement (loaded on first use).
 _LAZY_MODULES = {
     # Versioned public name, as PettingZoo's own environments (``pursuit_v5``).
+    "channel_search_v1": "channel_env.channel_search",
+    # the same module: ``channel_search_v0``'s observation layout is ``observation="v0"``
     "channel_search_v0": "channel_env.channel_search",
 }
 

@@ -1,4 +1,4 @@
-"""# Channel search (``channel_search_v0``)
+"""# Channel search (``channel_search_v1``)
 
 A PettingZoo **parallel** environment: autonomous surface vehicles with single-beam sonars must
 find, as fast as possible, a continuous channel deeper than a threshold that crosses an unknown body
@@ -18,7 +18,7 @@ while env.agents:
 |---|---|
 | Agents | ``usv_0 ... usv_{n-1}`` (``n_vehicles``, 1-16) |
 | Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right (default ``move_model="heading"``); ``Discrete(8)``: the neighbour in heading 0-7 for a ``"waypoint"`` vehicle (one space object per agent) |
-| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation` |
+| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation`. ``channel_search_v1`` (config ``observation="v1"``, the default) appends per-action features (:mod:`channel_env.action_features`): ``N`` = 2,704 with the defaults; ``observation="v0"`` is ``channel_search_v0``'s layout, ``N`` = 2,652 |
 | State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one |
 | Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC); single vehicle: ``gymnasium.make("channel_env/ChannelSearch-v0", **config)`` (:mod:`channel_env.single_vehicle`) |
 
@@ -87,11 +87,11 @@ See :mod:`channel_env.config` (``channel_env.default_config()``); an unknown key
 ``render_vehicle=k``) changes the few keys that may change on a built env, validated.
 
 ## Version history
-The public name is ``channel_search_v0`` until the first change that makes a mission differ for the same
-config, seed and actions (observations, actions, rewards, dynamics); that change renames it
-``channel_search_v1`` (PettingZoo's convention) and keeps the old behaviour reachable by an option. The
-entries below are revisions of v0 made before the first release (0.1.0), listed for users of
-development snapshots.
+The public name is ``channel_search_v1``: its observation appends the per-action features (config
+``observation="v1"``, the default; PettingZoo's convention), and ``observation="v0"`` keeps
+``channel_search_v0``'s layout (everything else is unchanged: the same missions for the same config,
+seed and actions). ``CHANGELOG.md`` holds the history from here on; the entries below are revisions of
+v0 made before the first release (0.1.0), listed for users of development snapshots.
 
 * v0, 2026-12-22: ``episode_summary()``; ``reset(seed=s)`` also seeds every agent's action space (the
   missions are unchanged; ``action_space(a).sample()`` now repeats); ``onboard(agent).pose`` is
@@ -127,7 +127,7 @@ from channel_env.sim.mission import Mission, check_map
 class ChannelSearchEnv(ParallelEnv):
     """The parallel environment; see the module docstring."""
 
-    metadata = {"name": "channel_search_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4,
+    metadata = {"name": "channel_search_v1", "render_modes": ["human", "rgb_array"], "render_fps": 4,
                 "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, **config):
@@ -147,8 +147,13 @@ class ChannelSearchEnv(ParallelEnv):
         # One space object per agent (equal, not shared), so seeding one agent's space leaves the others'.
         models = vehicle_move_models(self.config)
         self._n_actions = {a: (8 if m == "waypoint" else 3) for a, m in zip(self.possible_agents, models)}
+        layout = self.config["observation"]
+        if layout == "v1" and len(set(self._n_actions.values())) > 1:
+            raise ValueError("observation='v1' needs one move model for the whole team (its per-action block has "
+                             "one size); use observation='v0' with a mixed move_model")
         self._obs_spaces = {a: spaces.Dict({
-            "observation": observation_space(self.config["window"], self.config["summary_cells"]),
+            "observation": observation_space(self.config["window"], self.config["summary_cells"], layout,
+                                             self._n_actions[a]),
             "action_mask": spaces.Box(0, 1, (self._n_actions[a],), dtype=np.int8),
         }) for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(self._n_actions[a]) for a in self.possible_agents}
@@ -224,7 +229,8 @@ class ChannelSearchEnv(ParallelEnv):
         m = self.mission
         self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
                                            summary_cells=self.config["summary_cells"],
-                                           max_time_s=self.config["max_time_s"])
+                                           max_time_s=self.config["max_time_s"], observation=self.config["observation"],
+                                           n_actions=self._n_actions[self.possible_agents[0]])
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
@@ -297,7 +303,7 @@ class ChannelSearchEnv(ParallelEnv):
             mates = [divmod(f, m.cols) for f in ob.teammate_cells]
             deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
             r, c, h = ob.pose  # the vehicle's own navigation, as the bridge has it
-            vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates)
+            vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates, moves=m.vehicle_moves[i])
             mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
             out[a] = {"observation": vec, "action_mask": mask}
             self._last_obs[a] = vec

@@ -47,6 +47,7 @@ feet):
 | ``reward_false`` | -10.0 | a finite number | reward when it ends with a channel that is not valid in the truth |
 | ``window`` | 11 | an odd integer >= 1 and <= 101 | side of the egocentric observation window, cells |
 | ``summary_cells`` | 16 | an integer >= 1 and <= 128 | side of the area-pooled whole-map summary, cells |
+| ``observation`` | ``"v1"`` | 'v0' or 'v1' | observation layout (:mod:`channel_env.observation`): ``"v1"`` (window, summary, vector and the per-action features of :mod:`channel_env.action_features`; ``channel_search_v1``) or ``"v0"`` (without the per-action features: ``channel_search_v0``) |
 | ``render_vehicle`` | 0 | an integer >= 0 | whose belief ``render()`` shows (< ``n_vehicles``) |
 
 Reset options (``env.reset(options=...)``): ``start_poses`` (a list of ``(row, col, heading)`` per
@@ -159,6 +160,10 @@ ENV_SETTINGS: tuple[Setting, ...] = (
     Setting("reward_false", -10.0, "reward when it ends with a channel that is not valid in the truth"),
     Setting("window", 11, "side of the egocentric observation window, cells", "int", lo=1, hi=101, odd=True),
     Setting("summary_cells", 16, "side of the area-pooled whole-map summary, cells", "int", lo=1, hi=128),
+    Setting("observation", "v1", "observation layout (:mod:`channel_env.observation`): ``\"v1\"`` (window, "
+            "summary, vector and the per-action features of :mod:`channel_env.action_features`; "
+            "``channel_search_v1``) or ``\"v0\"`` (without the per-action features: ``channel_search_v0``)",
+            "choice", choices=("v0", "v1")),
     Setting("render_vehicle", 0, "whose belief ``render()`` shows (< ``n_vehicles``)", "int", lo=0),
 )
 ENV_KEYS = by_name(ENV_SETTINGS)

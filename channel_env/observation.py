@@ -11,6 +11,10 @@ same onboard state, e.g. a hardware bridge, can build the same vector). Layout o
    area-pooled (each summary cell is the area-weighted mean of the grid cells it overlaps).
 3. **vector** (13): heading one-hot (8), row / (rows - 1), col / (cols - 1), time / max_time_s,
    min(time since the last map update / 400 s, 1), needs_action.
+4. **actions** (``observation="v1"`` only, the default of ``channel_search_v1``): ``A x 16`` per-action
+   features and 4 context values (``A`` = 3 heading moves or 8 waypoint moves), what each move does on the
+   vehicle's own candidate channel (:mod:`channel_env.action_features`, the table there).
+   ``observation="v0"`` leaves it out: the layout of ``channel_search_v0``.
 
 | channel | meaning | range |
 |---|---|---|
@@ -34,6 +38,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from channel_env import action_features
+
+#: The observation layouts (config ``observation``): v0 = window + summary + vector; v1 adds the actions block.
+LAYOUTS = ("v0", "v1")
 N_CHANNELS = 7
 N_VECTOR = 13
 #: The ``(low, high)`` range of each channel (the table above).
@@ -55,35 +63,64 @@ def pooling_matrix(n_in: int, n_out: int) -> np.ndarray:
     return w
 
 
-def split_observation(obs: np.ndarray, config=None, *, window: int | None = None,
-                      summary_cells: int | None = None) -> dict[str, np.ndarray]:
-    """Named views of an observation vector: ``window`` (C, W, W), ``summary`` (C, S, S), ``vector``.
+def observation_size(window: int, summary_cells: int, observation: str = "v0", n_actions: int = 3) -> int:
+    """The length of ``obs["observation"]`` for a layout (``"v0"`` / ``"v1"``) and its sizes."""
+    if observation not in LAYOUTS:
+        raise ValueError(f"observation {observation!r}: choose one of {list(LAYOUTS)}")
+    n = N_CHANNELS * (int(window) ** 2 + int(summary_cells) ** 2) + N_VECTOR
+    return n + (action_features.block_size(n_actions) if observation == "v1" else 0)
 
-    The sizes come from ``config`` (the env's ``env.unwrapped.config``, or any mapping with ``window``
-    and ``summary_cells``), or from the keyword arguments; a vector of another length raises.
+
+def split_observation(obs: np.ndarray, config=None, *, window: int | None = None,
+                      summary_cells: int | None = None, observation: str | None = None,
+                      n_actions: int | None = None) -> dict[str, np.ndarray]:
+    """Named views of an observation vector: ``window`` (C, W, W), ``summary`` (C, S, S), ``vector``, and
+    for the v1 layout ``actions`` (A, 16) and ``context`` (4).
+
+    The sizes come from ``config`` (the env's ``env.unwrapped.config``, or any mapping with ``window``,
+    ``summary_cells`` and ``observation``), or from the keyword arguments (without ``observation``: v0
+    when the length is v0's, else v1; without ``n_actions``: as many as the v1 block's length holds); a
+    vector of another length raises.
     """
     if config is not None:
         window = config["window"] if window is None else window
         summary_cells = config["summary_cells"] if summary_cells is None else summary_cells
+        observation = config.get("observation", "v0") if observation is None else observation
     if window is None or summary_cells is None:
         raise TypeError("split_observation needs the env's config (split_observation(obs, env.unwrapped.config)) "
                         "or both window= and summary_cells=")
     w, s = int(window), int(summary_cells)
     a, b = N_CHANNELS * w * w, N_CHANNELS * s * s
     obs = np.asarray(obs)
-    if obs.shape[-1] != a + b + N_VECTOR:
-        raise ValueError(f"observation has {obs.shape[-1]} values; window={w}, summary_cells={s} give "
-                         f"{a + b + N_VECTOR}")
-    return {"window": obs[..., :a].reshape(*obs.shape[:-1], N_CHANNELS, w, w),
-            "summary": obs[..., a:a + b].reshape(*obs.shape[:-1], N_CHANNELS, s, s),
-            "vector": obs[..., a + b:]}
+    if observation is None:   # the layout the length says (v0, else v1 with n_actions)
+        observation = "v0" if obs.shape[-1] == observation_size(w, s) else "v1"
+    if n_actions is None:
+        extra = obs.shape[-1] - observation_size(w, s) - action_features.N_CONTEXT
+        n_actions = extra // action_features.N_FEATURES if extra > 0 and extra % action_features.N_FEATURES == 0 else 3
+    n = observation_size(w, s, observation, n_actions)
+    if obs.shape[-1] != n:
+        raise ValueError(f"observation has {obs.shape[-1]} values; window={w}, summary_cells={s}, "
+                         f"observation={observation!r} give {n}")
+    v = a + b + N_VECTOR
+    out = {"window": obs[..., :a].reshape(*obs.shape[:-1], N_CHANNELS, w, w),
+           "summary": obs[..., a:a + b].reshape(*obs.shape[:-1], N_CHANNELS, s, s),
+           "vector": obs[..., a + b:v]}
+    if observation == "v1":
+        k = n_actions * action_features.N_FEATURES
+        out["actions"] = obs[..., v:v + k].reshape(*obs.shape[:-1], n_actions, action_features.N_FEATURES)
+        out["context"] = obs[..., v + k:]
+    return out
 
 
 class ObservationBuilder:
     """Builds observations for one mission map; one cache entry per vehicle."""
 
-    def __init__(self, geometry, *, window: int, summary_cells: int, max_time_s: float):
+    def __init__(self, geometry, *, window: int, summary_cells: int, max_time_s: float, observation: str = "v0",
+                 n_actions: int = 3):
         self.geometry = geometry
+        self.layout = observation
+        self.n_actions = int(n_actions)
+        self._actions = action_features.ActionFeatures(geometry) if observation == "v1" else None
         self.W = int(window)
         self.S = int(summary_cells)
         self.max_time_s = float(max_time_s)
@@ -93,7 +130,8 @@ class ObservationBuilder:
         self.wc = pooling_matrix(self.cols, self.S)
         self._wr32 = self.wr.astype(np.float32)
         self._wc32 = self.wc.astype(np.float32)
-        self.size = N_CHANNELS * (self.W ** 2 + self.S ** 2) + N_VECTOR
+        self.size = observation_size(self.W, self.S, observation, self.n_actions)
+        self._v0_size = observation_size(self.W, self.S)
         p = self.pad
         static = np.stack([geometry.navigable, geometry.start_mask, geometry.goal_mask]).astype(np.float32)
         self._static_pad = np.pad(static, ((0, 0), (p, p), (p, p)))
@@ -144,7 +182,8 @@ class ObservationBuilder:
         return st
 
     def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,
-              teammate_cells: list[tuple[int, int]]) -> np.ndarray:
+              teammate_cells: list[tuple[int, int]], moves=None) -> np.ndarray:
+        """The observation vector; the v1 layout needs the vehicle's move table ``moves``."""
         W, S = self.W, self.S
         nw, ns = N_CHANNELS * W * W, N_CHANNELS * S * S
         padded, template = self._belief_maps(view)
@@ -167,4 +206,9 @@ class ObservationBuilder:
         out[v + 10] = min(max(t / self.max_time_s, 0.0), 1.0)
         out[v + 11] = min(max((t - view.t_updated) / _UPDATE_SCALE_S, 0.0), 1.0)
         out[v + 12] = 1.0 if needs_action else 0.0
+        if self._actions is not None:
+            if moves is None:
+                raise TypeError("the v1 observation needs the vehicle's move table: build(..., moves=...)")
+            out[self._v0_size:] = self._actions.build(view, moves, row, col, heading, t, teammate_cells,
+                                                      deciding=needs_action)
         return out

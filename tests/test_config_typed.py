@@ -20,7 +20,7 @@ def test_the_docs_tables_are_the_settings():
 
 def test_the_defaults_are_the_settings():
     assert default_config() == {st.name: st.default for st in ENV_SETTINGS}
-    assert list(default_config()) == [st.name for st in ENV_SETTINGS] and len(ENV_SETTINGS) == 43
+    assert list(default_config()) == [st.name for st in ENV_SETTINGS] and len(ENV_SETTINGS) == 44
     assert make_config({}).to_dict() == default_config()
     # the env's onboard keys are the onboard autonomy's settings (the same bounds, the same default)
     for st in ONBOARD_SETTINGS:

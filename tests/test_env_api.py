@@ -123,7 +123,7 @@ def test_spaces_are_the_same_objects_per_agent_equal_across_agents_and_seeded_ap
     assert [b.sample() for _ in range(30)] == draws_b
     with pytest.raises(KeyError, match="usv_9"):
         env.action_space("usv_9")
-    assert env.metadata["name"] == "channel_search_v0"
+    assert env.metadata["name"] == "channel_search_v1"
     assert env.possible_agents == [f"usv_{i}" for i in range(4)]
 
 
@@ -200,7 +200,7 @@ def test_non_default_window_and_summary_cells(window, summary_cells):
     # Breaks if the space, the builder or split_observation ignore the config's sizes.
     env = make_env(n_vehicles=2, window=window, summary_cells=summary_cells)
     obs, _ = env.reset(seed=0, options={"start_poses": [(0, 1, 4), (0, 4, 4)]})
-    n = 7 * window * window + 7 * summary_cells * summary_cells + 13
+    n = 7 * window * window + 7 * summary_cells * summary_cells + 13 + 3 * 16 + 4   # v1: the per-action block
     assert env.observation_space("usv_0")["observation"].shape == (n,)
     v = obs["usv_0"]["observation"]
     assert v.shape == (n,) and env.observation_space("usv_0").contains(obs["usv_0"])

@@ -56,10 +56,13 @@ def test_loading_a_model_for_the_bridge_imports_no_sb3_and_no_baselines():
 @pytest.fixture(scope="module")
 def observations():
     """Observations of a 3-vehicle mission on paper-1 (random legal moves, seeded; the cheap estimator:
-    the comparison needs realistic inputs, not the model's training estimator)."""
+    the comparison needs realistic inputs, not the model's training estimator), in the shipped model's
+    observation layout."""
     import channel_env
+    from agents.learned_file import read_meta
 
-    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=3, estimator="cell_kalman")
+    layout = read_meta(MODEL)["env_config"]["observation"]
+    env = channel_env.parallel_env(scenario="paper-1", n_vehicles=3, estimator="cell_kalman", observation=layout)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
     out = []

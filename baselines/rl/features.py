@@ -1,4 +1,4 @@
-"""``ChannelFeatures``: the feature extractor for ``channel_search_v0`` observations (SB3).
+"""``ChannelFeatures`` (``channel_search_v0`` observations) and ``ChannelActionFeatures`` (v1): SB3 feature extractors.
 
 The layers and the forward pass are :func:`agents.learned_net.add_channel_layers` /
 :func:`agents.learned_net.encode` (the table there): the same network that runs a saved model without
@@ -16,6 +16,7 @@ from __future__ import annotations
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from agents.learned_action_net import add_action_layers, encode_actions
 from agents.learned_net import add_channel_layers, encode, observation_size
 
 
@@ -35,3 +36,30 @@ class ChannelFeatures(BaseFeaturesExtractor):
 
     def forward(self, obs: dict) -> torch.Tensor:
         return encode(self, obs["observation"], obs["action_mask"].float())
+
+
+class ChannelActionFeatures(BaseFeaturesExtractor):
+    """The per-action extractor for ``channel_search_v1`` observations (:mod:`agents.learned_action_net`):
+    one MLP shared by the moves over each move's features (``hidden`` units), and with ``grids`` the v0
+    convolutions as well. Arguments: ``window``, ``summary``, ``hidden``, ``grids``, ``channels``,
+    ``features_dim`` (the output size with ``grids``; without, it is ``n_actions * hidden``)."""
+
+    def __init__(self, observation_space, window: int = 11, summary: int = 16, hidden: int = 64,
+                 grids: bool = False, channels: int = 32, features_dim: int = 128):
+        from channel_env.observation import observation_size as obs_size
+
+        n_actions = observation_space["action_mask"].shape[0]
+        out = int(features_dim) if grids else n_actions * int(hidden)
+        super().__init__(observation_space, out)
+        size = observation_space["observation"].shape[0]
+        expected = obs_size(window, summary, "v1", n_actions)
+        if size != expected:
+            raise ValueError(f"observation has {size} values but a v1 observation with window={window}, "
+                             f"summary={summary} and {n_actions} actions has {expected}; train on "
+                             "observation='v1' with the env's window and summary in features_extractor_kwargs")
+        self.channels, self.head_dim, self.n_mask = int(channels), int(features_dim), int(n_actions)
+        add_action_layers(self, window=window, summary=summary, n_actions=n_actions, hidden=hidden, grids=grids,
+                          channels=channels, features_dim=features_dim, n_mask=n_actions)
+
+    def forward(self, obs: dict) -> torch.Tensor:
+        return encode_actions(self, obs["observation"], obs["action_mask"].float())

@@ -295,8 +295,9 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
 
 
 def build_model(cfg: dict, venv):
-    """A fresh PPO / MaskablePPO on ``venv`` with :class:`ChannelFeatures` and :data:`HYPERPARAMETERS`."""
-    from baselines.rl.features import ChannelFeatures
+    """A fresh PPO / MaskablePPO on ``venv`` with :data:`HYPERPARAMETERS` and the extractor of the env's
+    observation layout: :class:`ChannelFeatures` (v0) or :class:`ChannelActionFeatures` (v1)."""
+    from baselines.rl.features import ChannelActionFeatures, ChannelFeatures
 
     if cfg["algorithm"] == "maskable_ppo":
         require("sb3_contrib")
@@ -308,8 +309,12 @@ def build_model(cfg: dict, venv):
     env_cfg = make_config(cfg["env_options"])
     hp = {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})}
     hp["batch_size"] = min(hp["batch_size"], hp["n_steps"] * venv.num_envs)
-    policy_kwargs = {"features_extractor_class": ChannelFeatures,
-                     "features_extractor_kwargs": {"window": env_cfg["window"], "summary": env_cfg["summary_cells"]},
+    grids = {"window": env_cfg["window"], "summary": env_cfg["summary_cells"]}
+    if env_cfg["observation"] == "v1":
+        extractor, kwargs = ChannelActionFeatures, {**grids, "grids": bool(cfg.get("network_grids", False))}
+    else:
+        extractor, kwargs = ChannelFeatures, grids
+    policy_kwargs = {"features_extractor_class": extractor, "features_extractor_kwargs": kwargs,
                      "net_arch": {"pi": [64], "vf": [64]}}
     tb = os.path.join(cfg["out"], "tb") if cfg["tensorboard"] else None
     return Algo("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, seed=cfg["seed"], device="cpu",

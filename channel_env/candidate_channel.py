@@ -1,0 +1,103 @@
+"""The onboard candidate channel: ``P(cell deep)`` from one vehicle's belief and the most probable channel.
+
+Pure functions of one vehicle's own belief (mean, variance, sounded cells) and the map geometry, never
+the truth. Pursuit plans on them (:mod:`agents.pursuit_belief` re-exports them) and the v1 observation's
+per-action features (:mod:`channel_env.action_features`) describe them to a learned policy:
+
+* :func:`deep_probability`: ``P(depth >= threshold)`` per cell. A *measured* cell (variance below
+  ``measured_var``, and sounded when ``sounded`` is given) uses its posterior:
+  ``Phi((mean - thr) / sqrt(var + meas_sd^2))``. An unmeasured cell uses a local extrapolation of the
+  measured cells' means: ``mu = (w0 prior_mean + sum_i w_i m_i) / (w0 + sum_i w_i)``,
+  ``w_i = exp(-d_i^2 / (2 length^2))`` (``d`` in cells), ``sd = sqrt(ext_sd^2 + prior_sd^2 w0 / (w0 + W))``,
+  ``P = Phi((mu - thr) / sd)``.
+* :func:`belief_probability`: :func:`deep_probability` of a :class:`~channel_env.onboard.BeliefView` with
+  pursuit's rule for "measured" (variance below ``measured_frac`` of the map's largest, and sounded).
+* :func:`candidate`: the start-to-goal path maximising ``prod P`` (least ``sum -log P`` plus a small cost
+  per cell of length) through :func:`channel_env.grid.cheapest_path`.
+* :func:`open_cells`: the cells of a path still to measure.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from channel_env import grid
+
+P_FLOOR = 1e-6
+
+
+def _phi(z: np.ndarray) -> np.ndarray:
+    from scipy.special import ndtr
+
+    return ndtr(z)
+
+
+def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: float = 1.5,
+                     prior_weight: float = 0.5, prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0,
+                     ext_sd_ft: float = 1.5, meas_sd_ft: float = 0.3, sounded=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, measured)``: probability each cell is at least ``threshold`` deep, and the measured mask.
+    ``sounded`` (bool, optional): only sounded cells count as measured (a fused variance can be low at a
+    cell nobody sounded: on 5 m cells the GP's neighbour correlation is 0.88)."""
+    from scipy.ndimage import gaussian_filter
+
+    thr = float(geometry.threshold_ft)
+    nav = np.asarray(geometry.navigable, dtype=bool)
+    mean = np.asarray(mean, dtype=float)
+    var = np.asarray(var, dtype=float)
+    measured = nav & (var < measured_var)
+    if sounded is not None:
+        measured &= np.asarray(sounded, dtype=bool)
+    m = np.where(measured, mean, 0.0)
+    scale = 2.0 * math.pi * length_cells ** 2  # centre weight 1
+    num = gaussian_filter(m, length_cells, mode="constant", truncate=3.0) * scale
+    den = gaussian_filter(measured.astype(float), length_cells, mode="constant", truncate=3.0) * scale
+    w0 = float(prior_weight)
+    mu = (w0 * (thr + prior_offset_ft) + num) / (w0 + den)
+    sd = np.sqrt(ext_sd_ft ** 2 + prior_sd_ft ** 2 * w0 / (w0 + den))
+    p = _phi((mu - thr) / sd)
+    pm = _phi((mean - thr) / np.sqrt(np.maximum(var, 0.0) + meas_sd_ft ** 2))
+    p = np.where(measured, pm, p)
+    p[~nav] = 0.0
+    return p, measured
+
+
+def path_costs(p: np.ndarray) -> np.ndarray:
+    """``-log P`` per cell (P floored at 1e-6)."""
+    return -np.log(np.clip(p, P_FLOOR, 1.0))
+
+
+def candidate(p: np.ndarray, geometry, step_cost: float = 0.05, extra=None):
+    """``(path, cost)`` of greatest ``prod P`` (plus ``step_cost`` per cell of length), or None.
+
+    ``extra``: an optional per-cell cost added (e.g. to steer away from another path)."""
+    c = path_costs(p)
+    if extra is not None:
+        c = c + extra
+    return grid.cheapest_path(c, geometry.navigable, geometry.start_mask, geometry.goal_mask, step_cost)
+
+
+def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: float) -> list:
+    """Cells of ``path`` (in order) still to measure: unmeasured ones (an extrapolated P confirms
+    nothing) and measured ones still undecided (``1 - confidence < P < confidence``); cells in
+    ``pending`` (visited, awaiting the next epoch) are left out."""
+    out = []
+    for cell in path:
+        r, c = cell
+        if (r, c) in pending:
+            continue
+        if measured[r, c] and (p[r, c] >= confidence or p[r, c] <= 1.0 - confidence):
+            continue
+        out.append((int(r), int(c)))
+    return out
+
+
+def belief_probability(view, geometry, *, measured_frac: float = 0.5, **options) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, measured)`` of a belief view: :func:`deep_probability` with a cell measured when its variance
+    is below ``measured_frac`` of the navigable cells' largest and it is sounded (pursuit's rule)."""
+    var = np.asarray(view.var, dtype=float)
+    nav = np.asarray(geometry.navigable, dtype=bool)
+    vmax = float(np.nanmax(var[nav])) if nav.any() else 1.0
+    return deep_probability(view.mean, var, geometry, measured_var=measured_frac * vmax, sounded=view.sounded,
+                            **options)

@@ -2,8 +2,8 @@
 
 Usage: ``python benchmarks/rl_selection.py MODEL.zip [MODEL.zip ...] [--vehicles 3] [--seed 0]
 [--maps random:151 ...] [--temperature 0]``. Each model (MaskablePPO or PPO, told apart by its recorded
-algorithm) runs one deterministic mission per map under its recorded ``window`` and ``summary_cells``
-and the env's other defaults, as :func:`baselines.rl.training.evaluate` runs the training's held-out
+algorithm) runs one deterministic mission per map under its recorded env config (estimator, observation
+layout, window, summary, ...), as :func:`baselines.rl.training.evaluate` runs the training's held-out
 evaluation (``--temperature`` > 0: moves sampled with each vehicle's seeded Generator instead). It
 prints, per model: channels found (valid), timeouts, the mean mission time with timeouts counted at
 their limit, the time of every mission, and the wall time.
@@ -39,13 +39,14 @@ def main(argv=None) -> None:
     import numpy as np
 
     from agents.learned import load_model
+    from channel_env.config import ENV_KEYS
     from agents.learned_file import read_meta
     from baselines.rl.training import evaluate
 
     for path in args.models:
         meta = read_meta(path)
         cfg = meta["env_config"]
-        opts = {k: cfg[k] for k in ("window", "summary_cells")}
+        opts = {k: v for k, v in cfg.items() if k in ENV_KEYS}   # the recorded config (no per-run keys)
         t0 = time.perf_counter()
         rows = evaluate(load_model(meta["algorithm"], path), args.maps, args.vehicles, opts, seeds=(args.seed,),
                         temperature=args.temperature)

@@ -125,6 +125,7 @@ class Backseat:
                                   rng=np.random.default_rng(s_pol), speed_mps=self.speed, max_time_s=self.max_time_s)
         self.policy = load_policy(cfg["policy"]["name"], self.ctx, cfg["policy"]["options"])
         self.builder = ObservationBuilder(geo, window=self.o["window"], summary_cells=self.o["summary_cells"],
+                                          observation=self.o["observation"], n_actions=self.moves.n_actions,
                                           max_time_s=self.max_time_s)
         self.staleness = safety.Staleness({"nav": cfg["safety"]["nav_max_age_s"],
                                            "sonar": cfg["safety"]["sonar_max_age_s"]})
@@ -373,7 +374,7 @@ class Backseat:
     def _obs(self, t: float, deciding: bool) -> dict:
         r, c, h = self.onboard.pose
         mates = [divmod(f, self.geometry.shape[1]) for f in self.onboard.teammate_cells]
-        vec = self.builder.build(self.onboard.view, r, c, h, t, deciding, mates)
+        vec = self.builder.build(self.onboard.view, r, c, h, t, deciding, mates, moves=self.moves)
         mask = self.moves.mask[r, c, h].copy() if deciding else self.moves.idle_mask(h)
         return {"observation": vec, "action_mask": mask}
 

@@ -31,8 +31,8 @@ and checks (:class:`channel_env.onboard.config.OnboardConfig`, the one source): 
 ["exact_gp"], ``estimator_options`` [{}], ``fusion`` [the estimator's], ``fusion_options`` [{}],
 ``map_period_s`` [40], ``noise_std_ft`` [1] (the env's ``sonar_noise_std_ft``), ``min_confidence``
 [99], ``outlier_gate_k`` [5; ``"off"`` for the env's None, as TOML has no null], ``channel_test`` ["mean"], ``channel_confidence`` [0.95], ``channel_sounded``
-[true]; the observation's ``window`` [11] and ``summary_cells`` [16] (what a learned model was trained
-with); ``receive_delay_s`` [1.0]: seconds after a fusion send before its receive step, so teammates'
+[true]; the observation's ``window`` [11], ``summary_cells`` [16] and ``observation`` ["v1"; "v0" for a
+model trained on ``channel_search_v0``'s layout] (what a learned model was trained with); ``receive_delay_s`` [1.0]: seconds after a fusion send before its receive step, so teammates'
 messages have arrived (the env's zero-latency radio needs none).
 
 ``[moos]`` ``host`` ["localhost"], ``port`` [9000], ``time_warp`` [1] (MOOSTimeWarp), ``comms_hz``
@@ -127,7 +127,7 @@ def _tables() -> dict[str, tuple[Setting, ...]]:
         "fleet": (S("names", None, "vehicle names", anything),),
         "policy": (S("name", "pbacs", "policy name or KIND:PATH", "str"), S("options", {}, "policy options", "dict")),
         "onboard": ONBOARD_SETTINGS + (
-            _env("window"), _env("summary_cells"),
+            _env("window"), _env("summary_cells"), _env("observation"),
             S("receive_delay_s", 1.0, "seconds after a fusion send before its receive step", lo=0)),
         "moos": (S("host", "localhost", "MOOSDB host", "str"), S("port", 9000, "MOOSDB port", "int", lo=1, hi=65535),
                  S("time_warp", 1.0, "MOOSTimeWarp", lo=0, lo_open=True),

@@ -5,7 +5,7 @@
 the env's team builds it; ``KIND:PATH`` (a learned model, e.g. ``maskable_ppo:runs/model.zip``) is
 handed to :func:`agents.learned.load_vehicle_policy` (``kind, path, ctx, **options``), which returns a
 :class:`~agents.learned.LearnedPolicy` whose ``act(obs, t)`` reads ``obs["observation"]`` (built with
-the mission's ``onboard.window`` / ``summary_cells``, which must match the model's training config)
+the mission's ``onboard.window`` / ``summary_cells`` / ``observation``, which must match the model's training config)
 and ``obs["action_mask"]``. The vehicle needs torch, not Stable-Baselines3 nor ``baselines``: the model
 file's weights are read with ``torch.load(..., weights_only=True)`` and the network rebuilt from its
 JSON record, so loading a model runs no code from it (:mod:`agents.learned_file`). A missing model

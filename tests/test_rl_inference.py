@@ -20,6 +20,8 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 MODEL = ROOT / "baselines" / "models" / "maskable_ppo_channel.zip"
+#: The model shipped before channel_search_v1 (v0 observations, the CNN extractor, no 'network' record).
+LEGACY = ROOT / "tests" / "fixtures" / "maskable_ppo_v0.zip"
 
 
 def _loaded_after(statement: str) -> list[str]:
@@ -48,7 +50,7 @@ def test_loading_a_model_for_the_bridge_imports_no_sb3_and_no_baselines():
     pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
     mods = _loaded_after("from bridge.policy_loader import check_spec\nfrom agents.learned import load_model\n"
                          f"check_spec('maskable_ppo:{MODEL}')\n"
-                         f"net = load_model('maskable_ppo', {str(MODEL)!r})\nassert net.observation_size == 2652")
+                         f"net = load_model('maskable_ppo', {str(MODEL)!r})\nassert net.observation_size == 2704")
     assert not _top(mods) & {"stable_baselines3", "sb3_contrib", "baselines", "gymnasium"}
     assert "torch" in _top(mods)
 
@@ -143,23 +145,39 @@ def test_the_network_record_is_checked_and_a_wrong_kind_or_extractor_is_refused(
     from agents.learned import load_model
     from agents.learned_file import network_record, read_meta, read_weights
 
-    meta, weights = read_meta(MODEL), read_weights(MODEL)
-    spec = network_record(MODEL, meta, weights)             # derived: the shipped file has no 'network' entry
+    meta, weights = read_meta(LEGACY), read_weights(LEGACY)
+    spec = network_record(LEGACY, meta, weights)             # derived: the v0-era file has no "network" entry
     assert spec == {"extractor": "channel", "window": 11, "summary": 16, "channels": 32, "features_dim": 128,
                     "n_mask": 3, "pi": [64], "activation": "tanh", "n_actions": 3,
                     "distribution": "maskable_categorical"}
     with pytest.raises(ValueError, match="trained with 'maskable_ppo'"):
-        load_model("ppo", MODEL)
+        load_model("ppo", LEGACY)
     # a recorded network that does not fit the weights is refused by name
     wrong = tmp_path / "wrong.zip"
-    _rewrite(MODEL, wrong, {"channel_env.json": json.dumps({**meta, "network": {**spec, "pi": [32]}})})
+    _rewrite(LEGACY, wrong, {"channel_env.json": json.dumps({**meta, "network": {**spec, "pi": [32]}})})
     with pytest.raises(ValueError, match="do not fit the recorded network"):
         load_model("maskable_ppo", wrong)
     # another feature extractor (as SB3's readable policy_kwargs name it) cannot be rebuilt
-    with zipfile.ZipFile(MODEL) as z:
+    with zipfile.ZipFile(LEGACY) as z:
         data = json.loads(z.read("data"))
     data["policy_kwargs"]["features_extractor_class"] = "<class 'mypkg.Other'>"
     other = tmp_path / "other.zip"
-    _rewrite(MODEL, other, {"data": json.dumps(data)})
+    _rewrite(LEGACY, other, {"data": json.dumps(data)})
     with pytest.raises(ValueError, match="mypkg.Other"):
         load_model("maskable_ppo", other)
+
+
+def test_a_model_saved_before_v1_reads_as_v0_and_runs_on_that_layout_only():
+    # Breaks if a model file without 'observation' were read under the v1 default (its input size differs).
+    pytest.importorskip("torch", reason="the rl extra (torch) is not installed")
+    import channel_env
+    from agents.learned import load_model, masked_action
+    from agents.learned_file import read_meta
+
+    assert read_meta(LEGACY)["env_config"]["observation"] == "v0"
+    assert read_meta(MODEL)["env_config"]["observation"] == "v1"
+    net = load_model("maskable_ppo", LEGACY)
+    assert net.observation_size == 2652
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=2, estimator="cell_kalman", observation="v0")
+    obs, _ = env.reset(seed=0)
+    assert obs["usv_0"]["action_mask"][masked_action(net, obs["usv_0"])] == 1

@@ -212,7 +212,7 @@ class VectorChannelEnv:
             if self._ended[b] or not env.agents:
                 continue
             agents, inp = env._observe_inputs()
-            g = groups.setdefault(id(env._builder), (env._builder, [], [[] for _ in range(8)]))
+            g = groups.setdefault(id(env._builder), (env._builder, [], [[] for _ in range(9)]))
             g[1].append((b, len(agents)))
             cols = g[2]
             for j, v in enumerate(inp):

@@ -243,12 +243,16 @@ class RoutePlanner:
             p = cls._shared[moves] = cls(moves)
         return p
 
+    #: The cache holds at most this many bytes of cost-to-go arrays (8 B a state: 64 windows on the
+    #: paper's maps, 10 on a 100,000-cell map, where one array is 6.4 MB).
+    CACHE_BYTES = 64 * 2 ** 20
+
     def __init__(self, moves, cache_size: int = 64):
         self.moves = moves
         self.graph = RouteGraph.for_moves(moves)
         self.cols = moves.shape[1]
         self._cache: collections.OrderedDict = collections.OrderedDict()
-        self._cache_size = int(cache_size)
+        self._cache_size = max(1, min(int(cache_size), self.CACHE_BYTES // (8 * self.graph.n)))
 
     def chain_cost_to_go(self, window, limit: float = np.inf) -> np.ndarray:
         """Cost to visit the cells of ``window`` in order from every state (cached per window)."""

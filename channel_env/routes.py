@@ -117,7 +117,10 @@ class RouteGraph:
         """``(S,)``: least ``offsets[g] + route(s -> g)`` over goal states ``g`` for every state ``s``.
 
         ``offsets`` (default 0) must be >= 0; goals with an infinite offset are ignored. States that
-        reach no goal within ``limit`` (or at all) get inf.
+        reach no goal within ``limit`` (or at all) get inf. With a finite ``limit`` the search runs on
+        the box of cells within ``limit`` of the goals (:meth:`_box`): a move crosses at most one cell
+        per cell of length, so every state within ``limit`` of a goal, and every route to it, lies in
+        that box; the result is the same, and its cost no longer grows with the map.
         """
         from scipy.sparse.csgraph import dijkstra
 
@@ -129,15 +132,60 @@ class RouteGraph:
             return np.full(self.n, np.inf)
         if (offsets < 0).any():
             raise ValueError("cost_to_go offsets must be >= 0")
+        limit = min(float(limit), self.LIMIT)
+        box = self._box(goals, limit)
+        if box is not None:
+            states, lgoals, graph = box
+            graph.data[graph.data.size - states.size + lgoals] = offsets + self.EPS
+            d = np.full(self.n, np.inf)
+            d[states] = dijkstra(graph, directed=True, indices=states.size, limit=limit)[:states.size] - self.EPS
+            return d
         data = self._backward.data
         data[self._row0 + goals] = offsets + self.EPS
         try:
-            d = dijkstra(self._backward, directed=True, indices=self.n, limit=min(float(limit), self.LIMIT))
+            d = dijkstra(self._backward, directed=True, indices=self.n, limit=limit)
         finally:
             data[self._row0 + goals] = self.BIG
         d = d[:self.n] - self.EPS
         d[d > self.LIMIT] = np.inf
         return d
+
+    def _box(self, goals: np.ndarray, limit: float):
+        """The backward graph of the cells within ``limit`` (Chebyshev, cells) of the goals' cells:
+        ``(states, goal ids in the box, graph)`` (the box's global state ids; the reversed box graph plus
+        a super-source row whose goal edges the caller sets), or None when the box would hold more
+        than a quarter of the grid (the whole graph is then as cheap)."""
+        if not np.isfinite(limit):
+            return None
+        from scipy.sparse import csr_matrix
+
+        rows, cols = self.n // 8 // self.cols, self.cols
+        r, c = np.divmod(goals // 8, cols)
+        rad = int(np.ceil(limit)) + 1
+        r0, r1 = max(0, int(r.min()) - rad), min(rows, int(r.max()) + rad + 1)
+        c0, c1 = max(0, int(c.min()) - rad), min(cols, int(c.max()) + rad + 1)
+        if 4 * (r1 - r0) * (c1 - c0) > rows * cols:
+            return None
+        bc = c1 - c0
+        cells = (np.arange(r0, r1)[:, None] * cols + np.arange(c0, c1)[None, :]).ravel()
+        states = (cells[:, None] * 8 + np.arange(8)[None, :]).ravel()
+        k = states.size
+
+        def local(s):                                               # global -> box id, -1 outside
+            cell, h = np.divmod(s, 8)
+            rr, cc = np.divmod(cell, cols)
+            inside = (s >= 0) & (rr >= r0) & (rr < r1) & (cc >= c0) & (cc < c1)
+            return np.where(inside, ((rr - r0) * bc + (cc - c0)) * 8 + h, -1)
+
+        lch = local(self.child[states])                             # (k, A)
+        src, slot = np.nonzero(lch >= 0)
+        dst, w = lch[src, slot], self.step[states][src, slot]
+        # reversed edges (dst -> src), then the super-source row k with a BIG edge to every box state
+        rev = csr_matrix((w, (dst, src)), shape=(k, k))
+        data = np.concatenate([rev.data, np.full(k, self.BIG)])
+        indices = np.concatenate([rev.indices, np.arange(k)]).astype(np.int32)
+        indptr = np.concatenate([rev.indptr, [rev.nnz + k]]).astype(np.int32)
+        return states, local(goals), csr_matrix((data, indices, indptr), shape=(k + 1, k + 1))
 
     def best_action(self, r: int, c: int, h: int, ctg: np.ndarray) -> tuple[int | None, float]:
         """``(action, cost)`` of the legal action with the least step + ``ctg[next state]``.

@@ -133,3 +133,31 @@ def test_path_length_and_validity_share_the_step_rule():
     ok = grid.neighbour_masks(nav)
     assert ok[3][0, 0] and ok[7][1, 1] and not ok[2][0, 0] and not ok[4][0, 0]
     assert grid.is_valid_path([(0, 0), (1, 1)], nav, nav, nav)
+
+
+@pytest.mark.parametrize("table", ["heading", "waypoint"])
+def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table):
+    # Breaks if the box around the goals is too small for the limit (costs inside the limit missed or
+    # longer), if an edge leaving the box is kept with a wrong id, or if the box ids are mapped back wrong.
+    from channel_env.kinematics import WaypointMoveTable
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(3)
+    nav = rng.random((40, 36)) > 0.2
+    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
+    g = RouteGraph(moves)
+    for cells, limit in ((((5, 7), (6, 9), (8, 8)), 7.5), (((30, 30),), 4.0), (((20, 2), (21, 3)), 9.0)):
+        goals = np.concatenate([g.cell_states(c) for c in cells])
+        offsets = rng.random(goals.size) * 2
+        assert g._box(goals, limit) is not None            # the box form is the one tested
+        got = g.cost_to_go(goals, offsets, limit)
+        # the whole graph, searched without a limit, then cut at it
+        want = np.full(g.n, np.inf)
+        for gi, o in zip(goals, offsets):
+            d = dijkstra(g._forward.T.tocsr(), directed=True, indices=int(gi)) + o
+            want = np.minimum(want, d)
+        want[want + g.EPS > limit] = np.inf
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        fin = np.isfinite(want)
+        assert fin.sum() > 50
+        np.testing.assert_allclose(got[fin], want[fin], rtol=0, atol=1e-9)

@@ -53,6 +53,9 @@ MIN_EIGENVALUE = 1e-3
 STRIP_CELLS = 32
 #: A strip's halo: the columns until |B^-1| falls to this fraction of its diagonal.
 HALO_TOL = 1e-4
+#: The band factor's arithmetic (see :meth:`_Band.factor`): float32 BLAS at these block sizes is ~1.5x float64's.
+FACTOR_DTYPE = np.float32
+_POTRF, _TRTRI = lapack.get_lapack_funcs(("potrf", "trtri"), dtype=FACTOR_DTYPE)
 
 
 def _toeplitz_gauss(n: int, ks_h2: float) -> np.ndarray:
@@ -273,23 +276,25 @@ class _Band:
 
     def factor(self, ug: np.ndarray):
         """Block Cholesky of the band's block-tridiagonal matrix (``ug``: (k, nb, w)), plus what
-        Takahashi needs."""
+        Takahashi needs. The blocks are built in float64 and factored in float32 (``FACTOR_DTYPE``):
+        the factor only preconditions the exact float64 refinement of the mean, and its diagonal
+        inverse carries the truncation's ~1e-5 relative error, against float32's 6e-8."""
         ub = self._blocks(ug)                               # (k, nblk, gb)
         ubt = np.moveaxis(ub, 0, -1)                        # (nblk, gb, k)
         UD = ubt @ np.swapaxes(ubt, -1, -2)                 # (nblk, gb, gb)
-        D = self.CiD * UD
+        D = (self.CiD * UD).astype(FACTOR_DTYPE)
         if self.pad:
             idx = np.arange(self.gb - self.pad * self.w, self.gb)
             D[-1, idx, idx] = 1.0
         if self.nblk > 1:
-            E = self.CiE * (ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))   # M[I+1, I]
+            E = (self.CiE * (ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))).astype(FACTOR_DTYPE)   # M[I+1, I]
         Ws, Hs = [], []
         Dk = D[0]
         for k in range(self.nblk):
-            L, info = lapack.dpotrf(Dk, lower=1, clean=1, overwrite_a=0)
+            L, info = _POTRF(Dk, lower=1, clean=1, overwrite_a=0)
             if info:
                 raise np.linalg.LinAlgError(f"fused precision not positive definite (block {k})")
-            W, info = lapack.dtrtri(L, lower=1)
+            W, info = _TRTRI(L, lower=1)
             Ws.append(W)
             if k + 1 < self.nblk:
                 H = E[k] @ W.T                              # F_k = E_k L_k^-T
@@ -300,7 +305,7 @@ class _Band:
     def solve(self, fac, rhs: np.ndarray) -> np.ndarray:
         """Solve with the band's matrix: rhs (nb, w) -> (nb, w)."""
         Ws, Fs = fac
-        b = self._blocks(rhs)
+        b = self._blocks(rhs).astype(FACTOR_DTYPE)
         y = np.empty_like(b)
         prev = None
         for k in range(self.nblk):
@@ -313,12 +318,12 @@ class _Band:
             r = y[k] if nxt is None else y[k] - Fs[k].T @ nxt
             nxt = Ws[k].T @ r
             x[k] = nxt
-        return x.reshape(self.nblk * self.g, self.w)[:self.nb]
+        return x.reshape(self.nblk * self.g, self.w)[:self.nb].astype(float)
 
     def diag_inv(self, fac) -> np.ndarray:
         """diag of the band matrix's inverse (block Takahashi), (nb, w)."""
         Ws, Fs = fac
-        out = np.empty((self.nblk, self.gb))
+        out = np.empty((self.nblk, self.gb))            # float64; the recursion in the factor's dtype
         W = Ws[-1]
         Z = W.T @ W
         out[-1] = Z.diagonal()

@@ -5,8 +5,10 @@ tile's cells is computed from the observations in its *window* (the tile widened
 every side, clipped at the map edge) and no others. Inside a window the posterior is the exact GP
 posterior of those observations, kept incrementally in data space: the Cholesky factor ``L`` of
 ``K = s^2 C(obs, obs) + diag(R)`` grows by the new observations' rows, ``a = L^-1 y``, ``b = L^-1 1``
-and ``V = L^-1 s^2 C(obs, tile)`` grow likewise, and the tile's zero-prior mean, all-ones posterior
-and variance take the new rows' part (``V_new^T a_new``, ``V_new^T b_new``, ``-colsum(V_new^2)``).
+grow likewise, and the tile's zero-prior mean, all-ones posterior and variance take the new rows' part
+(``V_new^T a_new``, ``V_new^T b_new``, ``-colsum(V_new^2)``, with ``V_new`` the new rows of
+``L^-1 s^2 C(obs, tile)``, computed from the kernel and discarded: only ``L^-1``, ``a``, ``b`` and the
+observations' cells are kept).
 An observation is one cell's readings of one estimate round (mean and noise ``noise / count``), so a
 cell read in several rounds is several observations (Gaussian likelihoods multiply: the same posterior).
 When a window holds more than twice as many observations as distinct cells it is rebuilt from the
@@ -25,8 +27,9 @@ variance within 1e-4 relative of the dense form. Below ``kh2 = 0.5`` (a kernel w
 neighbour correlation above 0.61) the decay is too slow for tiles and ``exact_gp`` uses the dense form.
 
 Cost of an update with ``r`` new observations: for each tile whose window holds some,
-``O(n^2 r + tile^2 n r)`` with ``n`` the observations in that window; memory ``O(n^2 + tile^2 n)`` per
-tile that has data, nothing for the others. Tiles without data hold the prior exactly.
+``O(n^2 r + tile^2 n r)`` with ``n`` the observations in that window; memory ``8 n^2`` bytes per tile
+that has data (its ``L^-1``, kept with up to 1.5x spare capacity), nothing for the others. Tiles
+without data hold the prior exactly.
 
 Arguments: ``shape`` (rows, cols), ``kh2`` (``ks h^2``), ``signal_var``, ``tile`` (cells; default
 ``max(2 halo, 40)``), ``halo`` (cells; default the rule above).
@@ -48,20 +51,15 @@ def default_halo(kh2: float) -> int:
 
 
 class _Tile:
-    __slots__ = ("r0", "r1", "c0", "c1", "wr0", "wr1", "wc0", "wc1", "flat", "rr", "cc",
-                 "n", "L", "a", "b", "V", "obs")
+    __slots__ = ("r0", "r1", "c0", "c1", "flat", "rr", "cc", "n", "L", "a", "b", "orr", "occ")
 
-    def __init__(self, r0, r1, c0, c1, halo, shape):
-        rows, cols = shape
+    def __init__(self, r0, r1, c0, c1, cols):
         self.r0, self.r1, self.c0, self.c1 = r0, r1, c0, c1
-        self.wr0, self.wr1 = max(0, r0 - halo), min(rows, r1 + halo)
-        self.wc0, self.wc1 = max(0, c0 - halo), min(cols, c1 + halo)
         rr, cc = np.meshgrid(np.arange(r0, r1), np.arange(c0, c1), indexing="ij")
         self.rr, self.cc = rr.ravel(), cc.ravel()
         self.flat = self.rr * cols + self.cc
         self.n = 0
-        self.L = self.a = self.b = self.V = None
-        self.obs = np.zeros(0, np.int64)           # global observation ids in this window
+        self.L = self.a = self.b = self.orr = self.occ = None   # L^-1, L^-1 y, L^-1 1, obs cells
 
 
 class LocalGP:
@@ -87,11 +85,6 @@ class LocalGP:
         self.var = np.full(m, self.s2)
         self.nt = (-(-rows // self.tile), -(-cols // self.tile))
         self.tiles: dict[tuple[int, int], _Tile] = {}
-        # every observation (global lists, appended): cell row, col, value, noise variance
-        self.o_r = np.zeros(0, np.int64)
-        self.o_c = np.zeros(0, np.int64)
-        self.o_y = np.zeros(0)
-        self.o_R = np.zeros(0)
         self.n_rebuilds = 0
 
     # ------------------------------------------------------------------ kernel
@@ -99,12 +92,11 @@ class LocalGP:
         """``s^2 exp(-kh2 ((r1 - r2)^2 + (c1 - c2)^2))`` as an outer table (len(r1), len(r2))."""
         return self.s2 * self.e1[np.abs(r1[:, None] - r2[None, :])] * self.e1[np.abs(c1[:, None] - c2[None, :])]
 
-    def _tiles_of(self, r: int, c: int):
-        """The tiles whose windows hold cell (r, c): window rows ``[ti T - h, (ti + 1) T + h)``."""
-        T, h = self.tile, self.halo
-        for ti in range(max(0, (r - h) // T), min(self.nt[0] - 1, (r + h) // T) + 1):
-            for tj in range(max(0, (c - h) // T), min(self.nt[1] - 1, (c + h) // T) + 1):
-                yield ti, tj
+    def _k_tile(self, r, c, t: _Tile) -> np.ndarray:
+        """``_k(r, c, t.rr, t.cc)`` from its two separable factors (the tile is a rectangle)."""
+        er = self.e1[np.abs(r[:, None] - np.arange(t.r0, t.r1)[None, :])]
+        ec = self.e1[np.abs(c[:, None] - np.arange(t.c0, t.c1)[None, :])]
+        return (self.s2 * er[:, :, None] * ec[:, None, :]).reshape(r.size, -1)
 
     def _tile(self, key) -> _Tile:
         t = self.tiles.get(key)
@@ -112,71 +104,63 @@ class LocalGP:
             T = self.tile
             ti, tj = key
             t = _Tile(ti * T, min(self.shape[0], (ti + 1) * T), tj * T, min(self.shape[1], (tj + 1) * T),
-                      self.halo, self.shape)
+                      self.shape[1])
             self.tiles[key] = t
         return t
 
     # ------------------------------------------------------------------ updates
     def add(self, cells: np.ndarray, y: np.ndarray, R: np.ndarray, counts_fn=None) -> None:
         """New observations: flat ``cells`` (distinct), values ``y``, noise variances ``R``.
-        ``counts_fn(flat) -> (count, total)`` gives the binned totals (for rebuilding a window)."""
+        ``counts_fn(flat) -> (count, total, noise)`` gives the binned totals (for rebuilding a window)."""
         cols = self.shape[1]
         r, c = np.divmod(np.asarray(cells, np.int64), cols)
-        base = self.o_r.size
-        self.o_r = np.concatenate([self.o_r, r])
-        self.o_c = np.concatenate([self.o_c, c])
-        self.o_y = np.concatenate([self.o_y, np.asarray(y, float)])
-        self.o_R = np.concatenate([self.o_R, np.asarray(R, float)])
-        per_tile: dict[tuple[int, int], list[int]] = {}
-        for k in range(r.size):
-            for key in self._tiles_of(int(r[k]), int(c[k])):
-                per_tile.setdefault(key, []).append(base + k)
-        for key, ids in per_tile.items():
-            t = self._tile(key)
-            ids = np.asarray(ids, np.int64)
-            if counts_fn is not None and t.n + ids.size > 64:
-                distinct = np.unique(np.concatenate([self.o_r[t.obs[:t.n]] * cols + self.o_c[t.obs[:t.n]],
-                                                     self.o_r[ids] * cols + self.o_c[ids]]))
-                if t.n + ids.size > 2 * distinct.size:
-                    self._rebuild(t, distinct, counts_fn)
+        y, R = np.asarray(y, float), np.asarray(R, float)
+        T, h = self.tile, self.halo
+        # the tiles whose windows (the tile widened by the halo) hold each observation
+        ti0, ti1 = np.maximum(0, (r - h) // T), np.minimum(self.nt[0] - 1, (r + h) // T)
+        tj0, tj1 = np.maximum(0, (c - h) // T), np.minimum(self.nt[1] - 1, (c + h) // T)
+        for ti in range(int(ti0.min()), int(ti1.max()) + 1):
+            for tj in range(int(tj0.min()), int(tj1.max()) + 1):
+                sel = np.flatnonzero((ti0 <= ti) & (ti <= ti1) & (tj0 <= tj) & (tj <= tj1))
+                if sel.size == 0:
                     continue
-            self._extend(t, ids)
+                t = self._tile((ti, tj))
+                if counts_fn is not None and t.n + sel.size > 64:
+                    distinct = np.unique(np.concatenate([t.orr[:t.n] * cols + t.occ[:t.n], r[sel] * cols + c[sel]]))
+                    if t.n + sel.size > 2 * distinct.size:
+                        self._rebuild(t, distinct, counts_fn)
+                        continue
+                self._extend(t, r[sel], c[sel], y[sel], R[sel])
 
     def _rebuild(self, t: _Tile, distinct: np.ndarray, counts_fn) -> None:
         """The window again from scratch, one observation per distinct cell (binned totals)."""
         cnt, tot, noise = counts_fn(distinct)
-        cols = self.shape[1]
-        r, c = np.divmod(distinct, cols)
-        base = self.o_r.size
-        self.o_r = np.concatenate([self.o_r, r])
-        self.o_c = np.concatenate([self.o_c, c])
-        self.o_y = np.concatenate([self.o_y, tot / cnt])
-        self.o_R = np.concatenate([self.o_R, noise / cnt])
+        r, c = np.divmod(distinct, self.shape[1])
         # the tile's posterior back to the prior, then the merged observations in one update
         self.mean0[t.flat] = 0.0
         self.ones[t.flat] = 0.0
         self.var[t.flat] = self.s2
         t.n = 0
-        self._extend(t, np.arange(base, base + distinct.size))
+        self._extend(t, r, c, tot / cnt, noise / cnt)
         self.n_rebuilds += 1
 
-    def _extend(self, t: _Tile, ids: np.ndarray) -> None:
-        """Append observations ``ids`` to tile ``t``'s window. The window keeps ``Li = L^-1`` (the inverse
-        Cholesky factor of its data kernel), ``a = Li y``, ``b = Li 1`` and ``V = Li s^2 C(obs, tile)``,
-        in arrays with spare capacity (rows appended in place)."""
-        n, r = t.n, ids.size
-        rn, cn, yn, Rn = self.o_r[ids], self.o_c[ids], self.o_y[ids], self.o_R[ids]
+    def _extend(self, t: _Tile, rn, cn, yn, Rn) -> None:
+        """Append observations at cells ``(rn, cn)`` (values ``yn``, noise ``Rn``) to tile ``t``'s window.
+        The window keeps ``Li = L^-1`` (the inverse Cholesky factor of its data kernel), ``a = Li y`` and
+        ``b = Li 1``, in arrays with spare capacity (rows appended in place)."""
+        n, r = t.n, rn.size
         K22 = self._k(rn, cn, rn, cn)
         K22[np.diag_indices(r)] += Rn
-        Ktn = self._k(rn, cn, t.rr, t.cc)                       # (r, tile cells)
+        Ktn = self._k_tile(rn, cn, t)                           # (r, tile cells)
         if n:
-            ro, co = self.o_r[t.obs[:n]], self.o_c[t.obs[:n]]
+            ro, co = t.orr[:n], t.occ[:n]
             Li = t.L[:n, :n]
             X = Li @ self._k(ro, co, rn, cn)                     # L11^-1 K12 = L21^T, (n, r)
             K22 -= X.T @ X
             ya = yn - X.T @ t.a[:n]
             yb = 1.0 - X.T @ t.b[:n]
-            Ktn -= X.T @ t.V[:n]
+            Y = Li.T @ X                                         # X^T V_old = (Li^T X)^T C(obs, tile)
+            Ktn -= Y.T @ self._k_tile(ro, co, t)
         else:
             ya, yb = yn.copy(), np.ones(r)
         L22, info = lapack.dpotrf(K22, lower=1, clean=1)
@@ -193,8 +177,8 @@ class LocalGP:
         if n:
             t.L[n:n + r, :n] = -(L22i @ X.T) @ Li              # rows of L^-1: [-L22^-1 L21 L11^-1, L22^-1]
         t.L[n:n + r, n:n + r] = L22i
-        t.a[n:n + r], t.b[n:n + r], t.V[n:n + r] = an, bn, Vn
-        t.obs[n:n + r] = ids
+        t.a[n:n + r], t.b[n:n + r] = an, bn
+        t.orr[n:n + r], t.occ[n:n + r] = rn, cn
         t.n = n + r
 
     @staticmethod
@@ -202,17 +186,17 @@ class LocalGP:
         cap = 0 if t.L is None else t.L.shape[0]
         if size <= cap:
             return
-        new = max(size, 2 * cap, 32)
+        new = max(size, cap + cap // 2, 32)
         L = np.zeros((new, new))
-        a, b, obs = np.zeros(new), np.zeros(new), np.zeros(new, np.int64)
-        V = np.zeros((new, t.flat.size))
+        a, b = np.zeros(new), np.zeros(new)
+        orr, occ = np.zeros(new, np.int64), np.zeros(new, np.int64)
         if cap:
             n = t.n
             L[:n, :n] = t.L[:n, :n]
-            a[:n], b[:n], obs[:n], V[:n] = t.a[:n], t.b[:n], t.obs[:n], t.V[:n]
-        t.L, t.a, t.b, t.V, t.obs = L, a, b, V, obs
+            a[:n], b[:n], orr[:n], occ[:n] = t.a[:n], t.b[:n], t.orr[:n], t.occ[:n]
+        t.L, t.a, t.b, t.orr, t.occ = L, a, b, orr, occ
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the tiles' factors (diagnostics)."""
-        return sum(t.L.nbytes + t.V.nbytes for t in self.tiles.values() if t.L is not None)
+        return sum(t.L.nbytes for t in self.tiles.values() if t.L is not None)

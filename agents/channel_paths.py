@@ -288,7 +288,27 @@ class RoutePlanner:
             cells = cells[1:]
         if not cells:
             return 0.0
-        return float(self.chain_cost_to_go(cells)[self.state_index(r, c, h)])
+        s = self.state_index(r, c, h)
+        for limit in self.limits(r, c, cells):
+            v = float(self.chain_cost_to_go(cells, limit)[s])
+            if math.isfinite(v):      # within the limit the search is exact
+                return v
+        return math.inf
+
+    def limits(self, r: int, c: int, cells, first: float | None = None) -> list[float]:
+        """Search limits tried in turn for a route from cell ``(r, c)`` through ``cells``: ``first`` (default
+        1.5 x the straight-line length + 8 cells), doubled while below the grid's size, then inf. A
+        limited search is exact for every cost within its limit and costs only the cells within the
+        limit (:meth:`~channel_env.routes.RouteGraph.cost_to_go`), so the deepening gives the unlimited
+        answer at a fraction of a whole-grid search on a large map."""
+        if first is None:
+            first = 1.5 * (math.hypot(cells[0][0] - r, cells[0][1] - c) + sum(
+                math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:]))) + 8.0
+        out, size = [], float(sum(self.moves.shape))
+        while first < size:
+            out.append(first)
+            first *= 2.0
+        return out + [math.inf]
 
 
 class Follower:
@@ -353,13 +373,18 @@ class Follower:
         self.arrive((r, c))
         while not self.done:
             win = self._window()
-            # a local search first (cheap); the whole grid when the route leaves that radius
+            # a local search first (cheap; its answer taken if any); then the look-ahead window, then its
+            # first cell alone, each by deepening limits: an answer within the limit is the unlimited one
             span = math.hypot(win[0][0] - r, win[0][1] - c) + sum(
                 math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(win, win[1:]))
-            for w, limit in ((win, 1.5 * span + 8.0), (win, np.inf), (win[:1], np.inf)):
-                a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(w, limit))
-                if a is not None and math.isfinite(cost):
-                    return a
+            a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(win, 1.5 * span + 8.0))
+            if a is not None and math.isfinite(cost):
+                return a
+            for w, first in ((win, 3.0 * span + 16.0), (win[:1], None)):
+                for limit in self.planner.limits(r, c, w, first):
+                    a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(w, limit))
+                    if a is not None and cost <= limit:
+                        return a
             self.dropped.append(win[0])  # unreachable: drop it
             self.legs[0].pop(0)
             self._prune()

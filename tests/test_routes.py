@@ -161,3 +161,38 @@ def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table
         fin = np.isfinite(want)
         assert fin.sum() > 50
         np.testing.assert_allclose(got[fin], want[fin], rtol=0, atol=1e-9)
+
+
+def test_route_cost_and_follower_by_deepening_limits_equal_the_unlimited_search():
+    # Breaks if a deepening level accepts an answer beyond its limit (a route the unlimited search beats)
+    # or if route_cost returns a limited search's inf or longer cost.
+    from agents.channel_paths import Follower, RoutePlanner
+
+    rng = np.random.default_rng(5)
+    nav = rng.random((70, 64)) > 0.15
+    nav[30:34, 3:61] = False                               # a wall: routes across it leave the first limit
+    moves = MoveTable(nav)
+    planner = RoutePlanner(moves)
+    poses = [(int(r), int(c), h) for r, c in np.argwhere(nav) for h in range(8) if moves.mask[r, c, h].any()]
+    checked = 0
+    for k in range(24):
+        # half the cases across the wall (the first limit fails), half anywhere
+        far = k % 2 == 0
+        cand = [p for p in poses if not far or (24 <= p[0] < 30 and 20 < p[1] < 44)]
+        r, c, h = cand[rng.integers(len(cand))]
+        lo, hi = ((34, 40), (21, 44)) if far else ((0, 70), (0, 64))
+        box = [tuple(int(v) for v in x) for x in np.argwhere(nav) if lo[0] <= x[0] < lo[1] and hi[0] <= x[1] < hi[1]]
+        cells = [box[i] for i in rng.choice(len(box), 2, replace=False)]
+        if (r, c) in cells:
+            continue
+        want = float(planner.chain_cost_to_go(cells, np.inf)[planner.state_index(r, c, h)])
+        assert planner.route_cost((r, c, h), cells) == pytest.approx(want, abs=1e-9)
+        # the follower's action: the one the unlimited chain search gives (ties to the same action)
+        f = Follower(planner, [cells], "path", lookahead=2)
+        a = f.action(r, c, h)
+        win = f._window()
+        span = np.hypot(win[0][0] - r, win[0][1] - c) + np.hypot(win[1][0] - win[0][0], win[1][1] - win[0][1])
+        if planner.best_action(r, c, h, planner.chain_cost_to_go(win, 1.5 * span + 8.0))[0] is None:
+            assert a == planner.best_action(r, c, h, planner.chain_cost_to_go(win, np.inf))[0]
+            checked += 1
+    assert checked >= 3

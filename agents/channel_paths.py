@@ -255,7 +255,16 @@ class RoutePlanner:
         self._cache_size = max(1, min(int(cache_size), self.CACHE_BYTES // (8 * self.graph.n)))
 
     def chain_cost_to_go(self, window, limit: float = np.inf) -> np.ndarray:
-        """Cost to visit the cells of ``window`` in order from every state (cached per window)."""
+        """Cost to visit the cells of ``window`` in order from every state (cached per window); inf
+        where it exceeds ``limit``. A limited search is exact within its limit, so where the limit's box
+        would cover much of the grid (:meth:`~channel_env.routes.RouteGraph.box_fits`) the unlimited
+        costs are computed once per window (cached) and cut at the limit: the same array, without a
+        search each time the vehicle moves (the limit follows its distance to the window)."""
+        if math.isfinite(limit) and not self.graph.box_fits(limit):
+            v = self.chain_cost_to_go(window, np.inf)
+            out = np.where(v <= limit, v, np.inf)
+            out.flags.writeable = False
+            return out
         key = (tuple(map(tuple, window)), limit)
         hit = self._cache.get(key)
         if hit is not None:

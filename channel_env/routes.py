@@ -150,6 +150,15 @@ class RouteGraph:
         d[d > self.LIMIT] = np.inf
         return d
 
+    def box_fits(self, limit: float) -> bool:
+        """Whether a search limited to ``limit`` around one cell runs on a box (:meth:`_box`): the box of
+        cells within ``limit + 1`` holds at most a quarter of the grid."""
+        if not np.isfinite(limit):
+            return False
+        rows, cols = self.n // 8 // self.cols, self.cols
+        side = 2 * (int(np.ceil(limit)) + 1) + 1
+        return 4 * min(rows, side) * min(cols, side) <= rows * cols
+
     def _box(self, goals: np.ndarray, limit: float):
         """The backward graph of the cells within ``limit`` (Chebyshev, cells) of the goals' cells:
         ``(states, goal ids in the box, graph)`` (the box's global state ids; the reversed box graph plus

@@ -196,3 +196,23 @@ def test_route_cost_and_follower_by_deepening_limits_equal_the_unlimited_search(
             assert a == planner.best_action(r, c, h, planner.chain_cost_to_go(win, np.inf))[0]
             checked += 1
     assert checked >= 3
+
+
+def test_chain_cost_to_go_within_a_limit_is_the_unlimited_cost_cut_at_it():
+    # Breaks if either path of a limited chain search (the box, or the cached unlimited chain cut at the
+    # limit) drops a cost within the limit or keeps one beyond it.
+    from agents.channel_paths import RoutePlanner
+
+    rng = np.random.default_rng(9)
+    nav = rng.random((60, 50)) > 0.2
+    cells = [(30, 25), (31, 27), (29, 28)]                   # close together: every limit has finite costs
+    nav[28:33, 24:30] = True
+    planner = RoutePlanner(MoveTable(nav))
+    full = planner.chain_cost_to_go(cells, np.inf)
+    for limit in (6.0, 12.5, 40.0, 90.0):
+        assert planner.graph.box_fits(limit) == (limit < 12)
+        got = planner.chain_cost_to_go(cells, limit)
+        want = np.where(full <= limit, full, np.inf)
+        assert np.isfinite(want).sum() > 20
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=0, atol=1e-9)

@@ -102,7 +102,7 @@ class KernelPrecision:
                 "fusion='share_soundings'")
         if self.dense:
             self.Ai = self.Bi = None
-            self.g, self.nblk, self.pad, self.halo, self.bands = nb, 1, 0, 0, []
+            self.g, self.nblk, self.pad, self.halo, self._bands = nb, 1, 0, 0, []
             return
         self.Ai = (self.Qa / la) @ self.Qa.T                # C^-1 = A^-1 (x) B^-1
         self.Bi = (self.Qb / lb) @ self.Qb.T
@@ -122,8 +122,17 @@ class KernelPrecision:
         Aip[:nb, :nb] = self.Ai
         Aip[nb:, nb:] = np.eye(pad)
         self.halo = _halo(self.Bi, halo_tol)
-        self.bands = [_Band(Aip, self.Bi, g, self.nblk, pad, lo, hi, ilo, ihi)
-                      for lo, hi, ilo, ihi in _strips(bs, int(strip_cells), self.halo)]
+        self._Aip, self._windows = Aip, _strips(bs, int(strip_cells), self.halo)
+        self._bands = None
+
+    @property
+    def bands(self) -> list:
+        """The band factors' fixed parts (``C^-1`` blocks, ~1.5 kB a cell), built on first use: a large map
+        fused only on rectangles (:mod:`~channel_env.onboard.fusion.local_fusion`) never builds its own."""
+        if self._bands is None:
+            self._bands = [_Band(self._Aip, self.Bi, self.g, self.nblk, self.pad, lo, hi, ilo, ihi)
+                           for lo, hi, ilo, ihi in self._windows]
+        return self._bands
 
     def correlation(self) -> np.ndarray:
         """The dense ``m x m`` correlation ``C'`` the fusion uses (flat row-major order; tests)."""

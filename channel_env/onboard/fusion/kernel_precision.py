@@ -127,7 +127,7 @@ class KernelPrecision:
 
     @property
     def bands(self) -> list:
-        """The band factors' fixed parts (``C^-1`` blocks, ~1.5 kB a cell), built on first use: a large map
+        """The band factors' fixed parts, built on first use: a large map
         fused only on rectangles (:mod:`~channel_env.onboard.fusion.local_fusion`) never builds its own."""
         if self._bands is None:
             self._bands = [_Band(self._Aip, self.Bi, self.g, self.nblk, self.pad, lo, hi, ilo, ihi)
@@ -272,9 +272,12 @@ class _Band:
         self.gb = g * w
         self.nb = nblk * g - pad
         B = Bi[lo:hi, lo:hi]
-        self.CiD = np.stack([np.kron(Aip[k * g:(k + 1) * g, k * g:(k + 1) * g], B) for k in range(nblk)])
-        self.CiE = np.stack([np.kron(Aip[(k + 1) * g:(k + 2) * g, k * g:(k + 1) * g], B)
-                             for k in range(nblk - 1)]) if nblk > 1 else np.zeros((0, self.gb, self.gb))
+        # C^-1's blocks are kron(a_k, B) with a_k the g x g blocks of A^-1: only the a_k and B are kept (the
+        # kron is taken inside each fusion's products; kept whole it held 8 (2 g w)^2 bytes a block row)
+        self.aD = np.stack([Aip[k * g:(k + 1) * g, k * g:(k + 1) * g] for k in range(nblk)])[:, :, None, :, None]
+        self.aE = np.stack([Aip[(k + 1) * g:(k + 2) * g, k * g:(k + 1) * g] for k in range(nblk - 1)]
+                           )[:, :, None, :, None] if nblk > 1 else np.zeros((0, g, 1, g, 1))
+        self.B5 = np.ascontiguousarray(B)[None, None, :, None, :]
 
     def _blocks(self, yg: np.ndarray) -> np.ndarray:
         """(..., nb, w) -> (..., nblk, gb) padded with zeros."""
@@ -282,6 +285,13 @@ class _Band:
             padw = [(0, 0)] * (yg.ndim - 2) + [(0, self.pad), (0, 0)]
             yg = np.pad(yg, padw)
         return yg.reshape(*yg.shape[:-2], self.nblk, self.gb)
+
+    def _kron_mul(self, a5: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """``kron(a_k, B) * X_k`` for every block ``k`` (X: (n, gb, gb)), in the factor's dtype."""
+        n, g, w = X.shape[0], self.g, self.w
+        out = X.reshape(n, g, w, g, w) * a5
+        out *= self.B5
+        return out.reshape(n, self.gb, self.gb).astype(FACTOR_DTYPE)
 
     def factor(self, ug: np.ndarray):
         """Block Cholesky of the band's block-tridiagonal matrix (``ug``: (k, nb, w)), plus what
@@ -291,12 +301,12 @@ class _Band:
         ub = self._blocks(ug)                               # (k, nblk, gb)
         ubt = np.moveaxis(ub, 0, -1)                        # (nblk, gb, k)
         UD = ubt @ np.swapaxes(ubt, -1, -2)                 # (nblk, gb, gb)
-        D = (self.CiD * UD).astype(FACTOR_DTYPE)
+        D = self._kron_mul(self.aD, UD)
         if self.pad:
             idx = np.arange(self.gb - self.pad * self.w, self.gb)
             D[-1, idx, idx] = 1.0
         if self.nblk > 1:
-            E = (self.CiE * (ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))).astype(FACTOR_DTYPE)   # M[I+1, I]
+            E = self._kron_mul(self.aE, ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))   # M[I+1, I]
         Ws, Hs = [], []
         Dk = D[0]
         for k in range(self.nblk):

@@ -48,7 +48,7 @@ QUANTUM = 16
 #: Above this fraction of the map in rectangles, the whole map is fused.
 MAX_FRACTION = 0.5
 #: The rectangles' structures kept (least recently used first out) up to this many cells in all: a
-#: structure holds ~1.5 kB a cell (its band blocks), so about 150 MB at most, shared by the vehicles.
+#: structure holds its grid axes' inverses (a few kB a grid row), shared by the vehicles.
 CACHE_CELLS = 100_000
 _CACHE: OrderedDict = OrderedDict()
 

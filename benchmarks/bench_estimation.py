@@ -7,7 +7,8 @@ channel test, accuracy (RMSE measured / all cells, 2-sigma calibration) per esti
 missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_gp`` (the default: its
 dense form on this map), ``exact_gp`` local and ``cell_kalman`` interleaved in one process, twice, with the ratio of
 wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
-(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them.
+(``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them,
+``--fusion`` only the fusion lines (one fusion, then the band factor in float32 against float64, interleaved).
 """
 
 from __future__ import annotations
@@ -71,6 +72,38 @@ def bench_fusion(g):
           f"dense {np.abs(z1 - z2).max():.1e} ft (rel {np.abs(z1 / z2 - 1).max():.1e}), max rel dvar "
           f"{np.abs(v1 / v2 - 1).max():.1e} [goal <= 1e-4]; "
           f"message {len(msg)} B payload, {wire} B on the wire")
+    bench_factor_dtype(kp, z, v, w, z2, v2)
+
+
+def bench_factor_dtype(kp, z, v, w, z_dense, v_dense, rounds=7):
+    """The band factor in float32 (the default) against float64, interleaved: median ms per fusion of each
+    round, the ratio, and both forms' errors against the dense fusion."""
+    from scipy.linalg import lapack
+
+    from channel_env.onboard.fusion import kernel_precision as kpm
+
+    def use(dt):
+        kpm.FACTOR_DTYPE = dt
+        kpm._POTRF, kpm._TRTRI = lapack.get_lapack_funcs(("potrf", "trtri"), dtype=dt)
+
+    ms = {np.float32: [], np.float64: []}
+    err = {}
+    try:
+        for _ in range(rounds):
+            for dt in ms:
+                use(dt)
+                ms[dt].append(_best(lambda: kp.fuse(z, v, w, rtol=1e-8), 15))
+        for dt in ms:
+            use(dt)
+            zf, vf = kp.fuse(z, v, w, rtol=1e-8)
+            err[dt] = (np.abs(zf - z_dense).max(), np.abs(vf / v_dense - 1).max())
+    finally:
+        use(np.float32)
+    ratios = np.array(ms[np.float64]) / np.array(ms[np.float32])
+    print(f"band factor float32 (default) {np.median(ms[np.float32]):.2f} ms, float64 {np.median(ms[np.float64]):.2f} ms "
+          f"per fusion (median of {rounds} interleaved rounds); float64 / float32 {np.median(ratios):.2f}x "
+          f"(rounds {ratios.min():.2f}-{ratios.max():.2f}); vs dense: float32 |dz| {err[np.float32][0]:.1e} ft, rel dvar "
+          f"{err[np.float32][1]:.1e}; float64 {err[np.float64][0]:.1e} ft, {err[np.float64][1]:.1e}")
 
 
 def lawnmower(b, g, name, seed=1, label=None, **options):
@@ -145,6 +178,8 @@ def main(quick=False):
     b = channel_env.make_scenario("paper-1")
     g = MapGeometry.from_bathymetry(b)
     bench_fusion(g)
+    if "--fusion" in sys.argv:
+        return
     belief = lawnmower(b, g, "exact_gp")
     passable = g.navigable & (belief.reshape(g.shape) >= g.threshold_ft)
     ms = _best(lambda: grid.shortest_path(passable, g.start_mask, g.goal_mask), 50)
@@ -207,7 +242,7 @@ def bench_ratio(repeats=2):
 
 
 if __name__ == "__main__":
-    quick = "--quick" in sys.argv
+    quick = "--quick" in sys.argv or "--fusion" in sys.argv
     if "--missions" not in sys.argv:
         main(quick)
     if not quick:

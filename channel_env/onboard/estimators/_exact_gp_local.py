@@ -126,7 +126,8 @@ class LocalGP:
                     continue
                 t = self._tile((ti, tj))
                 if counts_fn is not None and t.n + sel.size > 64:
-                    distinct = np.unique(np.concatenate([t.orr[:t.n] * cols + t.occ[:t.n], r[sel] * cols + c[sel]]))
+                    old = t.orr[:t.n] * cols + t.occ[:t.n] if t.n else np.zeros(0, np.int64)
+                    distinct = np.unique(np.concatenate([old, r[sel] * cols + c[sel]]))
                     if t.n + sel.size > 2 * distinct.size:
                         self._rebuild(t, distinct, counts_fn)
                         continue

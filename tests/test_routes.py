@@ -133,3 +133,86 @@ def test_path_length_and_validity_share_the_step_rule():
     ok = grid.neighbour_masks(nav)
     assert ok[3][0, 0] and ok[7][1, 1] and not ok[2][0, 0] and not ok[4][0, 0]
     assert grid.is_valid_path([(0, 0), (1, 1)], nav, nav, nav)
+
+
+@pytest.mark.parametrize("table", ["heading", "waypoint"])
+def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table):
+    # Breaks if the box around the goals is too small for the limit (costs inside the limit missed or
+    # longer), if an edge leaving the box is kept with a wrong id, or if the box ids are mapped back wrong.
+    from channel_env.kinematics import WaypointMoveTable
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(3)
+    nav = rng.random((40, 36)) > 0.2
+    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
+    g = RouteGraph(moves)
+    for cells, limit in ((((5, 7), (6, 9), (8, 8)), 7.5), (((30, 30),), 4.0), (((20, 2), (21, 3)), 9.0)):
+        goals = np.concatenate([g.cell_states(c) for c in cells])
+        offsets = rng.random(goals.size) * 2
+        assert g._box(goals, limit) is not None            # the box form is the one tested
+        got = g.cost_to_go(goals, offsets, limit)
+        # the whole graph, searched without a limit, then cut at it
+        want = np.full(g.n, np.inf)
+        for gi, o in zip(goals, offsets):
+            d = dijkstra(g._forward.T.tocsr(), directed=True, indices=int(gi)) + o
+            want = np.minimum(want, d)
+        want[want + g.EPS > limit] = np.inf
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        fin = np.isfinite(want)
+        assert fin.sum() > 50
+        np.testing.assert_allclose(got[fin], want[fin], rtol=0, atol=1e-9)
+
+
+def test_route_cost_and_follower_by_deepening_limits_equal_the_unlimited_search():
+    # Breaks if a deepening level accepts an answer beyond its limit (a route the unlimited search beats)
+    # or if route_cost returns a limited search's inf or longer cost.
+    from agents.channel_paths import Follower, RoutePlanner
+
+    rng = np.random.default_rng(5)
+    nav = rng.random((70, 64)) > 0.15
+    nav[30:34, 3:61] = False                               # a wall: routes across it leave the first limit
+    moves = MoveTable(nav)
+    planner = RoutePlanner(moves)
+    poses = [(int(r), int(c), h) for r, c in np.argwhere(nav) for h in range(8) if moves.mask[r, c, h].any()]
+    checked = 0
+    for k in range(24):
+        # half the cases across the wall (the first limit fails), half anywhere
+        far = k % 2 == 0
+        cand = [p for p in poses if not far or (24 <= p[0] < 30 and 20 < p[1] < 44)]
+        r, c, h = cand[rng.integers(len(cand))]
+        lo, hi = ((34, 40), (21, 44)) if far else ((0, 70), (0, 64))
+        box = [tuple(int(v) for v in x) for x in np.argwhere(nav) if lo[0] <= x[0] < lo[1] and hi[0] <= x[1] < hi[1]]
+        cells = [box[i] for i in rng.choice(len(box), 2, replace=False)]
+        if (r, c) in cells:
+            continue
+        want = float(planner.chain_cost_to_go(cells, np.inf)[planner.state_index(r, c, h)])
+        assert planner.route_cost((r, c, h), cells) == pytest.approx(want, abs=1e-9)
+        # the follower's action: the one the unlimited chain search gives (ties to the same action)
+        f = Follower(planner, [cells], "path", lookahead=2)
+        a = f.action(r, c, h)
+        win = f._window()
+        span = np.hypot(win[0][0] - r, win[0][1] - c) + np.hypot(win[1][0] - win[0][0], win[1][1] - win[0][1])
+        if planner.best_action(r, c, h, planner.chain_cost_to_go(win, 1.5 * span + 8.0))[0] is None:
+            assert a == planner.best_action(r, c, h, planner.chain_cost_to_go(win, np.inf))[0]
+            checked += 1
+    assert checked >= 3
+
+
+def test_chain_cost_to_go_within_a_limit_is_the_unlimited_cost_cut_at_it():
+    # Breaks if either path of a limited chain search (the box, or the cached unlimited chain cut at the
+    # limit) drops a cost within the limit or keeps one beyond it.
+    from agents.channel_paths import RoutePlanner
+
+    rng = np.random.default_rng(9)
+    nav = rng.random((60, 50)) > 0.2
+    cells = [(30, 25), (31, 27), (29, 28)]                   # close together: every limit has finite costs
+    nav[28:33, 24:30] = True
+    planner = RoutePlanner(MoveTable(nav))
+    full = planner.chain_cost_to_go(cells, np.inf)
+    for limit in (6.0, 12.5, 40.0, 90.0):
+        assert planner.graph.box_fits(limit) == (limit < 12)
+        got = planner.chain_cost_to_go(cells, limit)
+        want = np.where(full <= limit, full, np.inf)
+        assert np.isfinite(want).sum() > 5
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=0, atol=1e-9)

@@ -243,15 +243,28 @@ class RoutePlanner:
             p = cls._shared[moves] = cls(moves)
         return p
 
+    #: The cache holds at most this many bytes of cost-to-go arrays (8 B a state: 64 windows on the
+    #: paper's maps, 10 on a 100,000-cell map, where one array is 6.4 MB).
+    CACHE_BYTES = 64 * 2 ** 20
+
     def __init__(self, moves, cache_size: int = 64):
         self.moves = moves
         self.graph = RouteGraph.for_moves(moves)
         self.cols = moves.shape[1]
         self._cache: collections.OrderedDict = collections.OrderedDict()
-        self._cache_size = int(cache_size)
+        self._cache_size = max(1, min(int(cache_size), self.CACHE_BYTES // (8 * self.graph.n)))
 
     def chain_cost_to_go(self, window, limit: float = np.inf) -> np.ndarray:
-        """Cost to visit the cells of ``window`` in order from every state (cached per window)."""
+        """Cost to visit the cells of ``window`` in order from every state (cached per window); inf
+        where it exceeds ``limit``. A limited search is exact within its limit, so where the limit's box
+        would cover much of the grid (:meth:`~channel_env.routes.RouteGraph.box_fits`) the unlimited
+        costs are computed once per window (cached) and cut at the limit: the same array, without a
+        search each time the vehicle moves (the limit follows its distance to the window)."""
+        if math.isfinite(limit) and not self.graph.box_fits(limit):
+            v = self.chain_cost_to_go(window, np.inf)
+            out = np.where(v <= limit, v, np.inf)
+            out.flags.writeable = False
+            return out
         key = (tuple(map(tuple, window)), limit)
         hit = self._cache.get(key)
         if hit is not None:
@@ -284,7 +297,27 @@ class RoutePlanner:
             cells = cells[1:]
         if not cells:
             return 0.0
-        return float(self.chain_cost_to_go(cells)[self.state_index(r, c, h)])
+        s = self.state_index(r, c, h)
+        for limit in self.limits(r, c, cells):
+            v = float(self.chain_cost_to_go(cells, limit)[s])
+            if math.isfinite(v):      # within the limit the search is exact
+                return v
+        return math.inf
+
+    def limits(self, r: int, c: int, cells, first: float | None = None) -> list[float]:
+        """Search limits tried in turn for a route from cell ``(r, c)`` through ``cells``: ``first`` (default
+        1.5 x the straight-line length + 8 cells), doubled while below the grid's size, then inf. A
+        limited search is exact for every cost within its limit and costs only the cells within the
+        limit (:meth:`~channel_env.routes.RouteGraph.cost_to_go`), so the deepening gives the unlimited
+        answer at a fraction of a whole-grid search on a large map."""
+        if first is None:
+            first = 1.5 * (math.hypot(cells[0][0] - r, cells[0][1] - c) + sum(
+                math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:]))) + 8.0
+        out, size = [], float(sum(self.moves.shape))
+        while first < size:
+            out.append(first)
+            first *= 2.0
+        return out + [math.inf]
 
 
 class Follower:
@@ -349,13 +382,18 @@ class Follower:
         self.arrive((r, c))
         while not self.done:
             win = self._window()
-            # a local search first (cheap); the whole grid when the route leaves that radius
+            # a local search first (cheap; its answer taken if any); then the look-ahead window, then its
+            # first cell alone, each by deepening limits: an answer within the limit is the unlimited one
             span = math.hypot(win[0][0] - r, win[0][1] - c) + sum(
                 math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(win, win[1:]))
-            for w, limit in ((win, 1.5 * span + 8.0), (win, np.inf), (win[:1], np.inf)):
-                a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(w, limit))
-                if a is not None and math.isfinite(cost):
-                    return a
+            a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(win, 1.5 * span + 8.0))
+            if a is not None and math.isfinite(cost):
+                return a
+            for w, first in ((win, 3.0 * span + 16.0), (win[:1], None)):
+                for limit in self.planner.limits(r, c, w, first):
+                    a, cost = self.planner.best_action(r, c, h, self.planner.chain_cost_to_go(w, limit))
+                    if a is not None and cost <= limit:
+                        return a
             self.dropped.append(win[0])  # unreachable: drop it
             self.legs[0].pop(0)
             self._prune()

@@ -91,7 +91,7 @@ class Setting:
         if k == "any":
             return v
         if k == "bool":
-            if type(v).__name__ != "bool_" and not isinstance(v, bool):
+            if not isinstance(v, bool) and type(v).__name__ not in ("bool_", "bool"):  # numpy 1 / numpy 2
                 self._fail(v)
             return bool(v)
         if k == "str":

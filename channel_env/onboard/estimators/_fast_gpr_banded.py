@@ -55,7 +55,7 @@ class GridFrame:
         g = (np.asarray(xy, float) - self._origin) @ self._rot      # (grid-right, grid-up)
         if self.along_rows:
             return np.stack([-g[..., 1], g[..., 0]], -1)
-        return g.copy()
+        return np.stack([g[..., 0], -g[..., 1]], -1)          # v: down the rows, as pos_v
 
 
 def subset_predictions(P, y, cell_line, cell_pos, line_u, pos_v, ks, noise_var, eps):

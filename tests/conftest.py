@@ -33,6 +33,16 @@ def blocked_map():
     return no_channel_map()
 
 
+def simulator(env):
+    """The simulator behind ``env`` (:class:`channel_env.sim.mission.Mission`), for white-box tests only.
+
+    The env's read surface is ``episode_summary()``, ``onboard(agent)``, ``radio(agent)``,
+    ``mission_time_s`` and the render state; a test that needs the simulator's own clock, move table,
+    pending readings, fault plan or onboard objects reaches it here, the one place the tests go past that
+    surface (``docs/testing.md`` lists these tests and why)."""
+    return env.unwrapped.mission
+
+
 def make_env(bathy=None, **cfg):
     cfg.setdefault("estimator", "cell_kalman")
     cfg.setdefault("n_vehicles", 3)

@@ -21,6 +21,7 @@ from baselines.bounds import (
     oracle_plan,
 )
 from baselines.execute import COLUMNS, LEGACY_COLUMNS, ResultStore, run_one
+from tests.conftest import simulator
 
 SQ2 = math.sqrt(2.0)
 
@@ -67,7 +68,7 @@ def test_epoch_rounding_follows_the_fusion_schedules():
 def test_bound_and_oracle_on_a_straight_channel_by_hand():
     # test-straight: 15 x 10 cells of 20 m, the channel is columns 7-8 from row 0 to row 14.
     e, *_ = _reset("test-straight", 1, poses=[(0, 4, 4)])
-    m = e.unwrapped.mission
+    m = simulator(e)
     goal = channel_goal_cells(m.bathy, m.threshold_ft)
     assert sorted(map(tuple, np.argwhere(goal))) == [(14, 7), (14, 8)]
     # eleven straight moves and three diagonal ones to column 7, the last one diagonal into the goal
@@ -83,10 +84,10 @@ def test_bound_and_oracle_on_a_straight_channel_by_hand():
     assert b["oracle_s"] >= b["bound_s"]
     e.close()
     e, *_ = _reset("test-straight", 1, poses=[(0, 4, 4)], nav_jitter_std_m=2.0)
-    assert goal_entry_cells(e.unwrapped.mission) == pytest.approx(11 + 2.5 * SQ2 - 4 * 2.0 / 20.0)
+    assert goal_entry_cells(simulator(e)) == pytest.approx(11 + 2.5 * SQ2 - 4 * 2.0 / 20.0)
     e.close()
     e, *_ = _reset("test-straight", 2, poses=[(0, 7, 4), (0, 8, 4)])
-    b = mission_bounds(e.unwrapped.mission)
+    b = mission_bounds(simulator(e))
     # on the channel from the start: 14 cells straight down, 116.7 s; L / (2 v) = 58.3 s
     assert b["D_m"] == pytest.approx(13.5 * 20.0)
     assert b["bound_s"] == 123.0                                  # 112.5 s -> 120 s + 1 iteration of 3 s
@@ -94,7 +95,7 @@ def test_bound_and_oracle_on_a_straight_channel_by_hand():
     assert b["oracle_s"] == 123.0
     e.close()
     e, *_ = _reset("test-straight", 2, poses=[(0, 7, 4), (0, 8, 4)], drop_prob=0.3)
-    assert mission_bounds(e.unwrapped.mission)["bound_s"] == 120.0   # a round may end after one iteration
+    assert mission_bounds(simulator(e))["bound_s"] == 120.0   # a round may end after one iteration
     e.close()
 
 
@@ -105,7 +106,7 @@ def test_bound_and_oracle_on_a_straight_channel_by_hand():
 ])
 def test_the_oracle_plan_finds_the_channel_by_oracle_s(scenario, n, env):
     e, obs, infos = _reset(scenario, n, **env)
-    m = e.unwrapped.mission
+    m = simulator(e)
     b = mission_bounds(m)
     plan = oracle_plan(m)
     assert plan["time_cells"] * m.bathy.cell_size_m / m.cfg["speed_mps"] == pytest.approx(b["oracle_travel_s"])

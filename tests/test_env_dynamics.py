@@ -9,7 +9,7 @@ import pytest
 
 import channel_env
 from channel_env.kinematics import MoveTable
-from tests.conftest import make_env, no_channel_map, random_actions, straight_map
+from tests.conftest import make_env, no_channel_map, random_actions, simulator, straight_map
 
 STEP = 20.0 / 2.4  # 8.333 s per straight cell
 
@@ -43,10 +43,8 @@ def test_step_ends_at_next_arrival_and_non_deciders_get_the_idle_mask():
     assert infos["usv_0"]["needs_action"] and not infos["usv_1"]["needs_action"]
     np.testing.assert_array_equal(obs["usv_1"]["action_mask"], [0, 1, 0])
     assert infos["usv_0"]["mission_time_s"] == pytest.approx(STEP)
-    m = env.unwrapped.mission
-    before = (int(m.dest_r[1]), int(m.dest_c[1]))
     obs, _, _, _, infos = env.step({"usv_0": 1, "usv_1": 2})  # usv_1's action is ignored
-    assert (int(m.r[1]), int(m.c[1])) == before
+    assert env.unwrapped.episode_summary().poses[1] == (1, 7, 3)  # the diagonal it began: (0, 6) -> (1, 7)
     assert infos["usv_1"]["needs_action"] and not infos["usv_0"]["needs_action"]
     assert infos["usv_1"]["mission_time_s"] == pytest.approx(math.sqrt(2) * STEP)
 
@@ -146,11 +144,9 @@ def test_numpy_integer_actions_are_accepted():
     env = make_env(n_vehicles=2, map_period_s=1e6)
     env.reset(seed=0, options={"start_poses": [(2, 3, 4), (2, 7, 4)]})
     env.step({"usv_0": np.int64(1), "usv_1": np.int8(2)})
-    m = env.unwrapped.mission
-    ahead = m.moves.apply(2, 3, 4, 1)
-    right = m.moves.apply(2, 7, 4, 2)
-    assert (int(m.dest_r[0]), int(m.dest_c[0]), int(m.h[0])) == ahead == (3, 3, 4)
-    assert (int(m.dest_r[1]), int(m.dest_c[1]), int(m.h[1])) == right == (3, 6, 5)
+    assert env.unwrapped.episode_summary().poses[0] == (3, 3, 4)     # ahead: straight down
+    env.step({"usv_0": 1, "usv_1": 0})                               # usv_1 is still on its diagonal
+    assert env.unwrapped.episode_summary().poses[1] == (3, 6, 5)     # ahead-right from heading 4
 
 
 def test_unknown_config_key_and_bad_values_raise():
@@ -214,7 +210,7 @@ def test_channel_found_terminates_with_bonus_and_valid_info():
 def test_false_channel_gets_the_penalty(monkeypatch):
     env = make_env(no_channel_map(), n_vehicles=1, map_period_s=40.0)
     env.reset(seed=0)
-    onboard = env.unwrapped.mission.onboard[0]
+    onboard = simulator(env).onboard[0]
     fake = [(r, 3) for r in range(12)]  # through the sill: not valid in the truth
     monkeypatch.setattr(onboard, "channel_test", lambda threshold_ft=None: fake)
     total = 0.0
@@ -236,7 +232,7 @@ def test_actuation_noise_follows_the_paper_probabilities():
     env = make_env(bathy, n_vehicles=1, actuation_noise=True, map_period_s=1e6, max_time_s=70_000.0,
                    node_reports=False)
     obs, _ = env.reset(seed=11, options={"start_poses": [(7, 7, 4)]})
-    m = env.unwrapped.mission
+    m = simulator(env)
 
     def check(counts):
         n = counts.sum(axis=1, keepdims=True)
@@ -249,7 +245,7 @@ def test_actuation_noise_follows_the_paper_probabilities():
         direct[a] = np.bincount([m._perturb(7, 7, 4, a) for _ in range(20_000)], minlength=3)
     check(direct)
     env.reset(seed=11, options={"start_poses": [(7, 7, 4)]})
-    m = env.unwrapped.mission
+    m = simulator(env)
     rng = np.random.default_rng(0)
     counts = np.zeros((3, 3))
     while env.agents:

@@ -10,6 +10,7 @@ import pytest
 
 import channel_env
 from agents.runner import run_episode
+from tests.conftest import simulator
 
 
 def _bathy():
@@ -30,7 +31,7 @@ def test_summary_matches_the_mission_and_the_infos_mid_episode():
     for _ in range(6):
         obs, _, _, _, infos = env.step(dict.fromkeys(env.agents, 1))
     s = env.unwrapped.episode_summary()
-    m = env.unwrapped.mission
+    m = simulator(env)  # the summary against the simulator's own state
     assert s.agents == ("usv_0", "usv_1") and s.n_vehicles == 2 and s.map_name == "summary-test"
     assert s.mission_time_s == m.t == infos["usv_0"]["mission_time_s"] > 0
     assert s.poses == tuple((int(r), int(c), int(h)) for r, c, h in zip(m.r, m.c, m.h))

@@ -11,7 +11,7 @@ from channel_env.onboard import codec
 from channel_env.sim.faults import FaultPlan
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
-from tests.conftest import make_env, random_actions
+from tests.conftest import make_env, random_actions, simulator
 
 
 def two_channel_map():
@@ -53,12 +53,11 @@ def test_a_failed_vehicle_receives_nothing():
     env = make_env(vehicle_failures={"usv_0": 10.0}, map_period_s=20.0)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)
-    m = env.unwrapped.mission
-    while env.agents and m.t < 200:
+    while env.agents and env.unwrapped.mission_time_s < 200:
         obs, *_ = env.step(random_actions(env, obs, rng))
-    r0 = m.medium.radios[0]
+    r0 = env.unwrapped.radio("usv_0")
     assert r0.counts["messages_received"] == 0 and not r0.inbox
-    assert m.medium.radios[1].counts["messages_sent"] > 0  # the others did talk
+    assert env.unwrapped.radio("usv_1").counts["messages_sent"] > 0  # the others did talk
 
 
 def test_every_vehicle_failing_ends_the_mission_without_a_bonus():
@@ -81,7 +80,7 @@ def test_random_failures_come_from_the_seed():
     def times(seed):
         env = make_env(failure_rate_per_h=20.0)
         env.reset(seed=seed)
-        return env.unwrapped.mission.faults.fail_t.copy()
+        return simulator(env).faults.fail_t.copy()
 
     a, b, c = times(5), times(5), times(6)
     np.testing.assert_array_equal(a, b)
@@ -184,8 +183,7 @@ def test_oversize_messages_are_dropped_and_counted_in_infos():
     rng = np.random.default_rng(0)
     for _ in range(30):
         obs, _, _, _, infos = env.step(random_actions(env, obs, rng))
-    m = env.unwrapped.mission
-    assert infos["usv_0"]["dropped_oversize"] == m.medium.radios[0].counts["dropped_size"] > 0
+    assert infos["usv_0"]["dropped_oversize"] == env.unwrapped.radio("usv_0").counts["dropped_size"] > 0
     assert env.unwrapped.episode_summary().radio["messages_received"] == 0
 
 
@@ -210,7 +208,7 @@ def test_sonar_bias_and_navigation_jitter():
     def soundings(**cfg):
         env = make_env(n_vehicles=2, sonar_noise_std_ft=0.0, outlier_gate_k=None, map_period_s=1e6, **cfg)
         env.reset(seed=0, options={"start_poses": [(0, 2, 4), (0, 7, 4)]})
-        m = env.unwrapped.mission
+        m = simulator(env)
         m.apply(0, 1)
         m.apply(1, 1)
         ts, xy, depth, conf, cells, _ = m._pending[0]
@@ -229,9 +227,9 @@ def test_sonar_bias_and_navigation_jitter():
 def test_reset_options_override_faults_for_one_episode():
     env = make_env()
     env.reset(seed=0, options={"vehicle_failures": {"usv_2": 5.0}})
-    assert env.unwrapped.mission.faults.fail_t[2] == 5.0
+    assert simulator(env).faults.fail_t[2] == 5.0
     env.reset(seed=0)
-    assert np.isinf(env.unwrapped.mission.faults.fail_t).all()
+    assert np.isinf(simulator(env).faults.fail_t).all()
     with pytest.raises(ValueError, match="vehicle_failures.*usv_9"):
         env.reset(seed=0, options={"vehicle_failures": {"usv_9": 5.0}})
 

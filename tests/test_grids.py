@@ -15,7 +15,7 @@ import pytest
 
 import channel_env
 from channel_env.onboard.fusion.kernel_precision import dense_fuse, kernel_precision
-from tests.conftest import fusion_inputs, random_actions
+from tests.conftest import fusion_inputs, random_actions, simulator
 
 CELL_SIZES = [1.0, 2.0, 5.0, 10.0, 20.0, 25.0, 50.0]
 COMBOS = [("exact_gp", None), ("fast_gpr", None), ("cell_kalman", "mdkc"), ("cell_kalman", "share_soundings")]
@@ -53,7 +53,7 @@ def test_every_estimator_and_fusion_on_every_cell_size(estimator, fusion, cell_m
     _run_until(env, 130.0)                 # three rounds (40, 80, 120 s; 3 iterations 3 s apart)
     onboard = env.unwrapped.onboard("usv_0")
     assert onboard.stats["epochs"] >= 3
-    _check_beliefs(env, env.unwrapped.mission.onboard[0].estimator.prior_var_ft2)
+    _check_beliefs(env, simulator(env).onboard[0].estimator.prior_var_ft2)
 
 
 @pytest.mark.parametrize("ks", [None, 0.005])      # the default kernel in cells; the crash's, in metres

@@ -7,7 +7,7 @@ from channel_env.onboard.fusion.kernel_precision import dense_fuse, kernel_preci
 from channel_env.onboard.fusion.mdkc import MDKC
 from channel_env.onboard.geometry import MapGeometry
 from channel_env.sim.radio import RadioMedium
-from tests.conftest import fusion_inputs
+from tests.conftest import fusion_inputs, simulator
 
 
 def _geo(shape=(9, 6), rot=20.0):
@@ -176,7 +176,7 @@ def test_cell_kalman_fused_with_the_kernel_correlation():
     stats = env.unwrapped.onboard("usv_0").stats
     assert stats["fusions"] > 0 and stats["messages_used"] > 0
     # No raw soundings travel: the fusion is MDKC, and only its map messages are sent.
-    assert env.unwrapped.mission.onboard[0].fusion.name == "mdkc"
+    assert simulator(env).onboard[0].fusion.name == "mdkc"
     assert stats["messages_sent"] == env.unwrapped.radio("usv_0").counts["messages_sent"]
 
 

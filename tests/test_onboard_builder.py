@@ -20,6 +20,7 @@ from channel_env.config import default_config, make_config
 from channel_env.onboard import OnboardAutonomy, OnboardConfig, OnboardConfigError
 from channel_env.onboard.estimators import estimator_class
 from channel_env.onboard.estimators.cell_kalman import CellKalman
+from tests.conftest import simulator
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "bridge" / "three_herons.toml"
 
@@ -58,7 +59,7 @@ def test_the_bridge_builds_the_onboard_the_env_builds_for_the_same_keys():
     bridge = Backseat(m, "abe", client=_Client(), resume=False)
     env = channel_env.parallel_env(**{**ONBOARD, "sonar_noise_std_ft": 0.5}, scenario="test-straight", n_vehicles=3)
     env.reset(seed=0)
-    a, b = _settings(bridge.onboard), _settings(env.unwrapped.mission.onboard[0])
+    a, b = _settings(bridge.onboard), _settings(simulator(env).onboard[0])
     assert a == b
     # and it is what was asked for, not two equal defaults
     assert a == {"estimator": "CellKalman", "noise_var": 0.25, "prior_var": 400.0, "fusion": "ShareSoundings",

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import channel_env
+from tests.conftest import simulator
 
 MAX_T = 400.0
 
@@ -64,7 +65,7 @@ def test_random_configurations_and_legal_actions_keep_the_invariants(case):
     cfg, seed = case
     env = channel_env.parallel_env(**cfg)
     obs, infos = env.reset(seed=seed)
-    m = env.unwrapped.mission
+    m = simulator(env)  # white-box: the invariants include the cell each vehicle is moving to
     nav = env.unwrapped.bathymetry.navigable
     rng = np.random.default_rng(seed)
     t_prev, steps = 0.0, 0

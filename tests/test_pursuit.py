@@ -214,7 +214,6 @@ def test_confident_channel_test_in_the_env():
     env = make_env(n=2, channel_test="confident", channel_confidence=0.99)
     r = run_episode(env, "pursuit", seed=0)
     assert r.found and r.valid
-    m = env.unwrapped.mission
-    a = m.onboard[m.found_by]
-    ok = passable_cells(a.view.mean, a.view.var, a.geometry.navigable, a.geometry.threshold_ft, "confident", 0.99)
+    view = env.unwrapped.onboard(env.unwrapped.episode_summary().found_by)  # the finder's own belief
+    ok = passable_cells(view.mean, view.var, view.geometry.navigable, view.geometry.threshold_ft, "confident", 0.99)
     assert all(ok[c] for c in r.channel)  # every declared cell passed the confident rule

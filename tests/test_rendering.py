@@ -15,6 +15,7 @@ import pytest
 import channel_env
 from channel_env.render_state import RenderState
 from channel_env.rendering import Renderer
+from tests.conftest import simulator
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -106,7 +107,7 @@ def test_the_renderer_draws_a_render_state_and_reads_nothing_else():
     env = _env(_map())
     _play(env, seed=4, max_steps=12)
     frame = env.render()
-    state = RenderState.from_mission(env.unwrapped.mission, 0, env.possible_agents)
+    state = RenderState.from_mission(simulator(env), 0, env.possible_agents)
     assert np.array_equal(Renderer("rgb_array").draw(state), frame)
     shallow = dataclasses.replace(state, belief_mean=np.zeros_like(state.belief_mean),
                                   belief_version=state.belief_version + 1)

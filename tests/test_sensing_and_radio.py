@@ -12,7 +12,7 @@ import channel_env
 from channel_env.onboard import codec, payloads
 from channel_env.sim.radio import RadioMedium
 from channel_env.sim.sonar import Sonar
-from tests.conftest import make_env, random_actions, straight_map
+from tests.conftest import make_env, random_actions, simulator, straight_map
 
 
 # ----------------------------------------------------------------- sonar
@@ -157,7 +157,7 @@ def test_cell_kalman_converges_to_the_sample_mean():
     env.reset(seed=0, options={"start_poses": [(0, 4, 4)]})
     for _ in range(6):
         env.step({"usv_0": 1})
-    est = env.unwrapped.mission.onboard[0].estimator
+    est = simulator(env).onboard[0].estimator
     mean, var = est.estimate(50.0)
     n = est.count
     measured = n > 0
@@ -172,7 +172,7 @@ def test_teammates_soundings_reach_the_belief_once():
     env.reset(seed=0, options={"start_poses": [(0, 1, 4), (0, 8, 4)]})
     while env.unwrapped.mission_time_s < 45.0:
         env.step({"usv_0": 1, "usv_1": 1})
-    m = env.unwrapped.mission
+    m = simulator(env)
     v0, v1 = env.unwrapped.onboard("usv_0"), env.unwrapped.onboard("usv_1")
     assert v0.version == v1.version == 1
     # Both beliefs hold both tracks, and the same numbers.
@@ -250,7 +250,6 @@ def test_message_and_byte_counts_reach_the_final_infos():
     rng = np.random.default_rng(0)
     while env.agents:
         obs, _, _, _, infos = env.step(random_actions(env, obs, rng))
-    m = env.unwrapped.mission
-    for i, a in enumerate(env.possible_agents):
-        assert infos[a]["messages"] == m.medium.radios[i].counts["messages_sent"] > 0
-        assert infos[a]["bytes"] == m.medium.radios[i].counts["bytes_sent"] > 0
+    for a in env.possible_agents:
+        assert infos[a]["messages"] == env.unwrapped.radio(a).counts["messages_sent"] > 0
+        assert infos[a]["bytes"] == env.unwrapped.radio(a).counts["bytes_sent"] > 0

@@ -13,7 +13,7 @@ import channel_env
 from agents import run_episode
 from channel_env.coverage import lawnmower_time_s
 from channel_env.kinematics import MoveTable, WaypointMoveTable, make_moves
-from tests.conftest import make_env, random_actions, straight_map
+from tests.conftest import make_env, random_actions, simulator, straight_map
 
 
 def test_table_legal_moves_and_turn_times():
@@ -80,7 +80,7 @@ def test_a_move_lasts_the_turn_plus_the_leg():
     assert s.poses[0] == (5, 3, 1)
     assert s.distance_per_vehicle_m[0] == pytest.approx(20.0 + 20.0 * math.sqrt(2))  # turning runs no distance
     # time in cells (the simulator's own account): the turn is spent on the cell the vehicle turned on
-    m = env.unwrapped.mission
+    m = simulator(env)
     tic = m.time_in_cells_now()[0]
     assert tic.sum() == pytest.approx(m.t) and tic[6 * 10 + 2] == pytest.approx(0.5 * leg + 4.5 + 0.5 * math.sqrt(2) * leg)
 

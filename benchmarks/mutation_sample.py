@@ -15,7 +15,8 @@ Usage::
 
 Arguments of ``draw``: ``--size`` (mutants per module; a module with fewer is taken whole), ``--seed``,
 ``--module`` (substrings of the module paths to keep; default all). ``report`` reads mutmut's
-``mutants/**/*.py.meta`` (exit code 1 or 3 = killed, 0 = survived, 33 = no test, none = not run) and
+``mutants/**/*.py.meta`` (mutmut's exit codes: 1 or 3 killed; 36, +-24, 152, 255, -9 stopped at its CPU
+limit, a timeout, counted as killed as the earlier runs did; 0 survived; 5 or 33 no test; none not run) and
 ``--snapshot DIR``: a copy of ``mutants/`` taken earlier (a later run with changed tests resets
 results; the snapshot keeps the run's own).
 """
@@ -66,15 +67,21 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (c - h, c + h)
 
 
+_TIMEOUT = (36, 24, -24, 152, 255, -9)
+_STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no test", 33: "no test", None: "not run",
+           **dict.fromkeys(_TIMEOUT, "killed")}
+
+
 def report(meta, names) -> list[str]:
     by_mod = collections.defaultdict(collections.Counter)
     for mod, codes in meta.items():
         for name in names:
             if name in codes:
                 c = codes[name]
-                by_mod[mod]["killed" if c in (1, 3) else "survived" if c == 0 else
-                            "no test" if c == 33 else "not run" if c is None else f"code {c}"] += 1
-    rows = ["| module | mutants | sampled | killed | survived | no test | not run | kill rate (95 % CI) |",
+                by_mod[mod][_STATUS.get(c, f"code {c}")] += 1
+                if c in _TIMEOUT:
+                    by_mod[mod]["timeouts"] += 1
+    rows = ["| module | mutants | sampled | killed (timeouts) | survived | no test | not run | kill rate (95 % CI) |",
             "|---|---|---|---|---|---|---|---|"]
     tot = collections.Counter()
     for mod in sorted(by_mod):
@@ -89,7 +96,8 @@ def _row(label, total, c) -> str:
     k, s = c["killed"], c["survived"]
     lo, hi = wilson(k, k + s)
     rate = f"{100 * k / (k + s):.1f} % ({100 * lo:.0f}-{100 * hi:.0f})" if k + s else "-"
-    return (f"| {label} | {total} | {sum(c.values())} | {k} | {s} | {c['no test']} | {c['not run']} | {rate} |")
+    n = sum(v for key, v in c.items() if key != "timeouts")
+    return f"| {label} | {total} | {n} | {k} ({c['timeouts']}) | {s} | {c['no test']} | {c['not run']} | {rate} |"
 
 
 def main(argv=None) -> None:

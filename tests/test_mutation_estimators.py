@@ -331,3 +331,60 @@ def test_fast_gpr_defaults_and_growth():
     cells = g.xy_to_flat(xy[:, 0], xy[:, 1])
     dist2 = ((xy - g.centers_xy[np.maximum(cells, 0)]) ** 2).sum(1)
     np.testing.assert_array_equal(est._cell[:n], np.where((cells >= 0) & (dist2 <= 100.0), cells, -1))
+
+
+# --------------------------------------------------------------------------- the survivors' tests (docs/mutation.md)
+def test_the_local_forms_truncation_rule_and_its_options():
+    from channel_env.onboard.estimators._exact_gp_local import default_halo
+
+    assert [default_halo(k) for k in (2.0, 0.5, 3.0, 40.0, 20.0)] == [10, 40, 7, 1, 1]
+    g = _geometry()
+    assert (make_estimator("exact_gp", g, form="local", tile=1)._local.tile, 1) == (1, 1)
+    loc = make_estimator("exact_gp", g, form="local", tile=5, halo=3)._local
+    assert (loc.tile, loc.halo) == (5, 3)
+    loc = make_estimator("exact_gp", g, form="local")._local
+    assert (loc.tile, loc.halo) == (40, 10)                      # max(2 halo, 40)
+    assert make_estimator("exact_gp", g, form="local", ks=0.0005)._local.tile == 200   # halo 100
+    with pytest.raises(ValueError, match="tile must be >= 1, got 0"):
+        make_estimator("exact_gp", g, form="local", tile=0)
+    with pytest.raises(ValueError, match="halo must be >= 0, got -1"):
+        make_estimator("exact_gp", g, form="local", halo=-1)
+
+
+@pytest.mark.parametrize("ks, prior, halo", [(0.005, 0.0, None), (0.1, 5.0, None), (0.005, "data", 12)])
+def test_the_local_form_on_many_tiles_is_the_gp_posterior(ks, prior, halo):
+    g = _geometry(12, 30)                                        # 3 x 8 tiles of 4 cells: windows cut the map
+    est = make_estimator("exact_gp", g, form="local", tile=4, ks=ks, prior_mean_ft=prior, halo=halo)
+    rng = np.random.default_rng(7)
+    c1, d1 = rng.integers(0, 360, 40), rng.normal(18.0, 3.0, 40)
+    c2, d2 = np.r_[c1[:5], rng.integers(0, 360, 20)], rng.normal(18.0, 3.0, 25)
+    for cells, depth in ((c1, d1), (np.r_[c1, c2], np.r_[d1, d2])):
+        if len(cells) == 40:
+            est.add_cells(c1, d1)
+        else:
+            est.add_cells(c2, d2)
+        m0 = depth.mean() if prior == "data" else prior
+        _check_exact(est, g, cells, depth, ks, m0=m0)
+
+
+def test_fast_gpr_field_schedule_bags_subsets_once_it_has_more_than_20_samples():
+    g = _geometry()
+    t, xy, d = _samples(30, np.random.default_rng(8), g)         # taken at 0, 1, ..., 29 s
+    est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", schedule="field", n_subsets=2, freeze_var=0.0,
+                         rng=np.random.default_rng(11))
+    est.add(t, xy, d)
+    assert est.estimate(4.0) is None                             # subsets at 1..4 s: at most 5 samples
+    m19 = est.estimate(19.0)[0]                                  # 20 samples by 19 s: one subset of all
+    np.testing.assert_allclose(m19, _post(xy[:20], d[:20], np.full(20, 0.1), g.centers_xy, 0.001)[0], atol=1e-6)
+    assert est.last_info["N"] == 20 and est.last_info["K"] == 1
+    np.testing.assert_array_equal(est.estimate(20.0)[0], m19)    # 21 samples: the first bagged subset waits
+    assert est.last_info["N"] == 20 and len(est._pending) == 1
+    mean, var = est.estimate(21.0)                               # the second: both combined
+    assert est.last_info == {"N": 22, "K": 2, "Ns": subset_size(22), "cells": 36, "newly_frozen": 0}
+    r = np.random.default_rng(11)
+    subs = [r.choice(np.arange(21), size=subset_size(21), replace=False),
+            r.choice(np.arange(22), size=subset_size(22), replace=False)]
+    mk, vk = zip(*(_post(xy[s], d[s], np.full(len(s), 0.1), g.centers_xy, 0.001) for s in subs))
+    np.testing.assert_allclose(mean, np.mean(mk, 0), atol=1e-6)
+    np.testing.assert_allclose(var, np.clip(vk, 1e-9, 1.0).sum(0) / 4, rtol=1e-6)
+    assert not est._pending

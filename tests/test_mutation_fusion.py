@@ -384,3 +384,16 @@ def test_iterations_and_options():
         with pytest.raises(ValueError, match=msg):
             MDKC("a", g, r, e, n_vehicles=2, **kw)
     assert math.isclose(MDKC("a", g, r, e, n_vehicles=2, n_iterations=4, round_period_s=9.01).n_iterations, 4)
+
+
+# --------------------------------------------------------------------------- the survivors' tests (docs/mutation.md)
+def test_rectangles_join_diagonal_cells_span_the_width_and_merge_leftwards():
+    act = np.zeros((40, 50), bool)
+    act[10, 10] = act[11, 11] = True                              # diagonal neighbours: one object
+    assert lf.rectangles(act, 2, quantum=4) == [(7, 15, 7, 15)]
+    act[:] = False
+    act[5, :] = True                                              # the whole width
+    assert lf.rectangles(act, 2, quantum=8) == [(2, 10, 0, 50)]     # rows 3..7 grown to 8; columns clipped
+    act[:] = False
+    act[10, 30] = act[12, 24] = True                              # the second box (in label order) lies left
+    assert lf.rectangles(act, 2, quantum=4) == [(6, 18, 20, 36)]     # (7, 15, 27, 35) and (9, 17, 21, 29)

@@ -351,9 +351,10 @@ def test_the_local_forms_truncation_rule_and_its_options():
         make_estimator("exact_gp", g, form="local", halo=-1)
 
 
-@pytest.mark.parametrize("ks, prior, halo", [(0.005, 0.0, None), (0.1, 5.0, None), (0.005, "data", 12)])
-def test_the_local_form_on_many_tiles_is_the_gp_posterior(ks, prior, halo):
-    g = _geometry(12, 30)                                        # 3 x 8 tiles of 4 cells: windows cut the map
+@pytest.mark.parametrize("ks, prior, halo, shape", [(0.005, 0.0, None, (12, 30)), (0.1, 5.0, None, (12, 30)),
+                                                    (0.005, "data", 12, (12, 30)), (0.005, 0.0, None, (30, 12))])
+def test_the_local_form_on_many_tiles_is_the_gp_posterior(ks, prior, halo, shape):
+    g = _geometry(*shape)                                        # 3 x 8 tiles of 4 cells: windows cut the map
     est = make_estimator("exact_gp", g, form="local", tile=4, ks=ks, prior_mean_ft=prior, halo=halo)
     rng = np.random.default_rng(7)
     c1, d1 = rng.integers(0, 360, 40), rng.normal(18.0, 3.0, 40)
@@ -388,3 +389,18 @@ def test_fast_gpr_field_schedule_bags_subsets_once_it_has_more_than_20_samples()
     np.testing.assert_allclose(mean, np.mean(mk, 0), atol=1e-6)
     np.testing.assert_allclose(var, np.clip(vk, 1e-9, 1.0).sum(0) / 4, rtol=1e-6)
     assert not est._pending
+
+
+def test_the_local_form_rebuilds_a_window_of_repeated_cells_and_stays_exact():
+    g = _geometry(12, 30)
+    est = make_estimator("exact_gp", g, form="local", tile=4)
+    rng = np.random.default_rng(9)
+    cells = rng.choice(360, 120, replace=False)                  # more than 64 in a window at once
+    all_c, all_d = [], []
+    for _ in range(3):                                           # the same cells again: windows rebuilt
+        d = rng.normal(18.0, 3.0, cells.size)
+        est.add_cells(cells, d)
+        all_c.append(cells)
+        all_d.append(d)
+        _check_exact(est, g, np.concatenate(all_c), np.concatenate(all_d), 0.005)
+    assert est._local.n_rebuilds > 1                             # counted per window

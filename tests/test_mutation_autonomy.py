@@ -240,3 +240,10 @@ def test_from_config_passes_every_setting():
     assert a.fusion.n_vehicles == 2 and a.fusion.map_period_s == 15.0 and a.estimator.noise_var_ft2 == cfg.noise_var_ft2
     with pytest.raises(TypeError, match="config must be an OnboardConfig, got dict"):
         OnboardAutonomy.from_config("v", _geometry(), _Radio(), {"estimator": "cell_kalman"})
+
+
+# --------------------------------------------------------------------------- the survivors' tests (docs/mutation.md)
+def test_a_fresh_autonomy_has_no_fix_yet():
+    b = _auto().belief
+    assert b.pose == (-1, -1, 0) and b.cell == (-1, -1)
+    assert b.nav_fix[0] == 0.0 and np.isnan(b.nav_fix[1]) and np.isnan(b.nav_fix[2])

@@ -404,3 +404,29 @@ def test_the_local_form_rebuilds_a_window_of_repeated_cells_and_stays_exact():
         all_d.append(d)
         _check_exact(est, g, np.concatenate(all_c), np.concatenate(all_d), 0.005)
     assert est._local.n_rebuilds > 1                             # counted per window
+
+
+def test_exact_gp_defaults_and_the_prior_mean_over_two_updates():
+    g = _geometry()
+    assert make_estimator("exact_gp", g, noise_var="sonar").noise_var == 1.0     # noise_var_ft2's default
+    with pytest.raises(TypeError, match=r"unknown option\(s\): \['bogus'\]"):
+        make_estimator("exact_gp", g, bogus=1)
+    with pytest.raises(TypeError, match=r"unknown option\(s\): \['bogus'\]"):
+        make_estimator("fast_gpr", g, bogus=1)
+    est = make_estimator("exact_gp", g, prior_mean_ft=5.0, form="dense")
+    est.add_cells(CELLS1, DEPTH1)
+    est.estimate(0.0)
+    est.add_cells(CELLS2, DEPTH2)                                # the second update carries the prior's weight
+    _check_exact(est, g, np.r_[CELLS1, CELLS2], np.r_[DEPTH1, DEPTH2], 0.005, m0=5.0)
+
+
+@pytest.mark.parametrize("solver", ["dense", "banded"])
+def test_fast_gpr_computes_every_cell_within_reach_of_a_corner(solver):
+    g = _geometry(12, 3)
+    ks = 0.0074                                                  # reach 61.1 m: 3.06 cells
+    est = make_estimator("fast_gpr", g, ks=ks, solver=solver)
+    xy = np.repeat(g.centers_xy[[0, 1, 2]], 3, axis=0) + 0.5
+    est.add(np.arange(9.0), xy, np.full(9, 20.0))
+    est.estimate(9.0)
+    # row 4's nearest point is 3 cells (60 m) from row 0's cells: within reach, so rows 0..4 are computed
+    assert est.last_info["cells"] == 15

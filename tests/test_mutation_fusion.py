@@ -397,3 +397,53 @@ def test_rectangles_join_diagonal_cells_span_the_width_and_merge_leftwards():
     act[:] = False
     act[10, 30] = act[12, 24] = True                              # the second box (in label order) lies left
     assert lf.rectangles(act, 2, quantum=4) == [(6, 18, 20, 36)]     # (7, 15, 27, 35) and (9, 17, 21, 29)
+
+
+def test_the_block_size_and_the_halos_fall_off_as_the_docstrings_say():
+    from channel_env.onboard.fusion.kernel_precision import dense_fuse
+
+    for ks in (0.005, 0.00125, 0.02):
+        kp = KernelPrecision((30, 20), 20.0, ks)
+        i = np.arange(30)
+        Ai = np.linalg.inv(np.exp(-ks * 400.0 * (i[:, None] - i[None]) ** 2.0))
+        rel = np.abs(Ai[15, 15:]) / Ai[15, 15]
+        g = next(k for k in range(1, 14) if rel[k + 1] <= 3e-3)
+        assert kp.g == (30 if 2 * g >= 30 else g)
+    assert lf.fusion_halo(0.2) == 161 and lf.fusion_halo(1.0) == 19   # 0.2: never falls to 1e-8 in the probe
+    C, _ = _corr((4, 5), 20.0, 0.005)
+    z, v, w = _inputs(20)
+    got = dense_fuse(C, z, v, w)
+    want = _fuse(C, z, v, w)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-10)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-10)
+
+
+def test_mdkc_defaults_and_its_fusion_time(monkeypatch):
+    g, bus, (a, b), z, v = _team()
+    assert a.dense_max_cells == 6000 and a.min_eigenvalue == 1e-3 and a.strip_cells == 32
+    assert MDKC("a", g, _Bus(["a"]).radio("a"), _Est(30), n_vehicles=2, min_eigenvalue=0.0).min_eigenvalue == 0.0
+    import channel_env.onboard.fusion.mdkc as mdkc_mod
+
+    ticks = iter(np.arange(0.0, 100.0, 0.5))                    # each perf_counter call 0.5 s later
+    monkeypatch.setattr(mdkc_mod.time, "perf_counter", lambda: float(next(ticks)))
+    _step(bus, [a, b], 40.0)
+    _step(bus, [a, b], 43.0)
+    assert a.stats["fusions"] == 2 and a.stats["fusion_wall_s"] == pytest.approx(2 * 0.5)
+
+
+def test_mdkc_fuses_locally_on_a_large_map(monkeypatch):
+    monkeypatch.setattr(lf, "MIN_CELLS", 0)
+    g = _geom((48, 40))
+    m = g.n_cells
+    z = np.zeros((2, m))
+    v = np.ones((2, m))
+    z[0, :5], v[0, :5] = 20.0, 0.05                              # data in the first row's corner
+    z[1, -5:], v[1, -5:] = 21.0, 0.05                            # and in the last row's
+    out = []
+    for local in (True, False):
+        bus = _Bus(["usv_0", "usv_1"])
+        fs = [MDKC(nm, g, bus.radio(nm), _Est(m, z[i], v[i]), n_vehicles=2, local=local, n_iterations=1)
+              for i, nm in enumerate(["usv_0", "usv_1"])]
+        assert _step(bus, fs, 40.0) == [True, True]
+        out.append(fs[0].mean.copy())
+    np.testing.assert_allclose(out[0], out[1], atol=1e-9)

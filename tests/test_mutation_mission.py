@@ -244,3 +244,37 @@ def test_a_threshold_deeper_than_the_map_is_refused():
     with pytest.raises(ValueError, match=r"'threshold_ft' 23.5 is deeper .* \(23.00 ft\).*threshold_ft <= 23.00"):
         _mission(threshold_ft=23.5)
     assert _mission(threshold_ft=23.0).threshold_ft == 23.0
+
+
+# --------------------------------------------------------------------------- the survivors' tests (docs/mutation.md)
+def test_actuation_noise_changes_some_heading_moves():
+    m = _mission(n=1, poses=[(0, 1, 4)], actuation_noise=True)
+    m.advance()
+    heads = []
+    for _ in range(300):                      # the same decision again and again (nothing has moved yet)
+        m.deciding[0], m.h[0] = True, 4
+        m.apply(0, 1)
+        heads.append(int(m.h[0]))
+    changed = sum(h != 4 for h in heads)
+    assert 20 < changed < 110                 # 18.2 % of 300 = 55 (a left or right veer instead of ahead)
+    assert set(heads) == {3, 4, 5}
+
+
+def test_a_threshold_of_its_own_keeps_the_maps_rotation():
+    d = np.full((3, 4), 23.0)
+    b = channel_env.Bathymetry(d, 20.0, rotation_deg=30.0, name="mut-rotated")
+    m = _mission(n=1, bathy=b, poses=[(0, 1, 4)], threshold_ft=21.0)
+    assert m.geometry.threshold_ft == 21.0 and m.geometry.rotation_deg == 30.0
+    np.testing.assert_allclose(m.geometry.centers_xy, b.cell_centers_xy)
+
+
+def test_time_in_cells_adds_up_when_a_cell_is_visited_again():
+    m = _mission(n=1, poses=[(0, 1, 4)], move_model="waypoint")
+    m.advance()
+    for move in (4, 0, 4):                   # down, back up, down again: (0, 1) -> (1, 1) -> (0, 1) -> (1, 1)
+        m.apply(0, move)
+        while m.advance() == []:
+            pass
+    assert m.track[0] == [(0, 1), (1, 1), (0, 1), (1, 1)]
+    assert m.time_in_cell[0].sum() == pytest.approx(m.t)
+    assert m.time_in_cell[0, 1] + m.time_in_cell[0, 5] == pytest.approx(m.t)

@@ -119,3 +119,57 @@ def test_the_registry_loads_by_name_and_checks_what_it_is_given():
     with pytest.raises(TypeError, match="got 3"):
         reg.register("x", 3)
     assert reg.names() == ["ck", "mine"]
+
+
+# --------------------------------------------------------------------------- the survivors' tests (docs/mutation.md)
+def test_onboard_config_errors_name_the_key_and_the_value():
+    from channel_env.onboard import OnboardConfig, OnboardConfigError
+    from channel_env.onboard.config import RESERVED_ESTIMATOR_OPTIONS
+
+    with pytest.raises(OnboardConfigError, match=r"^min_confidence must be .*got -1") as e:
+        OnboardConfig(min_confidence=-1)
+    assert e.value.key == "min_confidence" and e.value.why.startswith("must be ")
+    with pytest.raises(OnboardConfigError, match=r"^estimator 'nope' is unknown; choose one of \[.*'exact_gp'") as e:
+        OnboardConfig(estimator="nope")
+    assert e.value.key == "estimator"
+    with pytest.raises(OnboardConfigError, match=r"^fusion 'nope' is unknown; choose one of \[.*'mdkc'") as e:
+        OnboardConfig(fusion="nope")
+    assert e.value.key == "fusion"
+    with pytest.raises(OnboardConfigError, match=r"^estimator_options has unknown option\(s\) 'kss' \(did you mean "
+                                                 r"'ks'\?\) for ExactGP; it takes \[.*'ks'.*\]") as e:
+        OnboardConfig(estimator_options={"ks": 0.01, "kss": 1})
+    assert e.value.key == "estimator_options"
+    reserved = sorted(RESERVED_ESTIMATOR_OPTIONS)[0]
+    with pytest.raises(OnboardConfigError, match=f"'{reserved}' \\(set by the env\\)"):
+        OnboardConfig(estimator_options={reserved: 1})
+    # the options of the whole __init__ chain are known: the class's own and those it forwards to its base
+    cfg = OnboardConfig(estimator_options={"ks": 0.01, "form": "dense"}, fusion_options={"q": 0.001, "local": False})
+    assert dict(cfg.estimator_options) == {"ks": 0.01, "form": "dense"}
+    with pytest.raises(OnboardConfigError, match="fusion_options has unknown option"):
+        OnboardConfig(fusion_options={"owner": "x"})          # a positional argument of the fusion, not an option
+
+
+def test_unknown_keys_of_any_type_and_a_bad_codec_name():
+    from channel_env.onboard import codec
+
+    sts = (Setting("a", 1.0, "doc"),)
+    assert unknown_keys({1: 0, "zz": 0, "a": 1}, sts) == ["1", "'zz'"]
+    with pytest.raises(codec.CodecError, match=r"^source 'bad name' is not a name of 1-64 characters"):
+        codec.encode("bad name", "topic", b"x", 1)
+
+
+def test_the_default_add_cells_places_soundings_at_the_cell_centres():
+    import channel_env
+    from channel_env.onboard import MapGeometry
+    from channel_env.onboard.estimators import make_estimator
+
+    g = MapGeometry.from_bathymetry(channel_env.Bathymetry(np.full((3, 4), 20.0), 20.0, name="mut"))
+    est = make_estimator("fast_gpr", g)                         # bins_cells = False: the base's add_cells
+    est.add_cells(np.array([0, -1, 5]), np.array([20.0, 99.0, 21.0]))
+    assert est.n_samples == 2
+    np.testing.assert_array_equal(est._xy[:2], g.centers_xy[[0, 5]])
+    np.testing.assert_array_equal(est._d[:2], [20.0, 21.0])
+    np.testing.assert_array_equal(est._t[:2], [0.0, 0.0])
+    est.add_cells([], [])
+    est.add_cells([-1], [3.0])
+    assert est.n_samples == 2

@@ -278,3 +278,27 @@ def test_time_in_cells_adds_up_when_a_cell_is_visited_again():
     assert m.track[0] == [(0, 1), (1, 1), (0, 1), (1, 1)]
     assert m.time_in_cell[0].sum() == pytest.approx(m.t)
     assert m.time_in_cell[0, 1] + m.time_in_cell[0, 5] == pytest.approx(m.t)
+
+
+def test_sim_errors_counters_and_sonar_defaults():
+    from channel_env.sim.radio import RadioMedium
+    from channel_env.sim.sonar import Sonar
+
+    with pytest.raises(ValueError, match=r"config 'sonar_bias_ft': 'x' is not a vehicle"):
+        make_config(dict(n_vehicles=2, sonar_bias_ft={"x": 1.0}))
+    med = RadioMedium(["a", "b"], lambda _t: np.zeros((2, 2)), np.random.default_rng(0), clock=lambda: 0.0)
+    med.send(0, b"x" * 10, "t", None)
+    one = med.radios[0].counts["bytes_sent"]
+    med.send(0, b"y" * 30, "t", None)
+    two = med.radios[0].counts["bytes_sent"] - one
+    assert one > 10 and two > 30 and med.radios[0].counts["messages_sent"] == 2   # bytes add up per message
+    s = Sonar()
+    assert (s.rate_hz, s.noise_std_ft, s.dropout_prob, s.outlier_prob, s.outlier_std_ft, s.outlier_ft) == \
+        (10.0, 1.0, 0.0, 0.0, 10.0, None)
+    t = np.arange(400) / 10.0
+    d, c = Sonar(noise_std_ft=0.0, outlier_prob=1.0).read(t, np.full(400, 20.0), np.random.default_rng(1))
+    assert np.std(d - 20.0) == pytest.approx(10.0, rel=0.15)   # each outlier its own N(0, 10 ft) error
+    d, c = Sonar(noise_std_ft=0.0, dropout_prob=0.5).read(t, np.full(400, 20.0), np.random.default_rng(2))
+    assert c.dtype == float and set(c.tolist()) == {0.0, 100.0}
+    np.testing.assert_array_equal(d[c == 0.0], -1.0)
+    np.testing.assert_array_equal(d[c == 100.0], 20.0)

@@ -173,3 +173,26 @@ def test_the_default_add_cells_places_soundings_at_the_cell_centres():
     est.add_cells([], [])
     est.add_cells([-1], [3.0])
     assert est.n_samples == 2
+
+
+def test_the_plug_in_bases_name_the_class_and_the_bad_value():
+    import channel_env
+    from channel_env.onboard import MapGeometry
+    from channel_env.onboard.estimators import make_estimator
+    from channel_env.onboard.fusion.share_soundings import ShareSoundings
+
+    g = MapGeometry.from_bathymetry(channel_env.Bathymetry(np.full((3, 4), 20.0), 20.0, name="mut"))
+    with pytest.raises(TypeError, match=r"^ExactGP got unknown option\(s\): \['bogus'\]$"):
+        make_estimator("exact_gp", g, bogus=1)
+    with pytest.raises(ValueError, match=r"^noise_var_ft2 must be > 0, got 0$"):
+        make_estimator("cell_kalman", g, noise_var_ft2=0)
+    est = make_estimator("cell_kalman", g)
+    assert isinstance(est.rng, np.random.Generator)
+    with pytest.raises(TypeError, match=r"^ShareSoundings got unknown option\(s\): \['bogus'\]$"):
+        ShareSoundings("a", g, None, est, bogus=1)
+    f = ShareSoundings("a", g, None, est)
+    assert isinstance(f.rng, np.random.Generator) and f.n_vehicles == 1
+    assert f.stats == {"epochs": 0, "messages_used": 0, "soundings_received": 0, "duplicates": 0}
+    np.testing.assert_array_equal(f.sounded, np.zeros(12, bool))
+    f.mark_sounded([3, 3, 11])
+    assert np.flatnonzero(f.sounded).tolist() == [3, 11]

@@ -247,3 +247,17 @@ def test_a_fresh_autonomy_has_no_fix_yet():
     b = _auto().belief
     assert b.pose == (-1, -1, 0) and b.cell == (-1, -1)
     assert b.nav_fix[0] == 0.0 and np.isnan(b.nav_fix[1]) and np.isnan(b.nav_fix[2])
+
+
+def test_the_geometry_of_a_rotated_map_and_its_shape_checks():
+    b = channel_env.Bathymetry(np.full((3, 4), 23.0), 20.0, rotation_deg=30.0, origin_xy_m=(5.0, -7.0), name="mut-rot")
+    g = MapGeometry.from_bathymetry(b)
+    assert g.rotation_deg == 30.0 and g.origin_xy_m == (5.0, -7.0) and g.threshold_ft == b.threshold_ft
+    np.testing.assert_allclose(g.centers_xy, b.cell_centers_xy)
+    assert g.point_to_flat(*b.cell_centers_xy[7]) == 7
+    assert not g.navigable.flags.writeable
+    for name in ("navigable", "start_mask", "goal_mask"):
+        masks = {"navigable": g.navigable, "start_mask": g.start_mask, "goal_mask": g.goal_mask,
+                 name: np.ones((2, 2), bool)}
+        with pytest.raises(ValueError, match=rf"^{name} has shape \(2, 2\), expected \(3, 4\)$"):
+            MapGeometry((3, 4), 20.0, threshold_ft=20.0, **masks)

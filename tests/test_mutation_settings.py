@@ -196,3 +196,28 @@ def test_the_plug_in_bases_name_the_class_and_the_bad_value():
     np.testing.assert_array_equal(f.sounded, np.zeros(12, bool))
     f.mark_sounded([3, 3, 11])
     assert np.flatnonzero(f.sounded).tolist() == [3, 11]
+
+
+def test_a_fusion_without_rounds_says_so():
+    import channel_env
+    from channel_env.onboard import MapGeometry
+    from channel_env.onboard.estimators import make_estimator
+    from channel_env.onboard.fusion.base import Fusion
+
+    class Quiet(Fusion):
+        def next_event_time(self):
+            return float("inf")
+
+        def send_phase(self, t):
+            pass
+
+        def receive_phase(self, t):
+            return False
+
+    g = MapGeometry.from_bathymetry(channel_env.Bathymetry(np.full((3, 4), 20.0), 20.0, name="mut"))
+    f = Quiet("a", g, None, make_estimator("cell_kalman", g))
+    with pytest.raises(NotImplementedError, match="^Quiet cannot skip rounds$"):
+        f.skip_to(10.0)
+    with pytest.raises(NotImplementedError, match="^Quiet does not say its round period$"):
+        f.period_s
+    assert f.on_own_soundings(np.zeros(1), np.zeros((1, 2)), np.zeros(1)) is None

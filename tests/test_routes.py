@@ -139,8 +139,9 @@ def test_path_length_and_validity_share_the_step_rule():
 def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table):
     # Breaks if the box around the goals is too small for the limit (costs inside the limit missed or
     # longer), if an edge leaving the box is kept with a wrong id, or if the box ids are mapped back wrong.
-    from channel_env.kinematics import WaypointMoveTable
     from scipy.sparse.csgraph import dijkstra
+
+    from channel_env.kinematics import WaypointMoveTable
 
     rng = np.random.default_rng(3)
     nav = rng.random((40, 36)) > 0.2

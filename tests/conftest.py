@@ -33,6 +33,16 @@ def blocked_map():
     return no_channel_map()
 
 
+def simulator(env):
+    """The simulator behind ``env`` (:class:`channel_env.sim.mission.Mission`), for white-box tests only.
+
+    The env's read surface is ``episode_summary()``, ``onboard(agent)``, ``radio(agent)``,
+    ``mission_time_s`` and the render state; a test that needs the simulator's own clock, move table,
+    pending readings, fault plan or onboard objects reaches it here, the one place the tests go past that
+    surface (``docs/testing.md`` lists these tests and why)."""
+    return env.unwrapped.mission
+
+
 def make_env(bathy=None, **cfg):
     cfg.setdefault("estimator", "cell_kalman")
     cfg.setdefault("n_vehicles", 3)
@@ -62,3 +72,17 @@ def deep_equal(a, b) -> bool:
     if isinstance(a, np.ndarray):
         return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
     return a == b
+
+
+def need_rllib():
+    """Import ``ray.rllib`` (the ``rllib`` extra) or skip, naming the install; in CI (``CI=true``, as
+    ``.ci/run`` runs, which installs the extra) a missing RLlib is a failure, not a skip."""
+    import os
+
+    if os.environ.get("CI") == "true":
+        try:
+            import ray.rllib
+        except ImportError as e:
+            raise ImportError('CI=true and RLlib is missing: .ci/run installs it, pip install -e ".[rllib]"') from e
+        return ray.rllib
+    return pytest.importorskip("ray.rllib", reason='RLlib is not installed: pip install "channel-env[rllib]"')

@@ -53,6 +53,9 @@ MIN_EIGENVALUE = 1e-3
 STRIP_CELLS = 32
 #: A strip's halo: the columns until |B^-1| falls to this fraction of its diagonal.
 HALO_TOL = 1e-4
+#: The band factor's arithmetic (see :meth:`_Band.factor`): float32 BLAS at these block sizes is ~1.5x float64's.
+FACTOR_DTYPE = np.float32
+_POTRF, _TRTRI = lapack.get_lapack_funcs(("potrf", "trtri"), dtype=FACTOR_DTYPE)
 
 
 def _toeplitz_gauss(n: int, ks_h2: float) -> np.ndarray:
@@ -99,7 +102,7 @@ class KernelPrecision:
                 "fusion='share_soundings'")
         if self.dense:
             self.Ai = self.Bi = None
-            self.g, self.nblk, self.pad, self.halo, self.bands = nb, 1, 0, 0, []
+            self.g, self.nblk, self.pad, self.halo, self._bands = nb, 1, 0, 0, []
             return
         self.Ai = (self.Qa / la) @ self.Qa.T                # C^-1 = A^-1 (x) B^-1
         self.Bi = (self.Qb / lb) @ self.Qb.T
@@ -119,8 +122,17 @@ class KernelPrecision:
         Aip[:nb, :nb] = self.Ai
         Aip[nb:, nb:] = np.eye(pad)
         self.halo = _halo(self.Bi, halo_tol)
-        self.bands = [_Band(Aip, self.Bi, g, self.nblk, pad, lo, hi, ilo, ihi)
-                      for lo, hi, ilo, ihi in _strips(bs, int(strip_cells), self.halo)]
+        self._Aip, self._windows = Aip, _strips(bs, int(strip_cells), self.halo)
+        self._bands = None
+
+    @property
+    def bands(self) -> list:
+        """The band factors' fixed parts, built on first use: a large map
+        fused only on rectangles (:mod:`~channel_env.onboard.fusion.local_fusion`) never builds its own."""
+        if self._bands is None:
+            self._bands = [_Band(self._Aip, self.Bi, self.g, self.nblk, self.pad, lo, hi, ilo, ihi)
+                           for lo, hi, ilo, ihi in self._windows]
+        return self._bands
 
     def correlation(self) -> np.ndarray:
         """The dense ``m x m`` correlation ``C'`` the fusion uses (flat row-major order; tests)."""
@@ -260,9 +272,12 @@ class _Band:
         self.gb = g * w
         self.nb = nblk * g - pad
         B = Bi[lo:hi, lo:hi]
-        self.CiD = np.stack([np.kron(Aip[k * g:(k + 1) * g, k * g:(k + 1) * g], B) for k in range(nblk)])
-        self.CiE = np.stack([np.kron(Aip[(k + 1) * g:(k + 2) * g, k * g:(k + 1) * g], B)
-                             for k in range(nblk - 1)]) if nblk > 1 else np.zeros((0, self.gb, self.gb))
+        # C^-1's blocks are kron(a_k, B) with a_k the g x g blocks of A^-1: only the a_k and B are kept (the
+        # kron is taken inside each fusion's products; kept whole it held 8 (2 g w)^2 bytes a block row)
+        self.aD = np.stack([Aip[k * g:(k + 1) * g, k * g:(k + 1) * g] for k in range(nblk)])[:, :, None, :, None]
+        self.aE = np.stack([Aip[(k + 1) * g:(k + 2) * g, k * g:(k + 1) * g] for k in range(nblk - 1)]
+                           )[:, :, None, :, None] if nblk > 1 else np.zeros((0, g, 1, g, 1))
+        self.B5 = np.ascontiguousarray(B)[None, None, :, None, :]
 
     def _blocks(self, yg: np.ndarray) -> np.ndarray:
         """(..., nb, w) -> (..., nblk, gb) padded with zeros."""
@@ -271,25 +286,34 @@ class _Band:
             yg = np.pad(yg, padw)
         return yg.reshape(*yg.shape[:-2], self.nblk, self.gb)
 
+    def _kron_mul(self, a5: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """``kron(a_k, B) * X_k`` for every block ``k`` (X: (n, gb, gb)), in the factor's dtype."""
+        n, g, w = X.shape[0], self.g, self.w
+        out = X.reshape(n, g, w, g, w) * a5
+        out *= self.B5
+        return out.reshape(n, self.gb, self.gb).astype(FACTOR_DTYPE)
+
     def factor(self, ug: np.ndarray):
         """Block Cholesky of the band's block-tridiagonal matrix (``ug``: (k, nb, w)), plus what
-        Takahashi needs."""
+        Takahashi needs. The blocks are built in float64 and factored in float32 (``FACTOR_DTYPE``):
+        the factor only preconditions the exact float64 refinement of the mean, and its diagonal
+        inverse carries the truncation's ~1e-5 relative error, against float32's 6e-8."""
         ub = self._blocks(ug)                               # (k, nblk, gb)
         ubt = np.moveaxis(ub, 0, -1)                        # (nblk, gb, k)
         UD = ubt @ np.swapaxes(ubt, -1, -2)                 # (nblk, gb, gb)
-        D = self.CiD * UD
+        D = self._kron_mul(self.aD, UD)
         if self.pad:
             idx = np.arange(self.gb - self.pad * self.w, self.gb)
             D[-1, idx, idx] = 1.0
         if self.nblk > 1:
-            E = self.CiE * (ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))   # M[I+1, I]
+            E = self._kron_mul(self.aE, ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))   # M[I+1, I]
         Ws, Hs = [], []
         Dk = D[0]
         for k in range(self.nblk):
-            L, info = lapack.dpotrf(Dk, lower=1, clean=1, overwrite_a=0)
+            L, info = _POTRF(Dk, lower=1, clean=1, overwrite_a=0)
             if info:
                 raise np.linalg.LinAlgError(f"fused precision not positive definite (block {k})")
-            W, info = lapack.dtrtri(L, lower=1)
+            W, info = _TRTRI(L, lower=1)
             Ws.append(W)
             if k + 1 < self.nblk:
                 H = E[k] @ W.T                              # F_k = E_k L_k^-T
@@ -300,7 +324,7 @@ class _Band:
     def solve(self, fac, rhs: np.ndarray) -> np.ndarray:
         """Solve with the band's matrix: rhs (nb, w) -> (nb, w)."""
         Ws, Fs = fac
-        b = self._blocks(rhs)
+        b = self._blocks(rhs).astype(FACTOR_DTYPE)
         y = np.empty_like(b)
         prev = None
         for k in range(self.nblk):
@@ -313,12 +337,12 @@ class _Band:
             r = y[k] if nxt is None else y[k] - Fs[k].T @ nxt
             nxt = Ws[k].T @ r
             x[k] = nxt
-        return x.reshape(self.nblk * self.g, self.w)[:self.nb]
+        return x.reshape(self.nblk * self.g, self.w)[:self.nb].astype(float)
 
     def diag_inv(self, fac) -> np.ndarray:
         """diag of the band matrix's inverse (block Takahashi), (nb, w)."""
         Ws, Fs = fac
-        out = np.empty((self.nblk, self.gb))
+        out = np.empty((self.nblk, self.gb))            # float64; the recursion in the factor's dtype
         W = Ws[-1]
         Z = W.T @ W
         out[-1] = Z.diagonal()

@@ -44,7 +44,7 @@ _D = {k: st.default for k, st in TRAIN_KEYS.items()}        # the defaults: one 
 
 def _parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="channel-train", description="Train a PPO / MaskablePPO policy shared by "
-                                "every vehicle of channel_search_v0 (Stable-Baselines3).")
+                                "every vehicle of channel_search_v1 (Stable-Baselines3).")
     p.add_argument("--algo", choices=TRAIN_KEYS["algorithm"].choices, default=_D["algorithm"],
                    help="maskable_ppo (sb3-contrib; never samples a masked move; default) or ppo")
     p.add_argument("--vehicles", type=int, default=_D["vehicles"], help=f"vehicles per env copy (default {_D['vehicles']})")

@@ -19,7 +19,7 @@ while env.agents:
 | Agents | ``usv_0 ... usv_{n-1}`` (``n_vehicles``, 1-16) |
 | Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right (default ``move_model="heading"``); ``Discrete(8)``: the neighbour in heading 0-7 for a ``"waypoint"`` vehicle (one space object per agent) |
 | Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation`. ``channel_search_v1`` (config ``observation="v1"``, the default) appends per-action features (:mod:`channel_env.action_features`): ``N`` = 2,704 with the defaults; ``observation="v0"`` is ``channel_search_v0``'s layout, ``N`` = 2,652 |
-| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one |
+| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one (a mixed team's shorter v1 observations 0-padded to the longest) |
 | Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC); single vehicle: ``gymnasium.make("channel_env/ChannelSearch-v0", **config)`` (:mod:`channel_env.single_vehicle`) |
 
 ## Description
@@ -148,16 +148,14 @@ class ChannelSearchEnv(ParallelEnv):
         models = vehicle_move_models(self.config)
         self._n_actions = {a: (8 if m == "waypoint" else 3) for a, m in zip(self.possible_agents, models)}
         layout = self.config["observation"]
-        if layout == "v1" and len(set(self._n_actions.values())) > 1:
-            raise ValueError("observation='v1' needs one move model for the whole team (its per-action block has "
-                             "one size); use observation='v0' with a mixed move_model")
         self._obs_spaces = {a: spaces.Dict({
             "observation": observation_space(self.config["window"], self.config["summary_cells"], layout,
                                              self._n_actions[a]),
             "action_mask": spaces.Box(0, 1, (self._n_actions[a],), dtype=np.int8),
         }) for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(self._n_actions[a]) for a in self.possible_agents}
-        inner = self._obs_spaces[self.possible_agents[0]]["observation"]
+        # the largest observation (a mixed team's v1 blocks differ in size: 3 or 8 moves); shorter ones 0-padded
+        inner = max((self._obs_spaces[a]["observation"] for a in self.possible_agents), key=lambda b: b.shape[0])
         self.state_space = spaces.Box(np.tile(inner.low, (n, 1)), np.tile(inner.high, (n, 1)), dtype=np.float32)
         self._root = np.random.SeedSequence()
         self.mission: Mission | None = None
@@ -227,10 +225,11 @@ class ChannelSearchEnv(ParallelEnv):
         self.mission = Mission(self.bathymetry, cfg, self.possible_agents, mission_seq,
                                start_poses=options.get("start_poses"))
         m = self.mission
-        self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
-                                           summary_cells=self.config["summary_cells"],
-                                           max_time_s=self.config["max_time_s"], observation=self.config["observation"],
-                                           n_actions=self._n_actions[self.possible_agents[0]])
+        self._builders = {k: ObservationBuilder(m.geometry, window=self.config["window"],
+                                                summary_cells=self.config["summary_cells"],
+                                                max_time_s=self.config["max_time_s"],
+                                                observation=self.config["observation"], n_actions=k)
+                          for k in sorted(set(self._n_actions.values()))}   # one per action count (v1 block size)
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
@@ -303,7 +302,8 @@ class ChannelSearchEnv(ParallelEnv):
             mates = [divmod(f, m.cols) for f in ob.teammate_cells]
             deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
             r, c, h = ob.pose  # the vehicle's own navigation, as the bridge has it
-            vec = self._builder.build(ob.view, r, c, h, m.t, deciding, mates, moves=m.vehicle_moves[i])
+            vec = self._builders[self._n_actions[a]].build(ob.view, r, c, h, m.t, deciding, mates,
+                                                           moves=m.vehicle_moves[i])
             mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
             out[a] = {"observation": vec, "action_mask": mask}
             self._last_obs[a] = vec
@@ -312,7 +312,7 @@ class ChannelSearchEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         s = np.zeros(self.state_space.shape, dtype=np.float32)
         for a, v in self._last_obs.items():
-            s[self._index[a]] = v
+            s[self._index[a], :v.size] = v
         return s
 
     def _infos(self, final: bool, dt: float) -> dict:

@@ -109,13 +109,18 @@ def test_v1_layout_in_the_env_and_v0_reachable():
     assert env1.metadata["name"] == "channel_search_v1"
 
 
-def test_waypoint_moves_get_eight_rows_and_a_mixed_team_is_refused():
+def test_waypoint_moves_get_eight_rows_and_a_mixed_team_its_own_sizes():
     env = make_env(n_vehicles=2, move_model="waypoint")
     obs, _ = env.reset(seed=0)
     parts = split_observation(obs["usv_0"]["observation"], env.unwrapped.config)
     assert parts["actions"].shape == (8, N_FEATURES)
-    with pytest.raises(ValueError, match="one move model"):
-        make_env(n_vehicles=2, move_model=["heading", "waypoint"])
-    make_env(n_vehicles=2, move_model=["heading", "waypoint"], observation="v0")
+    env = make_env(n_vehicles=2, move_model=["heading", "waypoint"])
+    obs, _ = env.reset(seed=0)
+    n0 = observation_size(11, 16)
+    assert [obs[a]["observation"].size for a in ("usv_0", "usv_1")] == [n0 + block_size(3), n0 + block_size(8)]
+    assert all(env.observation_space(a).contains(obs[a]) for a in obs)
+    state = env.state()
+    assert state.shape == (2, n0 + block_size(8)) and not state[0, n0 + block_size(3):].any()
+    np.testing.assert_array_equal(state[1], obs["usv_1"]["observation"])
     with pytest.raises(ValueError, match="observation"):
         make_env(n_vehicles=2, observation="v2")

@@ -1,4 +1,4 @@
-"""baselines.rl: learned policies for ``channel_search_v0`` (``pip install "channel-env[rl]"``).
+"""baselines.rl: learned policies for ``channel_search_v1`` (``pip install "channel-env[rl]"``).
 
 | module | what it holds |
 |---|---|

@@ -1,6 +1,6 @@
 """``VectorChannelEnv``: B channel-search missions of N vehicles each, stepped together, in arrays.
 
-The batched form of ``channel_search_v0`` for learning: one call steps every mission to its own next
+The batched form of ``channel_search_v1`` for learning: one call steps every mission to its own next
 decision moment and returns arrays indexed ``[mission b, vehicle i]``. Mission ``b`` is exactly the
 PettingZoo env's mission (the same observations, masks, rewards, mission times, ``found`` / ``valid``
 and channel) because it *is* the env's code path: each mission runs on one

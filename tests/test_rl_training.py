@@ -53,9 +53,10 @@ def test_maskable_ppo_run_writes_model_checkpoints_eval_and_curve(trained):
     assert meta["env_config"]["estimator"] == "cell_kalman" and meta["env_config"]["max_time_s"] == 300.0
     assert "scenario" not in meta["env_config"] and "n_vehicles" not in meta["env_config"]
     assert meta["train"]["timesteps_done"] >= 256 and meta["train"]["seed"] == 0
-    assert meta["network"] == {"extractor": "channel", "window": 11, "summary": 16, "channels": 32,
-                               "features_dim": 128, "n_mask": 3, "pi": [64], "activation": "tanh", "n_actions": 3,
-                               "distribution": "maskable_categorical"}   # what inference rebuilds
+    assert meta["env_config"]["observation"] == "v1"
+    assert meta["network"] == {"extractor": "actions", "window": 11, "summary": 16, "n_actions": 3, "hidden": 64,
+                               "grids": False, "channels": 32, "features_dim": 128, "n_mask": 3, "pi": [64],
+                               "activation": "tanh", "distribution": "maskable_categorical"}   # what inference rebuilds
     assert os.path.getsize(trained) < 5 * 2**20
     ckpts = os.listdir(os.path.join(out, "checkpoints"))
     assert len(ckpts) >= 2 and all(read_meta(os.path.join(out, "checkpoints", c)) for c in ckpts)
@@ -298,8 +299,9 @@ def test_action_masks_reach_maskable_ppo():
 
 
 def test_shipped_model_is_small_records_the_default_config_and_acts():
-    # The model shipped with the package (docs/rl.md): <= 5 MB, trained under the env defaults (the
-    # benchmark's scripted rows use them), refused under another config, and it runs a short mission.
+    # The model shipped with the package (docs/rl.md): <= 5 MB, trained under the env defaults but the
+    # estimator (cell_kalman; the benchmark runs every method under it), refused under another config, and
+    # it runs a short mission.
     from agents.learned import LearnedPolicy
     from agents.runner import run_episode
     from baselines.rl.model_file import mismatches
@@ -310,10 +312,10 @@ def test_shipped_model_is_small_records_the_default_config_and_acts():
     assert os.path.getsize(path) <= 5 * 2**20
     meta = read_meta(path)
     assert meta["algorithm"] == "maskable_ppo" and meta["train"]["seed"] == 0
-    assert mismatches(meta["env_config"], default_config()) == []
+    assert mismatches(meta["env_config"], {**default_config(), "estimator": "cell_kalman"}) == []
     with pytest.raises(ConfigMismatch, match="max_time_s"):
         env_options_for({f"maskable_ppo:{path}": meta}, {"max_time_s": 300.0})
-    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, max_time_s=300.0)
+    env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, max_time_s=300.0, estimator="cell_kalman")
     res = run_episode(env, LearnedPolicy, seed=0, model_path=path, kind="maskable_ppo")  # direct use
     assert res.decisions > 0
 

@@ -15,6 +15,7 @@ pytest.importorskip("stable_baselines3", reason="the rl extra (stable-baselines3
 import channel_env  # noqa: E402
 from baselines.rl.map_pool import MapPool  # noqa: E402
 from baselines.rl.vec_env import ParallelVecEnv  # noqa: E402
+from channel_env.observation import split_observation  # noqa: E402
 from tests.conftest import straight_map  # noqa: E402
 
 CHEAP = {"estimator": "cell_kalman", "max_time_s": 150.0}
@@ -71,7 +72,9 @@ def test_sub_envs_masks_and_episode_ends():
                 assert set(t) == {"observation", "action_mask"}
                 assert infos[k]["TimeLimit.truncated"] is True  # the 150 s limit, not a found channel
                 # the returned observation is the next episode's first: time feature back to 0
-                assert obs["observation"][k, -3] == 0.0 and t["observation"][-3] > 0.9
+                time_now = split_observation(obs["observation"][k], window=11, summary_cells=16)["vector"][10]
+                time_end = split_observation(t["observation"], window=11, summary_cells=16)["vector"][10]
+                assert time_now == 0.0 and time_end > 0.9
         assert saw_end and saw_waiting
     finally:
         venv.close()

@@ -19,7 +19,7 @@ while env.agents:
 | Agents | ``usv_0 ... usv_{n-1}`` (``n_vehicles``, 1-16) |
 | Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right (default ``move_model="heading"``); ``Discrete(8)``: the neighbour in heading 0-7 for a ``"waypoint"`` vehicle (one space object per agent) |
 | Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation`. ``channel_search_v1`` (config ``observation="v1"``, the default) appends per-action features (:mod:`channel_env.action_features`): ``N`` = 2,704 with the defaults; ``observation="v0"`` is ``channel_search_v0``'s layout, ``N`` = 2,652 |
-| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one |
+| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one (a mixed team's shorter v1 observations 0-padded to the longest) |
 | Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC); single vehicle: ``gymnasium.make("channel_env/ChannelSearch-v0", **config)`` (:mod:`channel_env.single_vehicle`) |
 
 ## Description
@@ -148,16 +148,14 @@ class ChannelSearchEnv(ParallelEnv):
         models = vehicle_move_models(self.config)
         self._n_actions = {a: (8 if m == "waypoint" else 3) for a, m in zip(self.possible_agents, models)}
         layout = self.config["observation"]
-        if layout == "v1" and len(set(self._n_actions.values())) > 1:
-            raise ValueError("observation='v1' needs one move model for the whole team (its per-action block has "
-                             "one size); use observation='v0' with a mixed move_model")
         self._obs_spaces = {a: spaces.Dict({
             "observation": observation_space(self.config["window"], self.config["summary_cells"], layout,
                                              self._n_actions[a]),
             "action_mask": spaces.Box(0, 1, (self._n_actions[a],), dtype=np.int8),
         }) for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(self._n_actions[a]) for a in self.possible_agents}
-        inner = self._obs_spaces[self.possible_agents[0]]["observation"]
+        # the largest observation (a mixed team's v1 blocks differ in size: 3 or 8 moves); shorter ones 0-padded
+        inner = max((self._obs_spaces[a]["observation"] for a in self.possible_agents), key=lambda b: b.shape[0])
         self.state_space = spaces.Box(np.tile(inner.low, (n, 1)), np.tile(inner.high, (n, 1)), dtype=np.float32)
         self._root = np.random.SeedSequence()
         self.mission: Mission | None = None
@@ -227,17 +225,19 @@ class ChannelSearchEnv(ParallelEnv):
         self.mission = Mission(self.bathymetry, cfg, self.possible_agents, mission_seq,
                                start_poses=options.get("start_poses"))
         m = self.mission
+        kinds = sorted(set(self._n_actions.values()))   # one builder per action count (the v1 block's size)
         shared = getattr(self, "_shared_builder", None)
-        if shared is not None and shared.fits(m.geometry, self.config["observation"], self._n_actions[self.possible_agents[0]]):
+        if len(kinds) == 1 and shared is not None and shared.fits(m.geometry, self.config["observation"], kinds[0]):
             # a builder shared by the vector core's missions on one map: this mission's slots start afresh
             shared.forget([(self._builder_tag, a) for a in self.possible_agents])
-            self._builder = shared
+            self._builders = {kinds[0]: shared}
         else:
-            self._builder = ObservationBuilder(m.geometry, window=self.config["window"],
-                                               summary_cells=self.config["summary_cells"],
-                                               max_time_s=self.config["max_time_s"],
-                                               observation=self.config["observation"],
-                                               n_actions=self._n_actions[self.possible_agents[0]])
+            self._builders = {k: ObservationBuilder(m.geometry, window=self.config["window"],
+                                                    summary_cells=self.config["summary_cells"],
+                                                    max_time_s=self.config["max_time_s"],
+                                                    observation=self.config["observation"], n_actions=k)
+                              for k in kinds}
+        self._builder = self._builders[kinds[0]]
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
@@ -318,7 +318,16 @@ class ChannelSearchEnv(ParallelEnv):
 
     def _observe(self) -> dict:
         agents, inputs = self._observe_inputs()
-        return self._observe_outputs(agents, self._builder.build_many(*inputs) if agents else None)
+        if not agents or len(self._builders) == 1:
+            return self._observe_outputs(agents, self._builder.build_many(*inputs) if agents else None)
+        vecs = [None] * len(agents)   # a team of mixed move models: each action count's builder on its vehicles
+        for k, builder in self._builders.items():
+            idx = [j for j, a in enumerate(agents) if self._n_actions[a] == k]
+            if idx:
+                part = [col if j == 4 or col is None else [col[i] for i in idx] for j, col in enumerate(inputs)]
+                for i, vec in zip(idx, builder.build_many(*part)):
+                    vecs[i] = vec
+        return self._observe_outputs(agents, vecs)
 
     def _observe_inputs(self):
         """The live agents and :meth:`ObservationBuilder.build_many`'s arguments for them (each vehicle's
@@ -356,7 +365,7 @@ class ChannelSearchEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         s = np.zeros(self.state_space.shape, dtype=np.float32)
         for a, v in self._last_obs.items():
-            s[self._index[a]] = v
+            s[self._index[a], :v.size] = v
         return s
 
     def _infos(self, final: bool, dt: float) -> dict:

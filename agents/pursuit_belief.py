@@ -3,7 +3,7 @@
 Pure functions of one vehicle's own belief (mean, variance), the map geometry and what its radio
 heard, used by :class:`agents.pursuit.PursuitPolicy`:
 
-* :func:`deep_probability`, :func:`belief_probability`, :func:`candidate`, :func:`open_cells`,
+* :func:`deep_probability`, :func:`extrapolation_sigma`, :func:`belief_probability`, :func:`candidate`, :func:`open_cells`,
   :func:`path_costs`: ``P(cell deep)``, the most probable channel and its cells still to measure
   (:mod:`channel_env.candidate_channel`, re-exported here: the v1 observation describes the same
   candidate to a learned policy).
@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from channel_env.candidate_channel import (P_FLOOR, belief_probability, candidate, deep_probability,  # noqa: F401
-                                          open_cells, path_costs)
+                                          extrapolation_sigma, open_cells, path_costs)
 from channel_env.onboard import payloads
 
 TOPIC = "pursuit"

@@ -31,7 +31,8 @@ values are 0, and the whole block is 0 while the vehicle is not deciding (its ac
 
 "Visited" cells (the vehicle's own cells, and the teammates' reported cells, within 120 s and not yet
 measured) are not open: they await the next map epoch, as in pursuit. :class:`ActionFeatures` keeps
-that record per vehicle and caches the searches per belief version.
+that record per vehicle and caches its candidate per belief version; the route searches
+run from the move's successors only and stop once they are settled.
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ class ActionFeatures:
     def _record(self, name: str) -> dict:
         st = self._state.get(name)
         if st is None:
-            st = self._state[name] = {"version": None, "visits": {}, "key": None, "ctg": None}
+            st = self._state[name] = {"version": None, "visits": {}}
         return st
 
     def forget(self, keys) -> None:
@@ -91,16 +92,23 @@ class ActionFeatures:
             return
         p, measured = belief_probability(view, self.geometry)
         found = candidate(p, self.geometry)
-        st.update(version=view.version, p=p, measured=measured, path=found[0] if found else None, key=None)
+        st.update(version=view.version, p=p, measured=measured, path=found[0] if found else None)
         unmeasured = self.nav & ~measured
         st["explore_cells"] = np.argwhere(unmeasured)
+        path = st["path"]
+        st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
+        if path:
+            pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+            st["on_path"][pc[:, 0], pc[:, 1]] = True
 
-    def _ctg(self, graph: RouteGraph, cells) -> np.ndarray:
+    def _ctg(self, graph: RouteGraph, cells, at: np.ndarray) -> np.ndarray:
+        """The route cost from each state of ``at`` to the nearest of ``cells`` (any heading): the
+        backward search stops once ``at`` is settled (:meth:`RouteGraph.cost_to_go` with ``at``)."""
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         if cells.size == 0:
-            return np.full(graph.n, np.inf)
+            return np.full(at.size, np.inf)
         goals = ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
-        return graph.cost_to_go(goals)
+        return graph.cost_to_go(goals, at=at)
 
     def build(self, view, moves, row: int, col: int, heading: int, t: float,
               teammate_cells: list[tuple[int, int]], deciding: bool = True, key=None) -> np.ndarray:
@@ -120,55 +128,48 @@ class ActionFeatures:
         path = st["path"]
         opened = open_cells(path, p, measured, pending, CONFIDENCE) if path else []
         mine = self._mine(opened, (row, col), teammate_cells)
-        graph = RouteGraph.for_moves(moves)
-        if st.get("explore_key") != (st["version"], id(graph)):
-            st["explore_ctg"] = self._ctg(graph, st["explore_cells"])
-            st["explore_key"] = (st["version"], id(graph))
-        key = (st["version"], id(graph), tuple(opened), tuple(mine))
-        if st["key"] != key:
-            to_open = self._ctg(graph, opened)
-            st["ctg"] = (to_open, to_open if len(mine) == len(opened) else self._ctg(graph, mine), st["explore_ctg"])
-            st["key"] = key
         if len(visits) > 4 * (len(teammate_cells) + 1) * PENDING_S:   # forget visits too old to matter
             st["visits"] = {c: tv for c, tv in visits.items() if t - tv <= PENDING_S}
+        graph = RouteGraph.for_moves(moves)
         n_act = int(moves.n_actions)
         out = np.zeros(block_size(n_act), dtype=np.float32)
         feats = out[:n_act * N_FEATURES].reshape(n_act, N_FEATURES)
         s = graph.state(row, col, heading)
-        on_path = set(map(tuple, path)) if path else set()
-        open_set = set(opened)
-        mates = np.asarray(teammate_cells, dtype=float).reshape(-1, 2)
-        costs = np.full((n_act, 3), np.inf)
-        for a in range(n_act):
-            s2 = int(graph.child[s, a])
-            if s2 < 0:
-                continue
-            r2, c2, h2 = graph.pose(s2)
-            step = float(graph.step[s, a])
-            for k, ctg in enumerate(st["ctg"]):
-                costs[a, k] = step + float(ctg[s2])
-            f = feats[a]
-            f[0] = 1.0
-            f[1] = p[r2, c2]
-            f[2] = float(measured[r2, c2])
-            f[3] = float((r2, c2) in on_path)
-            f[4] = float((r2, c2) in open_set)
+        kids = graph.child[s]
+        legal = np.flatnonzero(kids >= 0)
+        if legal.size:
+            s2 = kids[legal]
+            cell2, h2 = np.divmod(s2, 8)
+            r2, c2 = np.divmod(cell2, self.cols)
+            step = graph.step[s, legal]
+            to_open = self._ctg(graph, opened, s2)
+            to_mine = to_open if len(mine) == len(opened) else self._ctg(graph, mine, s2)
+            explore = self._ctg(graph, st["explore_cells"], s2)
+            f = feats[legal]
+            f[:, 0] = 1.0
+            f[:, 1] = p[r2, c2]
+            f[:, 2] = measured[r2, c2]
+            f[:, 3] = st["on_path"][r2, c2]
+            if opened:
+                oc = np.asarray(opened, dtype=np.int64).reshape(-1, 2)
+                f[:, 4] = ((oc[None, :, 0] == r2[:, None]) & (oc[None, :, 1] == c2[:, None])).any(axis=1)
+            mates = np.asarray(teammate_cells, dtype=float).reshape(-1, 2)
             if mates.size:
-                f[11] = min(float(np.min(np.hypot(mates[:, 0] - r2, mates[:, 1] - c2))) / 10.0, 1.0)
+                near = np.hypot(mates[None, :, 0] - r2[:, None], mates[None, :, 1] - c2[:, None]).min(axis=1)
+                f[:, 11] = np.minimum(near / 10.0, 1.0)
             else:
-                f[11] = 1.0
-            dr, dc = HEADING_OFFSETS[h2]
-            f[12], f[13] = float(dr), float(dc)
-            f[14] = np.clip((view.mean[r2, c2] - self.thr) / 10.0, -5.0, 5.0)
-            f[15] = np.clip(np.log10(max(float(view.var[r2, c2]), 1e-12)) / 4.0, -3.0, 3.0)
-        legal = feats[:, 0] > 0
-        for k in range(3):
-            col_k = costs[:, k]
-            best = float(np.min(col_k[legal])) if legal.any() else np.inf
-            for a in np.flatnonzero(legal):
-                c = col_k[a]
-                feats[a, 5 + 2 * k] = min(c / ROUTE_SCALE, ROUTE_CAP) if np.isfinite(c) else ROUTE_CAP
-                feats[a, 6 + 2 * k] = min(c - best, EXCESS_CAP) if np.isfinite(c) and np.isfinite(best) else EXCESS_CAP
+                f[:, 11] = 1.0
+            f[:, 12:14] = HEADING_OFFSETS[h2]
+            f[:, 14] = np.clip((view.mean[r2, c2] - self.thr) / 10.0, -5.0, 5.0)
+            f[:, 15] = np.clip(np.log10(np.maximum(view.var[r2, c2], 1e-12)) / 4.0, -3.0, 3.0)
+            for k, ctg in enumerate((to_open, to_mine, explore)):
+                cost = step + ctg
+                fin = np.isfinite(cost)
+                best = cost.min()
+                f[:, 5 + 2 * k] = np.where(fin, np.minimum(cost / ROUTE_SCALE, ROUTE_CAP), ROUTE_CAP)
+                f[:, 6 + 2 * k] = (np.where(fin, np.minimum(cost - best, EXCESS_CAP), EXCESS_CAP)
+                                   if np.isfinite(best) else EXCESS_CAP)
+            feats[legal] = f
         ctx = out[n_act * N_FEATURES:]
         scale = float(self.rows + self.cols)
         ctx[0] = 1.0 if path else 0.0
@@ -180,12 +181,10 @@ class ActionFeatures:
     @staticmethod
     def _mine(opened: list, pos, teammate_cells) -> list:
         """The open cells at least as near ``pos`` as every teammate's last-heard cell."""
-        if not teammate_cells:
+        if not teammate_cells or not opened:
             return list(opened)
         mates = np.asarray(teammate_cells, dtype=float).reshape(-1, 2)
-        out = []
-        for r, c in opened:
-            d_me = np.hypot(r - pos[0], c - pos[1])
-            if d_me <= float(np.min(np.hypot(mates[:, 0] - r, mates[:, 1] - c))):
-                out.append((r, c))
-        return out
+        oc = np.asarray(opened, dtype=np.int64).reshape(-1, 2)
+        d_me = np.hypot(oc[:, 0] - pos[0], oc[:, 1] - pos[1])
+        d_mate = np.hypot(mates[None, :, 0] - oc[:, 0, None], mates[None, :, 1] - oc[:, 1, None]).min(axis=1)
+        return [opened[j] for j in np.flatnonzero(d_me <= d_mate)]

@@ -41,7 +41,6 @@ class RouteGraph:
     """The ``(cell, heading)`` state graph of a MoveTable; see the module docstring."""
 
     EPS = 1e-6  # goal-edge offset of the backward search (a zero weight would drop the edge)
-    BIG = 1e12  # weight of an inactive goal edge: beyond every search limit
     LIMIT = 1e11
 
     @classmethod
@@ -77,14 +76,16 @@ class RouteGraph:
         dst, w = child[src, slot], step[src, slot]
         # Two actions never lead to the same state (their headings differ), so no duplicate edges.
         self._forward = csr_matrix((w, (src, dst)), shape=(n, n))
-        # Reversed graph plus a super-source (row n) with an edge to every state; a cost_to_go query
-        # sets the weights of its goals' edges to their offsets (the rest stay BIG, beyond any limit).
+        # The reversed graph (an edge s2 -> s for every move s -> s2): cost_to_go searches it from the goals.
         rev = csr_matrix((w, (dst, src)), shape=(n, n))
-        self._row0 = rev.nnz
-        data = np.concatenate([rev.data, np.full(n, self.BIG)])
-        indices = np.concatenate([rev.indices, np.arange(n)]).astype(np.int32)
-        indptr = np.concatenate([rev.indptr, [rev.nnz + n]]).astype(np.int32)
-        self._backward = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+        rev.sort_indices()
+        self._rev_indptr = rev.indptr.astype(np.int64)
+        self._rev_indices = rev.indices.astype(np.int64)
+        self._rev_data = rev.data.astype(np.float64)
+        # the search's buckets: a power-of-two width at most the least edge, a ring spanning the largest
+        wmin, wmax = (float(w.min()), float(w.max())) if w.size else (1.0, 1.0)
+        self._width = 2.0 ** math.floor(math.log2(wmin))
+        self._ring = 1 << int(wmax / self._width + 2).bit_length()
 
     # ----------------------------------------------------------------- ids
     def state(self, r: int, c: int, h: int) -> int:
@@ -113,88 +114,40 @@ class RouteGraph:
         return dijkstra(self._forward, directed=True, indices=np.asarray(states, dtype=np.int64),
                         limit=limit).reshape(-1, self.n)
 
-    def cost_to_go(self, goals, offsets=None, limit: float = np.inf) -> np.ndarray:
-        """``(S,)``: least ``offsets[g] + route(s -> g)`` over goal states ``g`` for every state ``s``.
+    def cost_to_go(self, goals, offsets=None, limit: float = np.inf, at=None) -> np.ndarray:
+        """``(S,)``: least ``offsets[g] + route(s -> g)`` over goal states ``g`` for every state ``s``;
+        with ``at`` (state ids), only at those states (``(len(at),)``), the search stopping once they are settled.
 
-        ``offsets`` (default 0) must be >= 0; goals with an infinite offset are ignored. States that
-        reach no goal within ``limit`` (or at all) get inf. With a finite ``limit`` the search runs on
-        the box of cells within ``limit`` of the goals (:meth:`_box`): a move crosses at most one cell
-        per cell of length, so every state within ``limit`` of a goal, and every route to it, lies in
-        that box; the result is the same, and its cost no longer grows with the map.
+        ``offsets`` (default 0) must be >= 0; goals with an infinite offset are ignored (a goal given twice
+        keeps its last offset). States that reach no goal within ``limit`` (or at all) get inf. One backward
+        Dijkstra from the goals (:func:`_backward_search`, compiled), which stops at ``limit`` and, with
+        ``at``, as soon as every state of ``at`` is settled, so its cost grows with the ball searched, not
+        with the map.
         """
-        from scipy.sparse.csgraph import dijkstra
-
         goals = np.asarray(goals, dtype=np.int64).ravel()
         offsets = np.zeros(goals.size) if offsets is None else np.asarray(offsets, dtype=float).ravel()
         ok = np.isfinite(offsets)
         goals, offsets = goals[ok], offsets[ok]
+        targets = np.zeros(0, dtype=np.int64) if at is None else np.array(at, dtype=np.int64).ravel()
         if goals.size == 0:
-            return np.full(self.n, np.inf)
+            return np.full(self.n if at is None else targets.size, np.inf)
         if (offsets < 0).any():
             raise ValueError("cost_to_go offsets must be >= 0")
         limit = min(float(limit), self.LIMIT)
-        box = self._box(goals, limit)
-        if box is not None:
-            states, lgoals, graph = box
-            graph.data[graph.data.size - states.size + lgoals] = offsets + self.EPS
-            d = np.full(self.n, np.inf)
-            d[states] = dijkstra(graph, directed=True, indices=states.size, limit=limit)[:states.size] - self.EPS
-            return d
-        data = self._backward.data
-        data[self._row0 + goals] = offsets + self.EPS
-        try:
-            d = dijkstra(self._backward, directed=True, indices=self.n, limit=limit)
-        finally:
-            data[self._row0 + goals] = self.BIG
-        d = d[:self.n] - self.EPS
-        d[d > self.LIMIT] = np.inf
-        return d
+        d = _backward_search(self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring, goals,
+                             offsets + self.EPS, targets, limit)
+        d = d - self.EPS
+        return d if at is None else d[targets]
 
     def box_fits(self, limit: float) -> bool:
-        """Whether a search limited to ``limit`` around one cell runs on a box (:meth:`_box`): the box of
-        cells within ``limit + 1`` holds at most a quarter of the grid."""
+        """Whether a search limited to ``limit`` around one cell stays within a quarter of the grid: the box
+        of cells within ``limit + 1`` holds at most a quarter of its cells (callers that choose between a
+        limited and an unlimited search use it)."""
         if not np.isfinite(limit):
             return False
         rows, cols = self.n // 8 // self.cols, self.cols
         side = 2 * (int(np.ceil(limit)) + 1) + 1
         return 4 * min(rows, side) * min(cols, side) <= rows * cols
-
-    def _box(self, goals: np.ndarray, limit: float):
-        """The backward graph of the cells within ``limit`` (Chebyshev, cells) of the goals' cells:
-        ``(states, goal ids in the box, graph)`` (the box's global state ids; the reversed box graph plus
-        a super-source row whose goal edges the caller sets), or None when the box would hold more
-        than a quarter of the grid (the whole graph is then as cheap)."""
-        if not np.isfinite(limit):
-            return None
-        from scipy.sparse import csr_matrix
-
-        rows, cols = self.n // 8 // self.cols, self.cols
-        r, c = np.divmod(goals // 8, cols)
-        rad = int(np.ceil(limit)) + 1
-        r0, r1 = max(0, int(r.min()) - rad), min(rows, int(r.max()) + rad + 1)
-        c0, c1 = max(0, int(c.min()) - rad), min(cols, int(c.max()) + rad + 1)
-        if 4 * (r1 - r0) * (c1 - c0) > rows * cols:
-            return None
-        bc = c1 - c0
-        cells = (np.arange(r0, r1)[:, None] * cols + np.arange(c0, c1)[None, :]).ravel()
-        states = (cells[:, None] * 8 + np.arange(8)[None, :]).ravel()
-        k = states.size
-
-        def local(s):                                               # global -> box id, -1 outside
-            cell, h = np.divmod(s, 8)
-            rr, cc = np.divmod(cell, cols)
-            inside = (s >= 0) & (rr >= r0) & (rr < r1) & (cc >= c0) & (cc < c1)
-            return np.where(inside, ((rr - r0) * bc + (cc - c0)) * 8 + h, -1)
-
-        lch = local(self.child[states])                             # (k, A)
-        src, slot = np.nonzero(lch >= 0)
-        dst, w = lch[src, slot], self.step[states][src, slot]
-        # reversed edges (dst -> src), then the super-source row k with a BIG edge to every box state
-        rev = csr_matrix((w, (dst, src)), shape=(k, k))
-        data = np.concatenate([rev.data, np.full(k, self.BIG)])
-        indices = np.concatenate([rev.indices, np.arange(k)]).astype(np.int32)
-        indptr = np.concatenate([rev.indptr, [rev.nnz + k]]).astype(np.int32)
-        return states, local(goals), csr_matrix((data, indices, indptr), shape=(k + 1, k + 1))
 
     def best_action(self, r: int, c: int, h: int, ctg: np.ndarray) -> tuple[int | None, float]:
         """``(action, cost)`` of the legal action with the least step + ``ctg[next state]``.
@@ -249,3 +202,113 @@ class RouteGraph:
             states.append(int(pred[states[-1]]))
         states.reverse()
         return [self.action_to(a, b) for a, b in zip(states, states[1:])], float(total[k])
+
+
+def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets, limit):
+    """Shortest distances over the CSR graph ``(indptr, indices, data)`` from ``goals`` at distances
+    ``init`` (a goal listed twice keeps its last distance): ``(n,)``, inf beyond ``limit`` or unreached.
+    With ``targets`` non-empty the search stops once every target is settled (then only the targets'
+    values, and those below them, are final).
+
+    Dial's bucket queue: bucket ``k`` holds the labels in ``[k width, (k + 1) width)``, ``width`` a power
+    of two (exact scaling) at most the least edge weight, so a label in the lowest non-empty bucket can no longer improve (any other
+    route to it adds an edge of at least ``width`` to a label at least as large) and the buckets are
+    settled in order, each in any order. Every label is ``d[u] + w`` of its best predecessor, the value
+    any label-setting search gives (the least, over routes, of the sums taken from the goal outward), so
+    the distances are bit for bit those of ``scipy.sparse.csgraph.dijkstra`` on the same graph. The
+    buckets form a ring of ``ring`` lists, a power of two above ``max weight / width + 1`` (the labels
+    pending always lie within that span of the bucket being settled); the goals enter in order of their
+    distance."""
+    n = indptr.size - 1
+    d = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    inv = 1.0 / width
+    mask = ring - 1
+    head = np.full(ring, -1, dtype=np.int64)
+    cap = indices.size + goals.size + 1  # entries: each goal once, each edge relaxed at most once
+    nxt = np.empty(cap, dtype=np.int64)
+    node = np.empty(cap, dtype=np.int64)
+    used = 0
+    for j in range(goals.size):  # the last distance of a goal listed twice
+        d[goals[j]] = init[j] if init[j] <= limit else np.inf
+    same = True
+    for j in range(1, init.size):
+        if init[j] != init[0]:
+            same = False
+            break
+    order = np.arange(init.size) if same else np.argsort(init, kind="mergesort")
+    gi = 0
+    start = np.zeros(n, dtype=np.bool_)
+    pending = 0  # entries in the ring
+    cur = 0
+    left = 0
+    for t in targets:
+        if not done[t]:
+            done[t] = True  # (reset below: marks each target once)
+            left += 1
+    for t in targets:
+        done[t] = False
+    while True:
+        if pending == 0:  # jump to the next goal's bucket
+            while gi < order.size:
+                g = goals[order[gi]]
+                if init[order[gi]] == d[g] and not start[g] and d[g] <= limit:
+                    break
+                gi += 1
+            if gi >= order.size:
+                break
+            cur = int(init[order[gi]] * inv)
+        if cur * width > limit:
+            break
+        if left > 0:  # every target whose label is in a bucket below or at this one is final
+            stop = True
+            for t in targets:
+                if not done[t] and not d[t] < (cur + 1) * width:
+                    stop = False
+                    break
+            if stop:
+                break
+        while gi < order.size and int(init[order[gi]] * inv) <= cur:  # the goals of this bucket enter
+            j = order[gi]
+            g = goals[j]
+            gi += 1
+            if init[j] == d[g] and not start[g] and d[g] <= limit:
+                start[g] = True
+                b = cur & mask
+                node[used] = g
+                nxt[used] = head[b]
+                head[b] = used
+                used += 1
+                pending += 1
+        b = cur & mask
+        while head[b] >= 0:
+            k = head[b]
+            head[b] = nxt[k]
+            pending -= 1
+            u = node[k]
+            if done[u]:
+                continue
+            done[u] = True
+            du = d[u]
+            for e in range(indptr[u], indptr[u + 1]):
+                v = indices[e]
+                nd = du + data[e]
+                if nd < d[v] and nd <= limit and not done[v]:
+                    d[v] = nd
+                    bv = int(nd * inv) & mask
+                    node[used] = v
+                    nxt[used] = head[bv]
+                    head[bv] = used
+                    used += 1
+                    pending += 1
+        cur += 1
+    return d
+
+
+def _compile():
+    from numba import njit
+
+    return njit(cache=True, nogil=True)(_backward_search_py)
+
+
+_backward_search = _compile()

@@ -136,9 +136,9 @@ def test_path_length_and_validity_share_the_step_rule():
 
 
 @pytest.mark.parametrize("table", ["heading", "waypoint"])
-def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table):
-    # Breaks if the box around the goals is too small for the limit (costs inside the limit missed or
-    # longer), if an edge leaving the box is kept with a wrong id, or if the box ids are mapped back wrong.
+def test_cost_to_go_within_a_limit_gives_the_unlimited_costs_cut_at_it(table):
+    # Breaks if the search stops before the limit (costs inside it missed or longer) or keeps states
+    # beyond it.
     from scipy.sparse.csgraph import dijkstra
 
     from channel_env.kinematics import WaypointMoveTable
@@ -150,7 +150,6 @@ def test_cost_to_go_within_a_limit_searches_a_box_and_gives_the_same_costs(table
     for cells, limit in ((((5, 7), (6, 9), (8, 8)), 7.5), (((30, 30),), 4.0), (((20, 2), (21, 3)), 9.0)):
         goals = np.concatenate([g.cell_states(c) for c in cells])
         offsets = rng.random(goals.size) * 2
-        assert g._box(goals, limit) is not None            # the box form is the one tested
         got = g.cost_to_go(goals, offsets, limit)
         # the whole graph, searched without a limit, then cut at it
         want = np.full(g.n, np.inf)
@@ -217,3 +216,41 @@ def test_chain_cost_to_go_within_a_limit_is_the_unlimited_cost_cut_at_it():
         assert np.isfinite(want).sum() > 5
         assert np.array_equal(np.isinf(got), np.isinf(want))
         np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("table", ["heading", "waypoint"])
+def test_cost_to_go_is_scipys_dijkstra_bit_for_bit_and_at_stops_early_with_the_same_values(table):
+    # The compiled search against scipy's Dijkstra on the reversed graph with a super-source (the goals'
+    # edges weighted offset + EPS): equal bit for bit (Dijkstra's labels are sums in one order), with and
+    # without a limit; ``at`` (the search stopping once those states are settled) gives the same values.
+    # Breaks on a heap error (a state settled too early), a limit applied as < instead of <=, a lost
+    # offset or EPS, or an early stop before a target is settled.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from channel_env.kinematics import WaypointMoveTable
+
+    rng = np.random.default_rng(11)
+    nav = rng.random((30, 26)) > 0.2
+    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
+    g = RouteGraph(moves)
+    n = g.n
+    src, slot = np.nonzero(g.child >= 0)
+    dst, w = g.child[src, slot], g.step[src, slot]
+    rev = csr_matrix((w, (dst, src)), shape=(n, n))
+    for trial in range(24):
+        cells = rng.choice(np.flatnonzero(nav.ravel()), int(rng.integers(1, 30)), replace=False)
+        goals = (cells[:, None] * 8 + np.arange(8)).ravel()
+        offsets = rng.random(goals.size) * 3 if trial % 2 else np.zeros(goals.size)
+        limit = (np.inf, 5.0, 12.0, 7.5)[trial % 4]
+        data = np.concatenate([rev.data, np.full(n, 1e12)])
+        data[rev.nnz + goals] = offsets + g.EPS
+        graph = csr_matrix((data, np.concatenate([rev.indices, np.arange(n)]),
+                            np.concatenate([rev.indptr, [rev.nnz + n]])), shape=(n + 1, n + 1))
+        want = dijkstra(graph, directed=True, indices=n, limit=min(limit, g.LIMIT))[:n] - g.EPS
+        got = g.cost_to_go(goals, offsets, limit)
+        assert np.array_equal(got, want)
+        assert np.isfinite(want).sum() > 20
+        at = rng.choice(n, 3)
+        assert np.array_equal(g.cost_to_go(goals, offsets, limit, at=at), want[at])
+    assert np.array_equal(g.cost_to_go([], at=[1, 2]), [np.inf, np.inf])

@@ -94,20 +94,24 @@ class ActionFeatures:
         found = candidate(p, self.geometry)
         st.update(version=view.version, p=p, measured=measured, path=found[0] if found else None)
         unmeasured = self.nav & ~measured
-        st["explore_cells"] = np.argwhere(unmeasured)
+        st["explore_goals"] = self._goals(np.argwhere(unmeasured))
         path = st["path"]
         st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
         if path:
             pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
             st["on_path"][pc[:, 0], pc[:, 1]] = True
 
-    def _ctg(self, graph: RouteGraph, cells, at: np.ndarray) -> np.ndarray:
-        """The route cost from each state of ``at`` to the nearest of ``cells`` (any heading): the
-        backward search stops once ``at`` is settled (:meth:`RouteGraph.cost_to_go` with ``at``)."""
+    def _goals(self, cells) -> np.ndarray:
+        """The route states of these ``(row, col)`` cells, every heading."""
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        if cells.size == 0:
+        return ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
+
+    @staticmethod
+    def _ctg(graph: RouteGraph, goals: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """The route cost from each state of ``at`` to the nearest goal state: the backward search stops
+        once ``at`` is settled (:meth:`RouteGraph.cost_to_go` with ``at``)."""
+        if goals.size == 0:
             return np.full(at.size, np.inf)
-        goals = ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
         return graph.cost_to_go(goals, at=at)
 
     def build(self, view, moves, row: int, col: int, heading: int, t: float,
@@ -142,9 +146,9 @@ class ActionFeatures:
             cell2, h2 = np.divmod(s2, 8)
             r2, c2 = np.divmod(cell2, self.cols)
             step = graph.step[s, legal]
-            to_open = self._ctg(graph, opened, s2)
-            to_mine = to_open if len(mine) == len(opened) else self._ctg(graph, mine, s2)
-            explore = self._ctg(graph, st["explore_cells"], s2)
+            to_open = self._ctg(graph, self._goals(opened), s2)
+            to_mine = to_open if len(mine) == len(opened) else self._ctg(graph, self._goals(mine), s2)
+            explore = self._ctg(graph, st["explore_goals"], s2)
             f = feats[legal]
             f[:, 0] = 1.0
             f[:, 1] = p[r2, c2]

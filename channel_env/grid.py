@@ -165,6 +165,36 @@ def shortest_path(
     return None if path is None else [(p // cols, p % cols) for p in path]
 
 
+_GRAPHS: dict = {}  # the least-cost search's graph structure per (passable, starts): see _graph_structure
+
+
+def _graph_structure(passable, start_mask):
+    """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start cells,
+    built once (the last 16 kept): the kept edges ``(src, dst, length)``, the start cells, and the CSR
+    ``indptr``, ``indices`` and ``perm`` (the edge, ``perm[k]`` of the list ``kept edges + start edges``,
+    whose weight is CSR entry ``k``), so each search only fills in the weights: the same CSR matrix, entry
+    for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the lists."""
+    from scipy.sparse import csr_matrix
+
+    flat = passable.ravel()
+    starts = np.flatnonzero((start_mask & passable).ravel())
+    key = (passable.shape, flat.tobytes(), starts.tobytes())
+    hit = _GRAPHS.get(key)
+    if hit is not None:
+        return hit
+    src, dst, w = grid_edges(passable.shape)
+    keep = flat[src] & flat[dst]
+    n = flat.size
+    rows_ = np.concatenate([src[keep], np.full(starts.size, n)])
+    cols_ = np.concatenate([dst[keep], starts])
+    order = csr_matrix((np.arange(1.0, rows_.size + 1.0), (rows_, cols_)), shape=(n + 1, n + 1))
+    hit = (src[keep], dst[keep], w[keep], starts, order.indptr, order.indices, order.data.astype(np.int64) - 1)
+    if len(_GRAPHS) >= 16:
+        _GRAPHS.pop(next(iter(_GRAPHS)))
+    _GRAPHS[key] = hit
+    return hit
+
+
 def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.ndarray, *, start_floor: float,
                      edge_floor: float):
     """The one search behind :func:`shortest_path` and :func:`cheapest_path`: Dijkstra from a
@@ -175,15 +205,10 @@ def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    src, dst, w = grid_edges(passable.shape)
-    flat = passable.ravel()
-    keep = flat[src] & flat[dst]
-    n = flat.size
-    starts = np.flatnonzero((start_mask & passable).ravel())
-    rows_ = np.concatenate([src[keep], np.full(starts.size, n)])
-    cols_ = np.concatenate([dst[keep], starts])
-    data = np.concatenate([step_w * w[keep] + cell_w[dst[keep]] + edge_floor, cell_w[starts] + start_floor])
-    graph = csr_matrix((data, (rows_, cols_)), shape=(n + 1, n + 1))
+    src, dst, w, starts, indptr, indices, perm = _graph_structure(passable, start_mask)
+    n = passable.size
+    data = np.concatenate([step_w * w + cell_w[dst] + edge_floor, cell_w[starts] + start_floor])[perm]
+    graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
     dist, pred = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
     goals = np.flatnonzero((goal_mask & passable).ravel())
     best = goals[int(np.argmin(dist[goals]))]

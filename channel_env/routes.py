@@ -125,17 +125,21 @@ class RouteGraph:
         with the map.
         """
         goals = np.asarray(goals, dtype=np.int64).ravel()
-        offsets = np.zeros(goals.size) if offsets is None else np.asarray(offsets, dtype=float).ravel()
-        ok = np.isfinite(offsets)
-        goals, offsets = goals[ok], offsets[ok]
+        if offsets is None:
+            init = np.full(goals.size, self.EPS)
+        else:
+            offsets = np.asarray(offsets, dtype=float).ravel()
+            ok = np.isfinite(offsets)
+            goals, offsets = goals[ok], offsets[ok]
+            if (offsets < 0).any():
+                raise ValueError("cost_to_go offsets must be >= 0")
+            init = offsets + self.EPS
         targets = np.zeros(0, dtype=np.int64) if at is None else np.array(at, dtype=np.int64).ravel()
         if goals.size == 0:
             return np.full(self.n if at is None else targets.size, np.inf)
-        if (offsets < 0).any():
-            raise ValueError("cost_to_go offsets must be >= 0")
         limit = min(float(limit), self.LIMIT)
         d = _backward_search(self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring, goals,
-                             offsets + self.EPS, targets, limit)
+                             init, targets, limit)
         d = d - self.EPS
         return d if at is None else d[targets]
 

@@ -106,89 +106,138 @@ class ActionFeatures:
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         return ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
 
-    @staticmethod
-    def _ctg(graph: RouteGraph, goals: np.ndarray, at: np.ndarray) -> np.ndarray:
-        """The route cost from each state of ``at`` to the nearest goal state: the backward search stops
-        once ``at`` is settled (:meth:`RouteGraph.cost_to_go` with ``at``)."""
-        if goals.size == 0:
-            return np.full(at.size, np.inf)
-        return graph.cost_to_go(goals, at=at)
-
     def build(self, view, moves, row: int, col: int, heading: int, t: float,
               teammate_cells: list[tuple[int, int]], deciding: bool = True, key=None) -> np.ndarray:
         """The block (float32, :func:`block_size` values) for a vehicle at ``(row, col, heading)`` at ``t``;
         all zeros while it is not deciding (its visits are recorded all the same). ``key``: the vehicle's
-        record (default its belief view's name; the vector core's missions on one map use their slots)."""
-        st = self._record(view.name if key is None else key)
-        visits = st["visits"]
-        visits[(int(row), int(col))] = float(t)
-        for cell in teammate_cells:
-            visits[(int(cell[0]), int(cell[1]))] = float(t)
-        if not deciding:
-            return np.zeros(block_size(moves.n_actions), dtype=np.float32)
-        self._belief(st, view)
-        p, measured = st["p"], st["measured"]
-        pending = {c for c, tv in visits.items() if t - tv <= PENDING_S and not measured[c]}
-        path = st["path"]
-        opened = open_cells(path, p, measured, pending, CONFIDENCE) if path else []
-        mine = self._mine(opened, (row, col), teammate_cells)
-        if len(visits) > 4 * (len(teammate_cells) + 1) * PENDING_S:   # forget visits too old to matter
-            st["visits"] = {c: tv for c, tv in visits.items() if t - tv <= PENDING_S}
-        graph = RouteGraph.for_moves(moves)
-        n_act = int(moves.n_actions)
-        out = np.zeros(block_size(n_act), dtype=np.float32)
-        feats = out[:n_act * N_FEATURES].reshape(n_act, N_FEATURES)
-        s = graph.state(row, col, heading)
-        kids = graph.child[s]
-        legal = np.flatnonzero(kids >= 0)
-        if legal.size:
-            s2 = kids[legal]
-            cell2, h2 = np.divmod(s2, 8)
-            r2, c2 = np.divmod(cell2, self.cols)
-            step = graph.step[s, legal]
-            to_open = self._ctg(graph, self._goals(opened), s2)
-            to_mine = to_open if len(mine) == len(opened) else self._ctg(graph, self._goals(mine), s2)
-            explore = self._ctg(graph, st["explore_goals"], s2)
-            f = feats[legal]
-            f[:, 0] = 1.0
-            f[:, 1] = p[r2, c2]
-            f[:, 2] = measured[r2, c2]
-            f[:, 3] = st["on_path"][r2, c2]
-            if opened:
-                oc = np.asarray(opened, dtype=np.int64).reshape(-1, 2)
-                f[:, 4] = ((oc[None, :, 0] == r2[:, None]) & (oc[None, :, 1] == c2[:, None])).any(axis=1)
-            mates = np.asarray(teammate_cells, dtype=float).reshape(-1, 2)
-            if mates.size:
-                near = np.hypot(mates[None, :, 0] - r2[:, None], mates[None, :, 1] - c2[:, None]).min(axis=1)
-                f[:, 11] = np.minimum(near / 10.0, 1.0)
-            else:
-                f[:, 11] = 1.0
-            f[:, 12:14] = HEADING_OFFSETS[h2]
-            f[:, 14] = np.clip((view.mean[r2, c2] - self.thr) / 10.0, -5.0, 5.0)
-            f[:, 15] = np.clip(np.log10(np.maximum(view.var[r2, c2], 1e-12)) / 4.0, -3.0, 3.0)
-            for k, ctg in enumerate((to_open, to_mine, explore)):
-                cost = step + ctg
-                fin = np.isfinite(cost)
-                best = cost.min()
-                f[:, 5 + 2 * k] = np.where(fin, np.minimum(cost / ROUTE_SCALE, ROUTE_CAP), ROUTE_CAP)
-                f[:, 6 + 2 * k] = (np.where(fin, np.minimum(cost - best, EXCESS_CAP), EXCESS_CAP)
-                                   if np.isfinite(best) else EXCESS_CAP)
-            feats[legal] = f
-        ctx = out[n_act * N_FEATURES:]
+        record (default its belief view's name; the vector core's missions on one map use their slots).
+        :meth:`build_many` of one."""
+        return self.build_many([view], [moves], [row], [col], [heading], [t], [teammate_cells], [deciding],
+                               None if key is None else [key])[0]
+
+    def build_many(self, views, moves, rows, cols, headings, times, teammate_cells, deciding, keys=None) -> np.ndarray:
+        """``[K, block_size]`` float32: :meth:`build` of K vehicles (all with the same action count), the
+        per-action features as arrays over ``[K, A]`` and the route searches in one compiled call per
+        move table (:meth:`RouteGraph.cost_to_go_many`)."""
+        K = len(views)
+        n_act = int(moves[0].n_actions) if K else 3
+        out = np.zeros((K, block_size(n_act)), dtype=np.float32)
+        dec = []  # (j, record, opened) of the deciding vehicles
+        for j in range(K):
+            st = self._record(views[j].name if keys is None else keys[j])
+            visits = st["visits"]
+            t = float(times[j])
+            visits[(int(rows[j]), int(cols[j]))] = t
+            for cell in teammate_cells[j]:
+                visits[(int(cell[0]), int(cell[1]))] = t
+            if not deciding[j]:
+                continue
+            self._belief(st, views[j])
+            p, measured = st["p"], st["measured"]
+            pending = {c for c, tv in visits.items() if t - tv <= PENDING_S and not measured[c]}
+            path = st["path"]
+            opened = open_cells(path, p, measured, pending, CONFIDENCE) if path else []
+            if len(visits) > 4 * (len(teammate_cells[j]) + 1) * PENDING_S:   # forget visits too old to matter
+                st["visits"] = {c: tv for c, tv in visits.items() if t - tv <= PENDING_S}
+            dec.append((j, st, opened))
+        if not dec:
+            return out
+        D = len(dec)
+        jj = np.fromiter((j for j, _, _ in dec), dtype=np.int64, count=D)
+        r = np.asarray(rows, dtype=np.int64)[jj]
+        c = np.asarray(cols, dtype=np.int64)[jj]
+        h = np.asarray(headings, dtype=np.int64)[jj]
+        n_open = np.fromiter((len(o) for _, _, o in dec), dtype=np.int64, count=D)
+        oc = np.array([rc for _, _, o in dec for rc in o], dtype=np.int64).reshape(-1, 2)
+        ov = np.repeat(np.arange(D), n_open)  # the vehicle of each open cell
+        # the teammates' last-heard cells, padded with inf (no teammate is nowhere: distance inf)
+        n_mates = np.fromiter((len(teammate_cells[j]) for j in jj), dtype=np.int64, count=D)
+        mates = np.full((D, max(int(n_mates.max()), 1), 2), np.inf)
+        for k, j in enumerate(jj):
+            if n_mates[k]:
+                mates[k, :n_mates[k]] = np.asarray(teammate_cells[j], dtype=float).reshape(-1, 2)
+        # mine: the open cells at least as near the vehicle as every teammate
+        d_me = np.hypot(oc[:, 0] - r[ov], oc[:, 1] - c[ov])
+        d_mate = np.hypot(mates[ov, :, 0] - oc[:, 0, None], mates[ov, :, 1] - oc[:, 1, None]).min(axis=1)
+        is_mine = d_me <= d_mate
+        n_mine = np.bincount(ov[is_mine], minlength=D)
+        # the route searches: to the open cells, to mine (where it differs), to the unmeasured cells
+        state = (r * self.cols + c) * 8 + h
+        kids = np.full((D, n_act), -1, dtype=np.int64)
+        step = np.full((D, n_act), np.inf)
+        graphs = [RouteGraph.for_moves(moves[j]) for j in jj]
+        for k, g in enumerate(graphs):
+            kids[k] = g.child[state[k]]
+            step[k] = g.step[state[k]]
+        legal = kids >= 0
+        open_goals = self._goals(oc)
+        mine_goals = self._goals(oc[is_mine])
+        ctg = np.full((3, D, n_act), np.inf)
+        for g in {id(g): g for g in graphs}.values():
+            ks = [k for k in range(D) if graphs[k] is g]
+            self._search(g, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals,
+                         [dec[k][1]["explore_goals"] for k in ks])
+        ctg[1] = np.where((n_mine == n_open)[:, None], ctg[0], ctg[1])
+        # the features, [D, A]
+        kk = np.where(legal, kids, 0)
+        cell2, h2 = np.divmod(kk, 8)
+        r2, c2 = np.divmod(cell2, self.cols)
+        flat2 = r2 * self.cols + c2
+        vid = np.arange(D)[:, None]
+        f = np.zeros((D, n_act, N_FEATURES))
+        f[..., 0] = 1.0
+        f[..., 1] = np.stack([st["p"].ravel() for _, st, _ in dec])[vid, flat2]
+        f[..., 2] = np.stack([st["measured"].ravel() for _, st, _ in dec])[vid, flat2]
+        f[..., 3] = np.stack([st["on_path"].ravel() for _, st, _ in dec])[vid, flat2]
+        if oc.size:
+            open_key = np.unique(ov * self.rows * self.cols + oc[:, 0] * self.cols + oc[:, 1])
+            f[..., 4] = np.isin(vid * self.rows * self.cols + flat2, open_key)
+        near = np.hypot(mates[:, None, :, 0] - r2[..., None], mates[:, None, :, 1] - c2[..., None]).min(axis=-1)
+        f[..., 11] = np.minimum(near / 10.0, 1.0)
+        f[..., 12:14] = HEADING_OFFSETS[h2]
+        mean = np.stack([np.asarray(views[j].mean).ravel() for j in jj])[vid, flat2]
+        var = np.stack([np.asarray(views[j].var).ravel() for j in jj])[vid, flat2]
+        f[..., 14] = np.clip((mean - self.thr) / 10.0, -5.0, 5.0)
+        f[..., 15] = np.clip(np.log10(np.maximum(var, 1e-12)) / 4.0, -3.0, 3.0)
+        for k in range(3):
+            cost = np.where(legal, step + ctg[k], np.inf)
+            fin = np.isfinite(cost)
+            best = cost.min(axis=1, keepdims=True)  # inf only where no move reaches one (then every cost is)
+            f[..., 5 + 2 * k] = np.where(fin, np.minimum(cost / ROUTE_SCALE, ROUTE_CAP), ROUTE_CAP)
+            f[..., 6 + 2 * k] = np.where(fin, np.minimum(cost - np.where(fin, best, 0.0), EXCESS_CAP), EXCESS_CAP)
+        f[~legal] = 0.0
+        block = out[jj]
+        block[:, :n_act * N_FEATURES] = f.reshape(D, -1)
         scale = float(self.rows + self.cols)
-        ctx[0] = 1.0 if path else 0.0
-        ctx[1] = min(len(opened) / scale, 1.0)
-        ctx[2] = min(len(mine) / scale, 1.0)
-        ctx[3] = min(len(teammate_cells) / 4.0, 1.0)
+        ctx = block[:, n_act * N_FEATURES:]
+        ctx[:, 0] = np.fromiter((1.0 if st["path"] else 0.0 for _, st, _ in dec), dtype=float, count=D)
+        ctx[:, 1] = np.minimum(n_open / scale, 1.0)
+        ctx[:, 2] = np.minimum(n_mine / scale, 1.0)
+        ctx[:, 3] = np.minimum(n_mates / 4.0, 1.0)
+        out[jj] = block
         return out
 
     @staticmethod
-    def _mine(opened: list, pos, teammate_cells) -> list:
-        """The open cells at least as near ``pos`` as every teammate's last-heard cell."""
-        if not teammate_cells or not opened:
-            return list(opened)
-        mates = np.asarray(teammate_cells, dtype=float).reshape(-1, 2)
-        oc = np.asarray(opened, dtype=np.int64).reshape(-1, 2)
-        d_me = np.hypot(oc[:, 0] - pos[0], oc[:, 1] - pos[1])
-        d_mate = np.hypot(mates[None, :, 0] - oc[:, 0, None], mates[None, :, 1] - oc[:, 1, None]).min(axis=1)
-        return [opened[j] for j in np.flatnonzero(d_me <= d_mate)]
+    def _search(graph: RouteGraph, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals, explore) -> None:
+        """The three route searches of the deciding vehicles ``ks`` on one graph, in one compiled call: into
+        ``ctg[0]`` (to the open cells), ``ctg[1]`` (to mine; overwritten where mine are all the open
+        cells), ``ctg[2]`` (to the unmeasured cells), at each vehicle's legal successors."""
+        o_ptr = np.concatenate([[0], np.cumsum(n_open * 8)])
+        m_ptr = np.concatenate([[0], np.cumsum(n_mine * 8)])
+        goals, gptr, at, aptr = [], [0], [], [0]
+        for i, k in enumerate(ks):
+            tk = kids[k][legal[k]]
+            for gs in (open_goals[o_ptr[k]:o_ptr[k + 1]],
+                       mine_goals[m_ptr[k]:m_ptr[k + 1]] if n_mine[k] != n_open[k] else open_goals[:0],
+                       explore[i]):
+                goals.append(gs)
+                gptr.append(gptr[-1] + gs.size)
+                at.append(tk)
+                aptr.append(aptr[-1] + tk.size)
+        vals = graph.cost_to_go_many(np.concatenate(goals), np.asarray(gptr), np.concatenate(at), np.asarray(aptr))
+        q = 0
+        for k in ks:
+            li = np.flatnonzero(legal[k])
+            for which in range(3):
+                ctg[which, k, li] = vals[aptr[q]:aptr[q + 1]]
+                q += 1

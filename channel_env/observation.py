@@ -284,10 +284,8 @@ class ObservationBuilder:
         if self._actions is not None:
             if moves is None:
                 raise TypeError("the v1 observation needs each vehicle's move table: build_many(..., moves=[...])")
-            for j in range(K):
-                out[j, self._v0_size:] = self._actions.build(views[j], moves[j], int(r[j]), int(c[j]),
-                                                             int(headings[j]), float(tt[j]), teammate_cells[j],
-                                                             deciding=bool(needs_action[j]), key=keys[j])
+            out[:, self._v0_size:] = self._actions.build_many(views, moves, r, c, headings, tt, teammate_cells,
+                                                              needs_action, keys)
         return out
 
     def build(self, view, row: int, col: int, heading: int, t: float, needs_action: bool,

@@ -143,6 +143,15 @@ class RouteGraph:
         d = d - self.EPS
         return d if at is None else d[targets]
 
+    def cost_to_go_many(self, goals: np.ndarray, goal_ptr: np.ndarray, at: np.ndarray, at_ptr: np.ndarray) -> np.ndarray:
+        """Many :meth:`cost_to_go` queries with ``at`` (zero offsets, no limit) in one compiled call: query
+        ``q`` has the goal states ``goals[goal_ptr[q]:goal_ptr[q + 1]]`` and the states
+        ``at[at_ptr[q]:at_ptr[q + 1]]``; returns the costs at every ``at`` (flat, as ``at``)."""
+        return _cost_to_go_many(self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
+                                np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(goal_ptr, dtype=np.int64),
+                                np.ascontiguousarray(at, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64),
+                                self.EPS, self.LIMIT)
+
     def box_fits(self, limit: float) -> bool:
         """Whether a search limited to ``limit`` around one cell stays within a quarter of the grid: the box
         of cells within ``limit + 1`` holds at most a quarter of its cells (callers that choose between a
@@ -309,10 +318,25 @@ def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets
     return d
 
 
+def _cost_to_go_many_py(indptr, indices, data, width, ring, goals, goal_ptr, at, at_ptr, eps, limit):
+    """:meth:`RouteGraph.cost_to_go_many`'s loop: one :func:`_backward_search` per query."""
+    out = np.full(at.size, np.inf)
+    for q in range(goal_ptr.size - 1):
+        g = goals[goal_ptr[q]:goal_ptr[q + 1]]
+        t = at[at_ptr[q]:at_ptr[q + 1]]
+        if g.size == 0 or t.size == 0:
+            continue
+        d = _backward_search(indptr, indices, data, width, ring, g, np.full(g.size, eps), t, limit)
+        for j in range(t.size):
+            out[at_ptr[q] + j] = d[t[j]] - eps
+    return out
+
+
 def _compile():
     from numba import njit
 
-    return njit(cache=True, nogil=True)(_backward_search_py)
+    return njit(cache=True, nogil=True)
 
 
-_backward_search = _compile()
+_backward_search = _compile()(_backward_search_py)
+_cost_to_go_many = _compile()(_cost_to_go_many_py)

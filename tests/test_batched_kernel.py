@@ -4,6 +4,8 @@ meaning, computed here independently.
 * ``gate_batches`` (the outlier gate over many vehicles' batches) against a plain per-cell gate written
   here from the documented rule (median and MAD of the cell's batch readings plus its last 8 accepted);
 * ``ObservationBuilder.build_many`` (K vehicles at once, cached slots) against fresh one-vehicle builders;
+* ``ActionFeatures.build_many`` (the v1 per-action block of K vehicles, their route searches in one
+  compiled call) against each vehicle's block built alone, over several rounds of visits;
 * ``grid.connects_many`` against ``scipy.ndimage.label`` layer by layer;
 * ``advance_many`` (missions in lockstep, their intakes and channel tests batched) against each mission
   advanced alone, and ``channel_tests_many`` keeping a replaced ``channel_test``.
@@ -113,6 +115,46 @@ def test_build_many_equals_one_vehicle_builders_and_slots_stay_apart():
             np.testing.assert_allclose(got[j], want, atol=1e-6, rtol=0)
         if rnd == 1:
             shared.forget([("m", j) for j in range(K)])
+
+
+def test_action_features_build_many_equals_each_vehicle_alone():
+    # Breaks if a vehicle's features pick up another's belief, open cells, teammates or search results
+    # (the [K, A] gathers, the flat open-cell and search lists), or if not-deciding rows are not zero.
+    from types import SimpleNamespace
+
+    from channel_env.action_features import ActionFeatures
+    from channel_env.kinematics import make_moves
+
+    env = make_env(straight_map(15, 10, channel=(4,)), n_vehicles=1)
+    env.reset(seed=0)
+    geo = env.unwrapped.mission.geometry
+    rows, cols = geo.shape
+    moves = make_moves(geo.navigable)
+    rng = np.random.default_rng(4)
+    views = []
+    for j in range(6):
+        sounded = rng.random((rows, cols)) < 0.4
+        mean = np.where(sounded, geo.threshold_ft + rng.normal(0, 6, (rows, cols)), 0.0)
+        var = np.where(sounded, rng.uniform(0.01, 0.3, (rows, cols)), 1.0)
+        views.append(SimpleNamespace(name=f"v{j}", version=1, mean=mean, var=var, sounded=sounded))
+    batched, alone = ActionFeatures(geo), [ActionFeatures(geo) for _ in views]
+    nav = np.argwhere(geo.navigable)
+    for rnd in range(5):
+        K = len(views)
+        r, c = nav[rng.integers(0, len(nav), K)].T
+        h = rng.integers(0, 8, K)
+        mates = [[tuple(int(v) for v in nav[rng.integers(0, len(nav))]) for _ in range(int(rng.integers(0, 3)))]
+                 for _ in range(K)]
+        need = rng.random(K) < 0.7
+        t = [100.0 * rnd + j for j in range(K)]
+        got = batched.build_many(views, [moves] * K, r, c, h, t, mates, need)
+        assert got.shape == (K, 3 * 16 + 4)
+        for j in range(K):
+            want = alone[j].build(views[j], moves, int(r[j]), int(c[j]), int(h[j]), t[j], mates[j], bool(need[j]))
+            assert np.array_equal(got[j], want), (rnd, j)
+            if not need[j]:
+                assert not got[j].any()
+        assert got[need].any()
 
 
 def test_connects_many_equals_labelling_each_layer():

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from channel_env.candidate_channel import belief_probability, candidate, open_cells
+from channel_env.candidate_channel import belief_probability_many, candidate, open_cells
 from channel_env.grid import HEADING_OFFSETS
 from channel_env.routes import RouteGraph
 
@@ -87,19 +87,23 @@ class ActionFeatures:
         for key in keys:
             self._state.pop(key, None)
 
-    def _belief(self, st: dict, view) -> None:
-        if st["version"] == view.version:
+    def _beliefs(self, records: list, views: list) -> None:
+        """Refresh the records whose belief version changed: ``P(deep)`` and the measured cells of all of
+        them at once (:func:`~channel_env.candidate_channel.belief_probability_many`), then each one's
+        candidate, unmeasured cells (as route states) and candidate cells."""
+        stale = [k for k, (st, view) in enumerate(zip(records, views)) if st["version"] != view.version]
+        if not stale:
             return
-        p, measured = belief_probability(view, self.geometry)
-        found = candidate(p, self.geometry)
-        st.update(version=view.version, p=p, measured=measured, path=found[0] if found else None)
-        unmeasured = self.nav & ~measured
-        st["explore_goals"] = self._goals(np.argwhere(unmeasured))
-        path = st["path"]
-        st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
-        if path:
-            pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
-            st["on_path"][pc[:, 0], pc[:, 1]] = True
+        ps, ms = belief_probability_many([views[k] for k in stale], self.geometry)
+        for k, p, measured in zip(stale, ps, ms):
+            st = records[k]
+            found = candidate(p, self.geometry)
+            st.update(version=views[k].version, p=p, measured=measured, path=found[0] if found else None)
+            st["explore_goals"] = self._goals(np.argwhere(self.nav & ~measured))
+            st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
+            if st["path"]:
+                pc = np.asarray(st["path"], dtype=np.int64).reshape(-1, 2)
+                st["on_path"][pc[:, 0], pc[:, 1]] = True
 
     def _goals(self, cells) -> np.ndarray:
         """The route states of these ``(row, col)`` cells, every heading."""
@@ -122,7 +126,7 @@ class ActionFeatures:
         K = len(views)
         n_act = int(moves[0].n_actions) if K else 3
         out = np.zeros((K, block_size(n_act)), dtype=np.float32)
-        dec = []  # (j, record, opened) of the deciding vehicles
+        deciders = []
         for j in range(K):
             st = self._record(views[j].name if keys is None else keys[j])
             visits = st["visits"]
@@ -130,9 +134,13 @@ class ActionFeatures:
             visits[(int(rows[j]), int(cols[j]))] = t
             for cell in teammate_cells[j]:
                 visits[(int(cell[0]), int(cell[1]))] = t
-            if not deciding[j]:
-                continue
-            self._belief(st, views[j])
+            if deciding[j]:
+                deciders.append((j, st))
+        self._beliefs([st for _, st in deciders], [views[j] for j, _ in deciders])
+        dec = []  # (j, record, opened) of the deciding vehicles
+        for j, st in deciders:
+            t = float(times[j])
+            visits = st["visits"]
             p, measured = st["p"], st["measured"]
             pending = {c for c, tv in visits.items() if t - tv <= PENDING_S and not measured[c]}
             path = st["path"]

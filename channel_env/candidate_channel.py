@@ -11,7 +11,8 @@ per-action features (:mod:`channel_env.action_features`) describe them to a lear
   ``w_i = exp(-d_i^2 / (2 length^2))`` (``d`` in cells), ``sd = sqrt(ext_sd^2 + prior_sd^2 w0 / (w0 + W))``,
   ``P = Phi((mu - thr) / sd)``.
 * :func:`belief_probability`: :func:`deep_probability` of a :class:`~channel_env.onboard.BeliefView` with
-  pursuit's rule for "measured" (variance below ``measured_frac`` of the map's largest, and sounded).
+  pursuit's rule for "measured" (variance below ``measured_frac`` of the map's largest, and sounded);
+  :func:`belief_probability_many` of several views at once (stacked).
 * :func:`candidate`: the start-to-goal path maximising ``prod P`` (least ``sum -log P`` plus a small cost
   per cell of length) through :func:`channel_env.grid.cheapest_path`.
 * :func:`open_cells`: the cells of a path still to measure.
@@ -34,7 +35,7 @@ def _phi(z: np.ndarray) -> np.ndarray:
     return ndtr(z)
 
 
-def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: float = 1.5,
+def deep_probability(mean, var, geometry, *, measured_var, length_cells: float = 1.5,
                      prior_weight: float = 0.5, prior_offset_ft: float = 0.0, prior_sd_ft: float = 4.0,
                      ext_sd_ft: float = 1.5, meas_sd_ft: float = 0.3, sounded=None,
                      along_cells: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -42,28 +43,33 @@ def deep_probability(mean, var, geometry, *, measured_var: float, length_cells: 
     ``sounded`` (bool, optional): only sounded cells count as measured (a fused variance can be low at a
     cell nobody sounded: on 5 m cells the GP's neighbour correlation is 0.88). ``along_cells`` (None:
     ``length_cells`` both ways): the extrapolation's width along the start-to-goal axis
-    (:func:`extrapolation_sigma`)."""
+    (:func:`extrapolation_sigma`). ``mean``, ``var`` (and ``sounded``) may be stacks ``(..., rows, cols)`` of
+    several beliefs, ``measured_var`` then a number or one per belief (shape ``(...)``): each belief's
+    result is the one it gives alone."""
     from scipy.ndimage import gaussian_filter
 
     thr = float(geometry.threshold_ft)
     nav = np.asarray(geometry.navigable, dtype=bool)
     mean = np.asarray(mean, dtype=float)
     var = np.asarray(var, dtype=float)
-    measured = nav & (var < measured_var)
+    lead = mean.shape[:-2]
+    measured = nav & (var < np.reshape(np.asarray(measured_var, dtype=float), lead + (1, 1) if np.ndim(measured_var)
+                                       else ()))
     if sounded is not None:
         measured &= np.asarray(sounded, dtype=bool)
     m = np.where(measured, mean, 0.0)
     sigma = extrapolation_sigma(geometry, length_cells, along_cells)
     scale = 2.0 * math.pi * sigma[0] * sigma[1]  # centre weight 1
-    num = gaussian_filter(m, sigma, mode="constant", truncate=3.0) * scale
-    den = gaussian_filter(measured.astype(float), sigma, mode="constant", truncate=3.0) * scale
+    sig = (0.0,) * len(lead) + sigma  # each belief of a stack filtered alone
+    num = gaussian_filter(m, sig, mode="constant", truncate=3.0) * scale
+    den = gaussian_filter(measured.astype(float), sig, mode="constant", truncate=3.0) * scale
     w0 = float(prior_weight)
     mu = (w0 * (thr + prior_offset_ft) + num) / (w0 + den)
     sd = np.sqrt(ext_sd_ft ** 2 + prior_sd_ft ** 2 * w0 / (w0 + den))
     p = _phi((mu - thr) / sd)
     pm = _phi((mean - thr) / np.sqrt(np.maximum(var, 0.0) + meas_sd_ft ** 2))
     p = np.where(measured, pm, p)
-    p[~nav] = 0.0
+    p[..., ~nav] = 0.0
     return p, measured
 
 
@@ -115,9 +121,19 @@ def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: f
 
 def belief_probability(view, geometry, *, measured_frac: float = 0.5, **options) -> tuple[np.ndarray, np.ndarray]:
     """``(P, measured)`` of a belief view: :func:`deep_probability` with a cell measured when its variance
-    is below ``measured_frac`` of the navigable cells' largest and it is sounded (pursuit's rule)."""
-    var = np.asarray(view.var, dtype=float)
+    is below ``measured_frac`` of the navigable cells' largest and it is sounded (pursuit's rule).
+    :func:`belief_probability_many` of one."""
+    p, measured = belief_probability_many([view], geometry, measured_frac=measured_frac, **options)
+    return p[0], measured[0]
+
+
+def belief_probability_many(views, geometry, *, measured_frac: float = 0.5,
+                            **options) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`belief_probability` of several belief views at once: ``(P, measured)`` stacked ``(K, rows, cols)``."""
+    var = np.stack([np.asarray(v.var, dtype=float) for v in views])
     nav = np.asarray(geometry.navigable, dtype=bool)
-    vmax = float(np.nanmax(var[nav])) if nav.any() else 1.0
-    return deep_probability(view.mean, var, geometry, measured_var=measured_frac * vmax, sounded=view.sounded,
-                            **options)
+    vmax = np.nanmax(var[:, nav], axis=1) if nav.any() else np.ones(len(views))
+    sounded = [v.sounded for v in views]
+    sounded = None if all(x is None for x in sounded) else np.stack([np.asarray(x, dtype=bool) for x in sounded])
+    return deep_probability(np.stack([np.asarray(v.mean, dtype=float) for v in views]), var, geometry,
+                            measured_var=measured_frac * vmax, sounded=sounded, **options)

@@ -165,22 +165,23 @@ def shortest_path(
     return None if path is None else [(p // cols, p % cols) for p in path]
 
 
-_GRAPHS: dict = {}  # the least-cost search's graph structure per (passable, starts): see _graph_structure
+_GRAPHS: dict = {}  # the least-cost search's graph structure per (passable, starts, goals): _graph_structure
 
 
-def _graph_structure(passable, start_mask):
-    """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start cells,
-    built once (the last 16 kept): the kept edges ``(src, dst, length)``, the start cells, and the CSR
+def _graph_structure(passable, start_mask, goal_mask):
+    """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start and goal
+    cells, built once (the 16 used last kept): the kept edges ``(src, dst, length)``, the start cells, the CSR
     ``indptr``, ``indices`` and ``perm`` (the edge, ``perm[k]`` of the list ``kept edges + start edges``,
     whose weight is CSR entry ``k``), so each search only fills in the weights: the same CSR matrix, entry
-    for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the lists."""
+    for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the lists; and :func:`connects`."""
     from scipy.sparse import csr_matrix
 
     flat = passable.ravel()
     starts = np.flatnonzero((start_mask & passable).ravel())
-    key = (passable.shape, flat.tobytes(), starts.tobytes())
-    hit = _GRAPHS.get(key)
+    key = (passable.shape, flat.tobytes(), starts.tobytes(), np.asarray(goal_mask, dtype=bool).tobytes())
+    hit = _GRAPHS.pop(key, None)
     if hit is not None:
+        _GRAPHS[key] = hit  # the most recently used last: the oldest goes first
         return hit
     src, dst, w = grid_edges(passable.shape)
     keep = flat[src] & flat[dst]
@@ -188,7 +189,8 @@ def _graph_structure(passable, start_mask):
     rows_ = np.concatenate([src[keep], np.full(starts.size, n)])
     cols_ = np.concatenate([dst[keep], starts])
     order = csr_matrix((np.arange(1.0, rows_.size + 1.0), (rows_, cols_)), shape=(n + 1, n + 1))
-    hit = (src[keep], dst[keep], w[keep], starts, order.indptr, order.indices, order.data.astype(np.int64) - 1)
+    hit = (src[keep], dst[keep], w[keep], starts, order.indptr, order.indices, order.data.astype(np.int64) - 1,
+           connects(passable, start_mask, goal_mask))
     if len(_GRAPHS) >= 16:
         _GRAPHS.pop(next(iter(_GRAPHS)))
     _GRAPHS[key] = hit
@@ -205,7 +207,7 @@ def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    src, dst, w, starts, indptr, indices, perm = _graph_structure(passable, start_mask)
+    src, dst, w, starts, indptr, indices, perm, _ = _graph_structure(passable, start_mask, goal_mask)
     n = passable.size
     data = np.concatenate([step_w * w + cell_w[dst] + edge_floor, cell_w[starts] + start_floor])[perm]
     graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
@@ -244,7 +246,7 @@ def cheapest_path(
         raise ValueError("cell_cost must be finite and >= 0 on passable cells")
     if not step_cost >= 0:
         raise ValueError(f"step_cost must be >= 0, got {step_cost}")
-    if not connects(passable, start_mask, goal_mask):
+    if not _graph_structure(passable, start_mask, goal_mask)[-1]:  # connects(), kept with the structure
         return None
     cols = passable.shape[1]
     cf = cost.ravel()

@@ -253,3 +253,23 @@ def test_message_and_byte_counts_reach_the_final_infos():
     for a in env.possible_agents:
         assert infos[a]["messages"] == env.unwrapped.radio(a).counts["messages_sent"] > 0
         assert infos[a]["bytes"] == env.unwrapped.radio(a).counts["bytes_sent"] > 0
+
+
+def test_encoded_bytes_is_the_length_of_the_encoded_chunks():
+    # The simulator counts a message's bytes with codec.encoded_bytes instead of encoding it. Breaks on a
+    # wrong base64 length, chunk count (one chunk more or less at a boundary), index digits past 9 or 99
+    # chunks, or header length (names, broadcast destination, message id).
+    rng = np.random.default_rng(2)
+    cases = [(src, topic, dest, int(n), int(mid), int(cc))
+             for src, topic, dest in (("usv_0", "soundings", None), ("a", "mdkc", "usv_12"))
+             for n in (0, 1, 2, 3, 4, 5, 100, 731, 732, 733, 5000, 40000)
+             for mid in (0, 9, 10, 123456)
+             for cc in (60, 200, 1000)]
+    for src, topic, dest, n, mid, cc in cases:
+        payload = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+        want = codec.wire_bytes(codec.encode(src, topic, payload, mid, dest, cc))
+        assert codec.encoded_bytes(src, topic, payload, mid, dest, cc) == want, (src, dest, n, mid, cc)
+    with pytest.raises(codec.CodecError, match="msg_id"):
+        codec.encoded_bytes("a", "t", b"x", -1)
+    with pytest.raises(codec.CodecError, match="too small"):
+        codec.encoded_bytes("a", "t", b"x", 0, chunk_chars=20)

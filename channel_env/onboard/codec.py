@@ -26,6 +26,7 @@ WIRE_TAG = "CE1"
 BROADCAST = "all"
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 _B64 = re.compile(r"^[A-Za-z0-9+/=]*$")
+_CRC_CHARS = 8  # the payload's CRC32, 8 hex digits
 
 
 class CodecError(ValueError):
@@ -58,9 +59,9 @@ def check_name(value: str, what: str) -> str:
     return value
 
 
-def encode(src: str, topic: str, payload: bytes, msg_id: int, dest: str | None = None,
-           chunk_chars: int = 1000) -> list[str]:
-    """Cut one logical message into wire chunks of at most ``chunk_chars`` characters."""
+def _layout(src: str, topic: str, payload, msg_id: int, dest: str | None, chunk_chars: int) -> tuple[str, int, int]:
+    """The checks and the chunk layout of :func:`encode`: ``(head, room, n)``, the header every chunk
+    starts with, the base64 characters a chunk carries, and the number of chunks."""
     check_name(src, "source")
     check_name(topic, "topic")
     dest = BROADCAST if dest is None else check_name(dest, "destination")
@@ -68,25 +69,52 @@ def encode(src: str, topic: str, payload: bytes, msg_id: int, dest: str | None =
         raise CodecError(f"payload must be bytes, got {type(payload).__name__}")
     if int(msg_id) < 0:
         raise CodecError(f"msg_id must be >= 0, got {msg_id}")
-    payload = bytes(payload)
-    body = base64.b64encode(payload).decode("ascii")
-    crc = f"{zlib.crc32(payload) & 0xFFFFFFFF:08x}"
+    n_body = 4 * (-(-len(payload) // 3))  # base64 length
     head = f"{WIRE_TAG}|{src}|{dest}|{topic}|{int(msg_id)}|"
     # Room left for "<i>/<n>|<crc>|": count digits conservatively.
     for digits in range(1, 10):
-        room = chunk_chars - len(head) - (2 * digits + 2) - len(crc) - 1
+        room = chunk_chars - len(head) - (2 * digits + 2) - _CRC_CHARS - 1
         if room < 4:
             raise CodecError(f"chunk_chars={chunk_chars} is too small for the header of {len(head)} chars")
         room -= room % 4
-        n = max(1, -(-len(body) // room))
+        n = max(1, -(-n_body // room))
         if len(str(n)) <= digits:
             break
+    return head, room, n
+
+
+def encode(src: str, topic: str, payload: bytes, msg_id: int, dest: str | None = None,
+           chunk_chars: int = 1000) -> list[str]:
+    """Cut one logical message into wire chunks of at most ``chunk_chars`` characters."""
+    head, room, n = _layout(src, topic, payload, msg_id, dest, chunk_chars)
+    payload = bytes(payload)
+    body = base64.b64encode(payload).decode("ascii")
+    crc = f"{zlib.crc32(payload) & 0xFFFFFFFF:08x}"
     return [f"{head}{i}/{n}|{crc}|{body[i * room:(i + 1) * room]}" for i in range(n)]
+
+
+def encoded_bytes(src: str, topic: str, payload: bytes, msg_id: int, dest: str | None = None,
+                  chunk_chars: int = 1000) -> int:
+    """``wire_bytes(encode(...))`` without building the chunks (the simulator's byte count): the same
+    checks and layout (:func:`_layout`), the lengths summed."""
+    head, room, n = _layout(src, topic, payload, msg_id, dest, chunk_chars)
+    # per chunk: head, "<i>/<n>|", crc, "|", then its piece of the body (all pieces: the whole body)
+    return n * (len(head) + 1 + len(str(n)) + 1 + _CRC_CHARS + 1) + _digits_below(n) + 4 * (-(-len(payload) // 3))
 
 
 def wire_bytes(chunks: list[str]) -> int:
     """Bytes these chunks take on the wire."""
     return sum(len(c) for c in chunks)
+
+
+def _digits_below(n: int) -> int:
+    """Decimal digits of 0, 1, ..., n - 1 together."""
+    total, lo, d = 0, 0, 1
+    while lo < n:
+        hi = min(n, 10 ** d)
+        total += (hi - lo) * d
+        lo, d = hi, d + 1
+    return total
 
 
 def parse_chunk(chunk: str) -> tuple[str, str, str, int, int, int, str, str]:

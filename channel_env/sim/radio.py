@@ -135,8 +135,7 @@ class RadioMedium:
             return False
         mid = self._msg_id[i]
         self._msg_id[i] += 1
-        chunks = codec.encode(self.names[i], topic, payload, mid, dest, self.chunk_chars)
-        nbytes = codec.wire_bytes(chunks)
+        nbytes = codec.encoded_bytes(self.names[i], topic, payload, mid, dest, self.chunk_chars)  # its chunks' bytes
         if self.max_message_bytes is not None and nbytes > self.max_message_bytes:
             src.counts["dropped_size"] += 1
             return False
@@ -158,9 +157,10 @@ class RadioMedium:
             if self.drop_prob > 0 and self.rng.random() < self.drop_prob:
                 src.counts["dropped_random"] += 1
                 continue
-            # The chunks go on the wire (and are counted); the receiver's reassembler would rebuild exactly
-            # this message from them (tests/test_sensing_and_radio.py checks the codec round trip), so
-            # the simulator hands it over decoded instead of parsing the same chunks once per receiver.
+            # The chunks go on the wire (and are counted: codec.encoded_bytes is the length of codec.encode's
+            # chunks); the receiver's reassembler would rebuild exactly this message from them
+            # (tests/test_sensing_and_radio.py checks the codec round trip), so the simulator hands it
+            # over decoded instead of encoding it and parsing the same chunks once per receiver.
             msg = codec.Message(self.names[i], codec.BROADCAST if dest is None else dest, topic, payload, mid, t,
                                 t + self.latency_s)
             self.radios[j].inbox.append((t + self.latency_s, t, (msg, nbytes)))

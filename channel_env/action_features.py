@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from channel_env.candidate_channel import belief_probability_many, candidate, open_cells
+from channel_env.candidate_channel import belief_probability_many, candidate, open_mask
 from channel_env.grid import HEADING_OFFSETS
 from channel_env.routes import RouteGraph
 
@@ -79,7 +79,7 @@ class ActionFeatures:
     def _record(self, name: str) -> dict:
         st = self._state.get(name)
         if st is None:
-            st = self._state[name] = {"version": None, "visits": {}}
+            st = self._state[name] = {"version": None, "visits": np.full(self.rows * self.cols, -np.inf)}
         return st
 
     def forget(self, keys) -> None:
@@ -101,9 +101,8 @@ class ActionFeatures:
             st.update(version=views[k].version, p=p, measured=measured, path=found[0] if found else None)
             st["explore_goals"] = self._goals(np.argwhere(self.nav & ~measured))
             st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
-            if st["path"]:
-                pc = np.asarray(st["path"], dtype=np.int64).reshape(-1, 2)
-                st["on_path"][pc[:, 0], pc[:, 1]] = True
+            st["path_cells"] = pc = np.asarray(st["path"] or [], dtype=np.int64).reshape(-1, 2)
+            st["on_path"][pc[:, 0], pc[:, 1]] = True
 
     def _goals(self, cells) -> np.ndarray:
         """The route states of these ``(row, col)`` cells, every heading."""
@@ -129,24 +128,23 @@ class ActionFeatures:
         deciders = []
         for j in range(K):
             st = self._record(views[j].name if keys is None else keys[j])
-            visits = st["visits"]
+            visits = st["visits"]  # the last time each cell was visited, own or a teammate's
             t = float(times[j])
-            visits[(int(rows[j]), int(cols[j]))] = t
+            visits[int(rows[j]) * self.cols + int(cols[j])] = t
             for cell in teammate_cells[j]:
-                visits[(int(cell[0]), int(cell[1]))] = t
+                visits[int(cell[0]) * self.cols + int(cell[1])] = t
             if deciding[j]:
                 deciders.append((j, st))
         self._beliefs([st for _, st in deciders], [views[j] for j, _ in deciders])
         dec = []  # (j, record, opened) of the deciding vehicles
         for j, st in deciders:
-            t = float(times[j])
-            visits = st["visits"]
-            p, measured = st["p"], st["measured"]
-            pending = {c for c, tv in visits.items() if t - tv <= PENDING_S and not measured[c]}
-            path = st["path"]
-            opened = open_cells(path, p, measured, pending, CONFIDENCE) if path else []
-            if len(visits) > 4 * (len(teammate_cells[j]) + 1) * PENDING_S:   # forget visits too old to matter
-                st["visits"] = {c: tv for c, tv in visits.items() if t - tv <= PENDING_S}
+            pc = st["path_cells"]
+            if pc.size:  # the candidate's open cells (visited ones within PENDING_S await the next epoch)
+                flat = pc[:, 0] * self.cols + pc[:, 1]
+                waiting = (float(times[j]) - st["visits"][flat] <= PENDING_S) & ~st["measured"].ravel()[flat]
+                opened = pc[open_mask(pc, st["p"], st["measured"], waiting, CONFIDENCE)]
+            else:
+                opened = pc
             dec.append((j, st, opened))
         if not dec:
             return out
@@ -156,7 +154,7 @@ class ActionFeatures:
         c = np.asarray(cols, dtype=np.int64)[jj]
         h = np.asarray(headings, dtype=np.int64)[jj]
         n_open = np.fromiter((len(o) for _, _, o in dec), dtype=np.int64, count=D)
-        oc = np.array([rc for _, _, o in dec for rc in o], dtype=np.int64).reshape(-1, 2)
+        oc = np.concatenate([o for _, _, o in dec]) if D else np.zeros((0, 2), dtype=np.int64)
         ov = np.repeat(np.arange(D), n_open)  # the vehicle of each open cell
         # the teammates' last-heard cells, padded with inf (no teammate is nowhere: distance inf)
         n_mates = np.fromiter((len(teammate_cells[j]) for j in jj), dtype=np.int64, count=D)

@@ -107,16 +107,23 @@ def candidate(p: np.ndarray, geometry, step_cost: float = 0.05, extra=None):
 def open_cells(path, p: np.ndarray, measured: np.ndarray, pending, confidence: float) -> list:
     """Cells of ``path`` (in order) still to measure: unmeasured ones (an extrapolated P confirms
     nothing) and measured ones still undecided (``1 - confidence < P < confidence``); cells in
-    ``pending`` (visited, awaiting the next epoch) are left out."""
-    out = []
-    for cell in path:
-        r, c = cell
-        if (r, c) in pending:
-            continue
-        if measured[r, c] and (p[r, c] >= confidence or p[r, c] <= 1.0 - confidence):
-            continue
-        out.append((int(r), int(c)))
-    return out
+    ``pending`` (visited, awaiting the next epoch: a set of ``(row, col)``, or a bool grid) are left out.
+    :func:`open_mask` on the path's cells."""
+    pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    if not isinstance(pending, np.ndarray):
+        pending = np.fromiter(((int(a), int(b)) in pending for a, b in pc), dtype=bool, count=len(pc))
+    else:
+        pending = pending[pc[:, 0], pc[:, 1]]
+    return [(int(a), int(b)) for a, b in pc[open_mask(pc, p, measured, pending, confidence)]]
+
+
+def open_mask(cells: np.ndarray, p: np.ndarray, measured: np.ndarray, waiting: np.ndarray,
+              confidence: float) -> np.ndarray:
+    """:func:`open_cells`' rule on ``cells`` (int ``(k, 2)``) with ``waiting`` (``k`` bools: pending): which
+    are still to measure."""
+    r, c = cells[:, 0], cells[:, 1]
+    pr = p[r, c]
+    return ~waiting & ~(measured[r, c] & ((pr >= confidence) | (pr <= 1.0 - confidence)))
 
 
 def belief_probability(view, geometry, *, measured_frac: float = 0.5, **options) -> tuple[np.ndarray, np.ndarray]:

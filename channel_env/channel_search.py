@@ -266,7 +266,6 @@ class ChannelSearchEnv(ParallelEnv):
         extra = [a for a in actions if a not in self._index]
         if extra:
             raise ValueError(f"actions name unknown agent(s) {extra}; agents are {self.possible_agents}")
-        self._illegal = dict.fromkeys(self.agents, False)
         checked = {}
         for a in self.agents:
             act = actions[a]
@@ -278,11 +277,19 @@ class ChannelSearchEnv(ParallelEnv):
                 what = "0 ahead-left, 1 ahead, 2 ahead-right" if k == 3 else "the neighbour in heading 0-7"
                 raise ValueError(f"action {act!r} of {a} is outside Discrete({k}) ({what})")
             checked[a] = int(act)
+        return self._start_moves([checked[a] for a in self.agents])
+
+    def _start_moves(self, actions: list[int]) -> float:
+        """Start the deciding vehicles' moves: ``actions[k]`` (checked ints) is ``self.agents[k]``'s. The
+        vector core calls it with its checked ``[B, N]`` actions. Returns the step's start time."""
+        m = self.mission
         t0 = m.t
-        for a in self.agents:
+        illegal = self.config["illegal_action"]
+        self._illegal = dict.fromkeys(self.agents, False)
+        for a, act in zip(self.agents, actions):
             i = self._index[a]
             if m.deciding[i]:
-                self._illegal[a] = m.apply(i, checked[a], illegal=self.config["illegal_action"])
+                self._illegal[a] = m.apply(i, act, illegal=illegal)
         return t0
 
     def _step_result(self, t0: float, vecs=None):

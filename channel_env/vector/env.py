@@ -301,7 +301,7 @@ class VectorChannelEnv:
         for b, env in enumerate(self.envs):  # every mission's moves, then all advanced in lockstep
             if not self._ended[b]:
                 row = act[b]
-                t0[b] = env._step_move({a: row[self._agent_index[a]] for a in env.agents})
+                t0[b] = env._start_moves([row[self._agent_index[a]] for a in env.agents])
                 env.mission.defer_intake = True
                 running.append(env.mission)
         advance_many(running)

@@ -1,6 +1,6 @@
 """Throughput of the vector core against B, beside MPE and VMAS; and end-to-end MaskablePPO training.
 
-Usage: ``python benchmarks/bench_vector.py [--B 1 16 256 4096] [--seconds 3] [--no-mpe] [--no-vmas]
+Usage: ``python benchmarks/bench_vector.py [--B 1 16 256 4096] [--seconds 3 | --steps N] [--no-mpe] [--no-vmas]
 [--train] [--train-envs 16] [--train-timesteps 6144] [--csv FILE] [--plot PNG]``;
 ``--plot PNG --from-csv FILE`` redraws the figure from a CSV without measuring.
 
@@ -11,8 +11,10 @@ the same B, agent-steps/s of mpe2's ``simple_spread_v4`` (parallel API, 3 agents
 after another, random actions) and of VMAS ``simple_spread`` on CPU (3 agents, ``num_envs = B``,
 random discrete actions); every agent of MPE and VMAS acts on every step. Each (simulator, B) runs in
 its own fresh process pinned to one core (``os.sched_setaffinity``, torch and BLAS one thread), for
-``--seconds`` of stepping after one warm-up step (at least two steps), and reports its peak resident
-memory (``ru_maxrss``); rates per wall second and per CPU second of that process (on a shared machine
+``--seconds`` of stepping after one warm-up step (at least two steps), or exactly ``--steps`` steps (a
+before/after comparison of code of different speeds: a time window would cover different parts of the
+missions, whose steps cost differently as beliefs fill in), and reports its peak resident memory
+(``ru_maxrss``); rates per wall second and per CPU second of that process (on a shared machine
 the second is the steadier). The ratios ours / MPE and ours / VMAS (wall) are printed per B. ``pip install
 mpe2 vmas`` (the ``bench`` extra) for the comparisons.
 
@@ -44,12 +46,16 @@ def _peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+_STEPS = [0]  # --steps: a fixed number of timed steps instead of --seconds (set in the child)
+
+
 def _timed(step, seconds: float) -> dict:
-    """Run ``step()`` (returns agent-decisions) once to warm up, then for ``seconds`` (at least 2 calls):
-    the rate per wall second and per CPU second of this process (the machine may be shared)."""
+    """Run ``step()`` (returns agent-decisions) once to warm up, then for ``seconds`` (at least 2 calls),
+    or exactly ``--steps`` calls: the rate per wall second and per CPU second of this process (the machine
+    may be shared)."""
     step()
     n, k, t0, c0 = 0, 0, time.perf_counter(), time.process_time()
-    while k < 2 or time.perf_counter() - t0 < seconds:
+    while (k < _STEPS[0]) if _STEPS[0] else (k < 2 or time.perf_counter() - t0 < seconds):
         n += step()
         k += 1
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -124,7 +130,8 @@ def run_vmas(B: int, seconds: float) -> dict:
 RUNNERS = {"ours": run_ours, "mpe": run_mpe, "vmas": run_vmas}
 
 
-def _child(which: str, B: int, seconds: float) -> None:
+def _child(which: str, B: int, seconds: float, steps: int = 0) -> None:
+    _STEPS[0] = int(steps)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     out = RUNNERS[which](B, seconds)
@@ -132,9 +139,10 @@ def _child(which: str, B: int, seconds: float) -> None:
     print("RESULT " + json.dumps(out), flush=True)
 
 
-def measure(which: str, B: int, seconds: float) -> dict:
+def measure(which: str, B: int, seconds: float, steps: int = 0) -> dict:
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    p = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", which, str(B), str(seconds)],
+    p = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", which, str(B), str(seconds),
+                        str(steps)],
                        capture_output=True, text=True, env=env, cwd=ROOT)
     for line in p.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -224,6 +232,9 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--B", type=int, nargs="+", default=[1, 16, 256, 4096])
     p.add_argument("--seconds", type=float, default=3.0)
+    p.add_argument("--steps", type=int, default=0,
+                   help="time exactly this many steps after the warm-up instead of --seconds (the same part of "
+                        "the missions for code of any speed: a before/after comparison)")
     p.add_argument("--no-mpe", action="store_true")
     p.add_argument("--no-vmas", action="store_true")
     p.add_argument("--train", action="store_true")
@@ -232,7 +243,7 @@ def main(argv=None) -> None:
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
     p.add_argument("--plot", default=None, metavar="PNG", help="draw the log-log figure")
     p.add_argument("--from-csv", default=None, metavar="FILE", help="with --plot: redraw from this CSV, no runs")
-    p.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
+    p.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.from_csv:
         import csv
@@ -241,10 +252,11 @@ def main(argv=None) -> None:
             plot(list(csv.DictReader(f)), a.plot or "vector_throughput.png")
         return
     if a.child:
-        _child(a.child[0], int(a.child[1]), float(a.child[2]))
+        _child(a.child[0], int(a.child[1]), float(a.child[2]), int(a.child[3]))
         return
     which = ["ours"] + ([] if a.no_mpe else ["mpe"]) + ([] if a.no_vmas else ["vmas"])
-    print(f"one core per measurement, {a.seconds:g} s each; load average {os.getloadavg()[0]:.2f}; "
+    span = f"{a.steps} steps" if a.steps else f"{a.seconds:g} s"
+    print(f"one core per measurement, {span} each after a warm-up step; load average {os.getloadavg()[0]:.2f}; "
           "ours: paper-1, 3 vehicles, cell_kalman, agent-decisions/s; MPE simple_spread_v4 and VMAS "
           "simple_spread (CPU): agent-steps/s", flush=True)
     head = f"{'B':>5} " + " ".join(f"{w + ' /s':>11} {w + ' /cpu-s':>11} {w + ' MiB':>9}" for w in which)
@@ -252,7 +264,7 @@ def main(argv=None) -> None:
     print(head, flush=True)
     rows = []
     for B in a.B:
-        res = {w: measure(w, B, a.seconds) for w in which}
+        res = {w: measure(w, B, a.seconds, a.steps) for w in which}
         line = f"{B:>5} "
         for w in which:
             r = res[w]

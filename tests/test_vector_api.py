@@ -123,6 +123,9 @@ def test_the_benchmark_script_runs_and_draws_its_figure(tmp_path):
     spec.loader.exec_module(bench)
     out = bench.run_ours(2, 0.0)
     assert out["steps"] >= 2 and out["rate"] > 0
+    bench._STEPS[0] = 5  # --steps: exactly that many timed steps, whatever the time
+    assert bench.run_ours(2, 100.0)["steps"] == 5
+    bench._STEPS[0] = 0
     bench.plot([{"B": 1, "ours_rate": 10.0, "mpe_rate": 20.0}, {"B": 4, "ours_rate": 30.0, "mpe_rate": 20.0}],
                str(tmp_path / "f.png"))
     assert (tmp_path / "f.png").stat().st_size > 1000

@@ -53,6 +53,7 @@ ROUTE_CAP = 5.0
 EXCESS_CAP = 4.0
 PENDING_S = 120.0
 CONFIDENCE = 0.95
+CHUNK = 1024  # vehicles per build_many pass
 
 
 def block_size(n_actions: int) -> int:
@@ -121,8 +122,14 @@ class ActionFeatures:
     def build_many(self, views, moves, rows, cols, headings, times, teammate_cells, deciding, keys=None) -> np.ndarray:
         """``[K, block_size]`` float32: :meth:`build` of K vehicles (all with the same action count), the
         per-action features as arrays over ``[K, A]`` and the route searches in one compiled call per
-        move table (:meth:`RouteGraph.cost_to_go_many`)."""
+        move table (:meth:`RouteGraph.cost_to_go_many`); in chunks of :data:`CHUNK` vehicles (bounded
+        temporaries at any K)."""
         K = len(views)
+        if K > CHUNK:
+            cut = range(0, K, CHUNK)
+            return np.concatenate([self.build_many(*(x[i:i + CHUNK] for x in (views, moves, rows, cols, headings, times,
+                                                                                teammate_cells, deciding)),
+                                                   None if keys is None else keys[i:i + CHUNK]) for i in cut])
         n_act = int(moves[0].n_actions) if K else 3
         out = np.zeros((K, block_size(n_act)), dtype=np.float32)
         deciders = []

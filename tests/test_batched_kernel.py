@@ -117,13 +117,18 @@ def test_build_many_equals_one_vehicle_builders_and_slots_stay_apart():
             shared.forget([("m", j) for j in range(K)])
 
 
-def test_action_features_build_many_equals_each_vehicle_alone():
+@pytest.mark.parametrize("chunk", [1024, 4])
+def test_action_features_build_many_equals_each_vehicle_alone(chunk, monkeypatch):
     # Breaks if a vehicle's features pick up another's belief, open cells, teammates or search results
-    # (the [K, A] gathers, the flat open-cell and search lists), or if not-deciding rows are not zero.
+    # (the [K, A] gathers, the flat open-cell and search lists), if not-deciding rows are not zero, or if
+    # the chunks (CHUNK vehicles a pass) are put back out of order.
     from types import SimpleNamespace
 
+    from channel_env import action_features
     from channel_env.action_features import ActionFeatures
     from channel_env.kinematics import make_moves
+
+    monkeypatch.setattr(action_features, "CHUNK", chunk)
 
     env = make_env(straight_map(15, 10, channel=(4,)), n_vehicles=1)
     env.reset(seed=0)

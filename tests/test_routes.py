@@ -135,18 +135,23 @@ def test_path_length_and_validity_share_the_step_rule():
     assert grid.is_valid_path([(0, 0), (1, 1)], nav, nav, nav)
 
 
+def _random_graph(table: str, seed: int, shape: tuple[int, int]):
+    """A random 80 %-navigable grid's route graph, heading or waypoint moves: ``(rng, nav, graph)``."""
+    from channel_env.kinematics import WaypointMoveTable
+
+    rng = np.random.default_rng(seed)
+    nav = rng.random(shape) > 0.2
+    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
+    return rng, nav, RouteGraph(moves)
+
+
 @pytest.mark.parametrize("table", ["heading", "waypoint"])
 def test_cost_to_go_within_a_limit_gives_the_unlimited_costs_cut_at_it(table):
     # Breaks if the search stops before the limit (costs inside it missed or longer) or keeps states
     # beyond it.
     from scipy.sparse.csgraph import dijkstra
 
-    from channel_env.kinematics import WaypointMoveTable
-
-    rng = np.random.default_rng(3)
-    nav = rng.random((40, 36)) > 0.2
-    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
-    g = RouteGraph(moves)
+    rng, nav, g = _random_graph(table, 3, (40, 36))
     for cells, limit in ((((5, 7), (6, 9), (8, 8)), 7.5), (((30, 30),), 4.0), (((20, 2), (21, 3)), 9.0)):
         goals = np.concatenate([g.cell_states(c) for c in cells])
         offsets = rng.random(goals.size) * 2
@@ -223,17 +228,12 @@ def test_cost_to_go_is_scipys_dijkstra_bit_for_bit_and_at_stops_early_with_the_s
     # The compiled search against scipy's Dijkstra on the reversed graph with a super-source (the goals'
     # edges weighted offset + EPS): equal bit for bit (Dijkstra's labels are sums in one order), with and
     # without a limit; ``at`` (the search stopping once those states are settled) gives the same values.
-    # Breaks on a heap error (a state settled too early), a limit applied as < instead of <=, a lost
+    # Breaks on a bucket error (a state settled too early), a limit applied as < instead of <=, a lost
     # offset or EPS, or an early stop before a target is settled.
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    from channel_env.kinematics import WaypointMoveTable
-
-    rng = np.random.default_rng(11)
-    nav = rng.random((30, 26)) > 0.2
-    moves = MoveTable(nav) if table == "heading" else WaypointMoveTable(nav, cell_time_s=2.0)
-    g = RouteGraph(moves)
+    rng, nav, g = _random_graph(table, 11, (30, 26))
     n = g.n
     src, slot = np.nonzero(g.child >= 0)
     dst, w = g.child[src, slot], g.step[src, slot]

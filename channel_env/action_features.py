@@ -100,7 +100,7 @@ class ActionFeatures:
             st = records[k]
             found = candidate(p, self.geometry)
             st.update(version=views[k].version, p=p, measured=measured, path=found[0] if found else None)
-            st["explore_goals"] = self._goals(np.argwhere(self.nav & ~measured))
+            st["explore_cells"] = np.flatnonzero(self.nav & ~measured).astype(np.int32)  # (4 bytes a cell)
             st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
             st["path_cells"] = pc = np.asarray(st["path"] or [], dtype=np.int64).reshape(-1, 2)
             st["on_path"][pc[:, 0], pc[:, 1]] = True
@@ -189,7 +189,7 @@ class ActionFeatures:
         for g in {id(g): g for g in graphs}.values():
             ks = [k for k in range(D) if graphs[k] is g]
             self._search(g, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals,
-                         [dec[k][1]["explore_goals"] for k in ks])
+                         [dec[k][1]["explore_cells"] for k in ks])
         ctg[1] = np.where((n_mine == n_open)[:, None], ctg[0], ctg[1])
         # the features, [D, A]
         kk = np.where(legal, kids, 0)
@@ -234,7 +234,7 @@ class ActionFeatures:
     def _search(graph: RouteGraph, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals, explore) -> None:
         """The three route searches of the deciding vehicles ``ks`` on one graph, in one compiled call: into
         ``ctg[0]`` (to the open cells), ``ctg[1]`` (to mine; overwritten where mine are all the open
-        cells), ``ctg[2]`` (to the unmeasured cells), at each vehicle's legal successors."""
+        cells), ``ctg[2]`` (to the unmeasured cells: ``explore``, each vehicle's flat cells), at each vehicle's legal successors."""
         o_ptr = np.concatenate([[0], np.cumsum(n_open * 8)])
         m_ptr = np.concatenate([[0], np.cumsum(n_mine * 8)])
         goals, gptr, at, aptr = [], [0], [], [0]
@@ -242,7 +242,7 @@ class ActionFeatures:
             tk = kids[k][legal[k]]
             for gs in (open_goals[o_ptr[k]:o_ptr[k + 1]],
                        mine_goals[m_ptr[k]:m_ptr[k + 1]] if n_mine[k] != n_open[k] else open_goals[:0],
-                       explore[i]):
+                       (explore[i].astype(np.int64)[:, None] * 8 + np.arange(8)).ravel()):
                 goals.append(gs)
                 gptr.append(gptr[-1] + gs.size)
                 at.append(tk)

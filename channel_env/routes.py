@@ -138,7 +138,7 @@ class RouteGraph:
         if goals.size == 0:
             return np.full(self.n if at is None else targets.size, np.inf)
         limit = min(float(limit), self.LIMIT)
-        d = _backward_search(self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring, goals,
+        d = _kernels()[0](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring, goals,
                              init, targets, limit)
         d = d - self.EPS
         return d if at is None else d[targets]
@@ -147,7 +147,7 @@ class RouteGraph:
         """Many :meth:`cost_to_go` queries with ``at`` (zero offsets, no limit) in one compiled call: query
         ``q`` has the goal states ``goals[goal_ptr[q]:goal_ptr[q + 1]]`` and the states
         ``at[at_ptr[q]:at_ptr[q + 1]]``; returns the costs at every ``at`` (flat, as ``at``)."""
-        return _cost_to_go_many(self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
+        return _kernels()[1](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
                                 np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(goal_ptr, dtype=np.int64),
                                 np.ascontiguousarray(at, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64),
                                 self.EPS, self.LIMIT)
@@ -332,11 +332,15 @@ def _cost_to_go_many_py(indptr, indices, data, width, ring, goals, goal_ptr, at,
     return out
 
 
-def _compile():
-    from numba import njit
-
-    return njit(cache=True, nogil=True)
+_backward_search = _cost_to_go_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
 
 
-_backward_search = _compile()(_backward_search_py)
-_cost_to_go_many = _compile()(_cost_to_go_many_py)
+def _kernels():
+    """Compile the searches once (numba, cached on disk); importing this module does not import numba."""
+    global _backward_search, _cost_to_go_many
+    if _cost_to_go_many is None:
+        from numba import njit
+
+        _backward_search = njit(cache=True, nogil=True)(_backward_search_py)
+        _cost_to_go_many = njit(cache=True, nogil=True)(_cost_to_go_many_py)
+    return _backward_search, _cost_to_go_many

@@ -254,3 +254,23 @@ def test_cost_to_go_is_scipys_dijkstra_bit_for_bit_and_at_stops_early_with_the_s
         at = rng.choice(n, 3)
         assert np.array_equal(g.cost_to_go(goals, offsets, limit, at=at), want[at])
     assert np.array_equal(g.cost_to_go([], at=[1, 2]), [np.inf, np.inf])
+
+
+def test_cost_to_go_many_equals_each_query_alone():
+    # Breaks if a query's goals or states are sliced from another's (the pointer arrays), if one search's
+    # labels leak into the next, or if an empty goal set or state list is mishandled.
+    rng, nav, g = _random_graph("heading", 5, (24, 20))
+    cells = np.flatnonzero(nav.ravel())
+    queries = []
+    for q in range(12):
+        k = int(rng.integers(0, 25)) if q % 4 else 0
+        goals = (rng.choice(cells, k, replace=False)[:, None] * 8 + np.arange(8)).ravel()
+        at = rng.choice(g.n, int(rng.integers(0, 4)))
+        queries.append((goals, at))
+    goal_ptr = np.concatenate([[0], np.cumsum([q[0].size for q in queries])])
+    at_ptr = np.concatenate([[0], np.cumsum([q[1].size for q in queries])])
+    got = g.cost_to_go_many(np.concatenate([q[0] for q in queries]), goal_ptr, np.concatenate([q[1] for q in queries]),
+                            at_ptr)
+    for q, (goals, at) in enumerate(queries):
+        assert np.array_equal(got[at_ptr[q]:at_ptr[q + 1]], g.cost_to_go(goals, at=at)), q
+    assert np.isfinite(got).sum() > 5

@@ -135,6 +135,8 @@ class RouteGraph:
                 raise ValueError("cost_to_go offsets must be >= 0")
             init = offsets + self.EPS
         targets = np.zeros(0, dtype=np.int64) if at is None else np.array(at, dtype=np.int64).ravel()
+        self._check_states(goals, "goal")
+        self._check_states(targets, "at")
         if goals.size == 0:
             return np.full(self.n if at is None else targets.size, np.inf)
         limit = min(float(limit), self.LIMIT)
@@ -147,10 +149,23 @@ class RouteGraph:
         """Many :meth:`cost_to_go` queries with ``at`` (zero offsets, no limit) in one compiled call: query
         ``q`` has the goal states ``goals[goal_ptr[q]:goal_ptr[q + 1]]`` and the states
         ``at[at_ptr[q]:at_ptr[q + 1]]``; returns the costs at every ``at`` (flat, as ``at``)."""
+        goals, at = np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(at, dtype=np.int64)
+        goal_ptr, at_ptr = np.ascontiguousarray(goal_ptr, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64)
+        self._check_states(goals, "goal")
+        self._check_states(at, "at")
+        for name, ptr, arr in (("goal_ptr", goal_ptr, goals), ("at_ptr", at_ptr, at)):
+            if ptr.size != goal_ptr.size or ptr[0] != 0 or ptr[-1] != arr.size or (np.diff(ptr) < 0).any():
+                raise ValueError(f"{name} must run from 0 to the length of its array, non-decreasing, one entry "
+                                 f"per query plus one (got {ptr.size} entries for {arr.size} states)")
         return _kernels()[1](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
-                                np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(goal_ptr, dtype=np.int64),
-                                np.ascontiguousarray(at, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64),
-                                self.EPS, self.LIMIT)
+                             goals, goal_ptr, at, at_ptr, self.EPS, self.LIMIT)
+
+    def _check_states(self, states: np.ndarray, what: str) -> None:
+        """State ids must lie in ``0 .. S-1`` (the compiled search does not check its indices)."""
+        if states.size and (states.min() < 0 or states.max() >= self.n):
+            bad = states[(states < 0) | (states >= self.n)][0]
+            raise ValueError(f"{what} state {int(bad)} is outside 0..{self.n - 1} (state = (row * cols + col) * 8 "
+                             "+ heading)")
 
     def box_fits(self, limit: float) -> bool:
         """Whether a search limited to ``limit`` around one cell stays within a quarter of the grid: the box

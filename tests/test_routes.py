@@ -274,3 +274,16 @@ def test_cost_to_go_many_equals_each_query_alone():
     for q, (goals, at) in enumerate(queries):
         assert np.array_equal(got[at_ptr[q]:at_ptr[q + 1]], g.cost_to_go(goals, at=at)), q
     assert np.isfinite(got).sum() > 5
+
+
+def test_cost_to_go_rejects_states_outside_the_graph():
+    # The compiled search does not check its indices: a state outside 0..S-1 must be a clear error first.
+    rng, nav, g = _random_graph("heading", 6, (8, 7))
+    with pytest.raises(ValueError, match="goal state -1 is outside"):
+        g.cost_to_go([-1, 3])
+    with pytest.raises(ValueError, match=f"at state {g.n} is outside"):
+        g.cost_to_go([3], at=[g.n])
+    with pytest.raises(ValueError, match="goal state"):
+        g.cost_to_go_many(np.array([g.n + 5]), np.array([0, 1]), np.array([0]), np.array([0, 1]))
+    with pytest.raises(ValueError, match="at_ptr must run"):
+        g.cost_to_go_many(np.array([3]), np.array([0, 1]), np.array([0, 1]), np.array([0, 1]))

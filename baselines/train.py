@@ -72,6 +72,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=_D["seed"], help="seed of the model, the maps and the missions (default 0)")
     p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per sub-environment (default 512)")
     p.add_argument("--learning-rate", type=float, default=None, help="PPO learning rate (default 3e-4)")
+    p.add_argument("--batch-size", type=int, default=None, help="PPO minibatch size (default 256)")
+    p.add_argument("--n-epochs", type=int, default=None, help="PPO epochs per rollout (default 5)")
+    p.add_argument("--gamma", type=float, default=None, help="discount (default 0.995; per step, or per "
+                   "--semi-mdp-tau-s seconds)")
+    p.add_argument("--semi-mdp-tau-s", type=float, default=None, metavar="S",
+                   help="discount each transition by gamma ** (dt_s / S) (semi-MDP; default: gamma per step)")
+    p.add_argument("--init-model", default=None, metavar="PATH",
+                   help="start the policy from this model file's weights (same algorithm, env config, network)")
     p.add_argument("--bc-policy", default=None, metavar="NAME",
                    help="warm start: clone this scripted policy's decisions (e.g. pbacs) before PPO "
                         "(baselines.rl.imitation); default none")
@@ -144,6 +152,8 @@ def main(argv=None) -> int:
     elif args.dagger_iters or args.bc_option or args.bc_vehicles:
         p.error("--dagger-iters, --bc-option and --bc-vehicles need --bc-policy (the scripted policy that labels "
                 "the missions)")
+    if args.init_model is not None and not os.path.isfile(args.init_model):
+        p.error(f"--init-model {args.init_model!r}: no such model file")
     if "random" in args.eval_maps:
         p.error("--eval-maps must name fixed maps (random:SEED), not 'random'")
     cfg = {"algorithm": args.algo, "vehicles": args.vehicles, "maps": args.maps, "min_cell_m": args.min_cell_m,
@@ -152,8 +162,10 @@ def main(argv=None) -> int:
            "max_wall_s": args.max_wall_s, "envs": args.envs, "seed": args.seed,
            "out": args.out or os.path.join("runs", time.strftime("train-%Y%m%d-%H%M%S")),
            "progress": not args.no_progress, "tensorboard": not args.no_tensorboard,
-           "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate))
-                               if v is not None},
+           "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate),
+                                                 ("batch_size", args.batch_size), ("n_epochs", args.n_epochs),
+                                                 ("gamma", args.gamma)) if v is not None},
+           "semi_mdp_tau_s": args.semi_mdp_tau_s, "init_model": args.init_model,
            "bc_policy": args.bc_policy, "bc_options": bc_options if args.bc_policy else {},
            "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs, "bc_vehicles": args.bc_vehicles,
            "dagger_iters": args.dagger_iters, "dagger_episodes": args.dagger_episodes or args.bc_episodes,

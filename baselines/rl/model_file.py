@@ -104,3 +104,33 @@ def env_options_for(metas: dict, explicit: dict, base: dict | None = None) -> di
                 out[k] = v
     make_config(out)
     return out
+
+
+def load_initial_weights(model, path, env_config) -> dict:
+    """Start ``model`` (a fresh SB3 model of :func:`baselines.rl.training.build_model`) from the policy of
+    the model file ``path``: actor, critic and feature extractor (``policy.pth``, read with
+    ``weights_only=True``; the optimizer starts afresh). The file must be of the same algorithm, trained
+    under the same env config (:class:`ConfigMismatch` naming every differing key) and hold the same
+    network (``ValueError`` naming both records). Returns the file's ``channel_env.json``."""
+    from agents.learned_file import read_meta, read_weights
+    from agents.learned_net import PolicyNetwork
+
+    path = os.fspath(path)
+    meta = read_meta(path)
+    algorithm = "maskable_ppo" if type(model).__name__ == "MaskablePPO" else "ppo"
+    if meta.get("algorithm") != algorithm:
+        raise ValueError(f"init model {path!r} was trained with {meta.get('algorithm')!r}, this run is {algorithm!r}")
+    diff = mismatches(meta.get("env_config") or {}, env_config)
+    if diff:
+        raise ConfigMismatch(f"init model {path!r} was trained under another env config ({'; '.join(diff)}); "
+                             "pass its config with --env / --estimator")
+    ours = PolicyNetwork.from_sb3(model.policy).spec
+    theirs = meta.get("network")
+    if theirs is not None and {**theirs, "distribution": None} != {**ours, "distribution": None}:
+        raise ValueError(f"init model {path!r} holds the network {theirs}, this run builds {ours} "
+                         "(same --network-grids and observation needed)")
+    try:
+        model.policy.load_state_dict(read_weights(path), strict=True)
+    except RuntimeError as e:
+        raise ValueError(f"init model {path!r}: its weights do not fit this run's policy ({e})") from None
+    return meta

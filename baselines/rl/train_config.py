@@ -1,4 +1,4 @@
-"""``channel-train``'s configuration: its 26 keys as typed settings, their defaults and checks.
+"""``channel-train``'s configuration: its 28 keys as typed settings, their defaults and checks.
 
 :data:`TRAIN_SETTINGS` (:class:`~channel_env.onboard.settings.Setting`: type, default, bounds, meaning)
 is the one source of the command line's defaults (:mod:`baselines.train`), of the checks of
@@ -31,6 +31,8 @@ of the table below. Imports neither torch nor Stable-Baselines3.
 | ``bc_vehicles`` | None | a list of team sizes 1-16 or None | team sizes of the imitation missions, taken in turn (None: ``vehicles``) |
 | ``dagger_iters`` | 0 | an integer >= 0 | DAgger rounds after the clone |
 | ``dagger_episodes`` | None | an integer >= 1 or None | missions per DAgger round (None: ``bc_episodes``) |
+| ``init_model`` | None | a non-empty string or None | warm start from a model file: its policy's weights (same algorithm, env config and network) before any imitation or PPO |
+| ``semi_mdp_tau_s`` | None | a finite number > 0 or None | the semi-MDP discount: a transition of ``dt_s`` seconds is discounted by ``gamma ** (dt_s / tau)`` (:mod:`baselines.rl.semi_mdp`; None: ``gamma`` per step) |
 | ``network_grids`` | False | true or false | a v1 (``observation="v1"``) model's network also reads the window and summary grids through the v0 convolutions (:mod:`agents.learned_action_net`) |
 | ``command`` | None | a list of strings | the command line that started the run (recorded) |
 """
@@ -77,6 +79,11 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
             what="a list of team sizes 1-16 or None"),
     Setting("dagger_iters", 0, "DAgger rounds after the clone", "int", lo=0),
     Setting("dagger_episodes", None, "missions per DAgger round (None: ``bc_episodes``)", "int", lo=1,
+            none_ok=True),
+    Setting("init_model", None, "warm start from a model file: its policy's weights (same algorithm, env config "
+            "and network) before any imitation or PPO", "str", none_ok=True),
+    Setting("semi_mdp_tau_s", None, "the semi-MDP discount: a transition of ``dt_s`` seconds is discounted by "
+            "``gamma ** (dt_s / tau)`` (:mod:`baselines.rl.semi_mdp`; None: ``gamma`` per step)", lo=0, lo_open=True,
             none_ok=True),
     Setting("network_grids", False, "a v1 (``observation=\"v1\"``) model's network also reads the window and "
             "summary grids through the v0 convolutions (:mod:`agents.learned_action_net`)", "bool"),

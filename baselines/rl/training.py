@@ -8,7 +8,10 @@ moves) the ``envs`` missions are stepped together in this process by
 each copy runs in its own worker process), its maps from a :class:`~baselines.rl.map_pool.MapPool`. The
 policy is SB3's ``MultiInputPolicy`` with :class:`~baselines.rl.features.ChannelFeatures`. What the run
 prints (the step budget rounded to whole rollouts, a progress display, the closing summary):
-:mod:`baselines.rl.progress`. A warm start runs :func:`_clone`, then :func:`_dagger_round` per round.
+:mod:`baselines.rl.progress`. ``init_model`` starts the policy from a model file's weights
+(:func:`baselines.rl.model_file.load_initial_weights`); a warm start by imitation runs :func:`_clone`, then
+:func:`_dagger_round` per round. ``semi_mdp_tau_s`` discounts each transition by its mission seconds
+(:mod:`baselines.rl.semi_mdp`).
 
 Files in the output folder
 --------------------------
@@ -257,6 +260,9 @@ def _callback(cfg: dict, out: str, meta: dict, t_start: float):
 
         def _on_step(self) -> bool:
             rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+            buffer = self.model.rollout_buffer
+            if hasattr(buffer, "record_durations"):   # the semi-MDP discount: before SB3 adds this step
+                buffer.record_durations([info["dt_s"] for info in infos])
             self.returns += rewards
             venv = self.training_env.unwrapped
             for j, a in enumerate(venv.offsets):
@@ -317,6 +323,11 @@ def build_model(cfg: dict, venv):
     policy_kwargs = {"features_extractor_class": extractor, "features_extractor_kwargs": kwargs,
                      "net_arch": {"pi": [64], "vf": [64]}}
     tb = os.path.join(cfg["out"], "tb") if cfg["tensorboard"] else None
+    if cfg.get("semi_mdp_tau_s") is not None:   # the discount per transition (baselines.rl.semi_mdp)
+        from baselines.rl.semi_mdp import semi_mdp_buffer_class
+
+        hp["rollout_buffer_class"] = semi_mdp_buffer_class(cfg["algorithm"])
+        hp["rollout_buffer_kwargs"] = {"tau_s": float(cfg["semi_mdp_tau_s"])}
     return Algo("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, seed=cfg["seed"], device="cpu",
                 tensorboard_log=tb, verbose=0, **hp)
 
@@ -441,8 +452,14 @@ def train(cfg: dict) -> str:
                 "train": {"command": cfg.get("command"), "seed": cfg["seed"], "vehicles": cfg["vehicles"],
                           "maps": [str(m) for m in cfg["maps"]], "min_cell_m": cfg["min_cell_m"],
                           "envs": cfg["envs"], "timesteps": cfg["timesteps"], "eval_maps": cfg["eval_maps"],
+                          "semi_mdp_tau_s": cfg.get("semi_mdp_tau_s"),
                           "hyperparameters": {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})},
                           "python": sys.version.split()[0], "versions": provenance.versions(_RL_PACKAGES)}}
+        if cfg.get("init_model"):
+            from baselines.rl.model_file import load_initial_weights
+
+            load_initial_weights(model, cfg["init_model"], env_cfg)
+            meta["train"]["init_model"] = os.path.abspath(cfg["init_model"])
         if cfg.get("bc_policy"):
             rows = _warm_start(model, cfg, out, meta, t_start)
         with open(os.path.join(out, "train_config.json"), "w") as f:

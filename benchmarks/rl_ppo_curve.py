@@ -39,7 +39,7 @@ def _run_config(run_dir: str) -> dict:
 def curve_points(label: str, run_dirs: list[str], max_time_s: float) -> list[dict]:
     """One point per evaluation of the PPO stages of ``run_dirs`` (chained: agent-steps add up)."""
     points, offset = [], 0
-    for k, d in enumerate(run_dirs):
+    for d in run_dirs:
         if not os.path.exists(os.path.join(d, "eval.csv")):   # a stage trained without evaluation
             from agents.learned_file import read_meta
 
@@ -48,7 +48,7 @@ def curve_points(label: str, run_dirs: list[str], max_time_s: float) -> list[dic
         with open(os.path.join(d, "eval.csv")) as f:
             rows = [r for r in csv.DictReader(f) if r.get("stage", "ppo") == "ppo"]
         steps = sorted({int(r["timesteps"]) for r in rows})
-        if k and steps and steps[0] == 0:
+        if points and steps and steps[0] == 0:
             steps = steps[1:]       # a later stage's first evaluation is the previous stage's last model
         for s in steps:
             at = [r for r in rows if int(r["timesteps"]) == s]

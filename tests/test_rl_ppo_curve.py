@@ -48,6 +48,21 @@ def test_chained_stages_add_up_and_a_timeout_counts_at_the_limit(tmp_path):
     assert pts[2]["mean_mission_time_s"] == 500.0 and pts[2]["solved"] == 2
 
 
+def test_a_stage_without_evaluation_adds_its_steps_and_keeps_the_next_stages_first_point(tmp_path):
+    from baselines.rl.model_file import write_meta
+
+    first = tmp_path / "first"
+    first.mkdir()
+    import zipfile
+
+    with zipfile.ZipFile(first / "model.zip", "w") as z:
+        z.writestr("data", "{}")
+    write_meta(first / "model.zip", {"algorithm": "maskable_ppo", "env_config": {}, "train": {"timesteps_done": 60}})
+    b = _run(tmp_path, "b", [_row(0, "random:1", 700.0), _row(0, "random:2", 300.0)])
+    pts = curve.curve_points("c", [str(first), b], max_time_s=8000.0)
+    assert [p["agent_steps"] for p in pts] == [60]
+
+
 def test_reference_lines_count_timeouts_at_the_limit_and_unsolved_maps():
     rows = [{"policy": "pbacs", "mission_time_s": "100", "timed_out": "False", "valid": "True"},
             {"policy": "pbacs", "mission_time_s": "7000", "timed_out": "True", "valid": "False"},

@@ -8,9 +8,10 @@ Each ``RUN_DIR`` is a ``channel-train`` output folder; its ``eval.csv`` holds th
 with several folders joined by ``+`` is a curriculum: each folder's agent-steps continue from the
 previous folder's last agent-step (the next stage started from its model with ``--init-model``; a stage
 trained without evaluation, e.g. on another team size, adds its agent-steps and no point). The
-figure plots, against PPO agent-steps, the mean mission time over the maps (a timeout counted at the
-time limit) and the number of maps not solved (timed out or a false channel). The scripted policies of
-``--references`` run the same missions (the same maps, team size, env config and seed 0, through
+figure plots, against PPO agent-steps, the mean mission time over the maps that hold a channel (a
+timeout counted at the time limit; a map without one is solved by running to the limit without declaring
+a channel) and the number of maps not solved (a timeout where there is a channel, or a false channel).
+The scripted policies of ``--references`` run the same missions (the same maps, team size, env config and seed 0, through
 :func:`agents.runner.run_episode`) and are drawn as horizontal lines; their rows are cached in
 ``--reference-csv`` (a rerun reads them back). The runs' maps, team size and env config are read from
 each run's ``train_config.json``; every run must share them. Prints the table it plots.
@@ -26,8 +27,16 @@ import os
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
-COLUMNS = ("label", "agent_steps", "stage_dir", "maps", "mean_mission_time_s", "timeouts", "false_channels",
-           "solved")
+COLUMNS = ("label", "agent_steps", "stage_dir", "maps", "maps_with_channel", "mean_mission_time_s", "timeouts",
+           "false_channels", "solved")
+
+
+def maps_with_channel(maps) -> set:
+    """The maps of ``maps`` that hold a valid channel (the truth, for scoring only: a map without one is
+    solved by running to the limit without declaring a channel, and is left out of the mean time)."""
+    from channel_env.maps import make_scenario
+
+    return {m for m in maps if make_scenario(m).true_channel() is not None}
 
 
 def _run_config(run_dir: str) -> dict:
@@ -36,7 +45,18 @@ def _run_config(run_dir: str) -> dict:
     return {"maps": list(cfg["eval_maps"]), "vehicles": int(cfg["vehicles"]), "env_options": cfg["env_options"]}
 
 
-def curve_points(label: str, run_dirs: list[str], max_time_s: float) -> list[dict]:
+def _score(rows: list[dict], with_channel: set, max_time_s: float) -> dict:
+    """Mean mission time over the maps with a channel (a timeout at the limit), timeouts on them, false
+    channels and solved maps (the valid channel found, or no channel declared where there is none) on all."""
+    on = [r for r in rows if r["map"] in with_channel]
+    t = [max_time_s if r["timed_out"] == "True" else float(r["mission_time_s"]) for r in on]
+    false = sum(r["found"] == "True" and r["valid"] != "True" for r in rows)
+    solved = sum(r["valid"] == "True" if r["map"] in with_channel else r["found"] != "True" for r in rows)
+    return {"maps": len(rows), "maps_with_channel": len(on), "mean_mission_time_s": round(sum(t) / max(1, len(t)), 1),
+            "timeouts": sum(r["timed_out"] == "True" for r in on), "false_channels": false, "solved": solved}
+
+
+def curve_points(label: str, run_dirs: list[str], max_time_s: float, with_channel: set) -> list[dict]:
     """One point per evaluation of the PPO stages of ``run_dirs`` (chained: agent-steps add up)."""
     points, offset = [], 0
     for d in run_dirs:
@@ -52,12 +72,8 @@ def curve_points(label: str, run_dirs: list[str], max_time_s: float) -> list[dic
             steps = steps[1:]       # a later stage's first evaluation is the previous stage's last model
         for s in steps:
             at = [r for r in rows if int(r["timesteps"]) == s]
-            t = [max_time_s if r["timed_out"] == "True" else float(r["mission_time_s"]) for r in at]
-            false = sum(r["found"] == "True" and r["valid"] != "True" for r in at)
-            tout = sum(r["timed_out"] == "True" for r in at)
-            points.append({"label": label, "agent_steps": offset + s, "stage_dir": d, "maps": len(at),
-                           "mean_mission_time_s": round(sum(t) / len(t), 1), "timeouts": tout,
-                           "false_channels": false, "solved": sum(r["valid"] == "True" for r in at)})
+            points.append({"label": label, "agent_steps": offset + s, "stage_dir": d,
+                           **_score(at, with_channel, max_time_s)})
         offset += max(steps, default=0)
     return points
 
@@ -97,14 +113,10 @@ def reference_rows(policies, maps, vehicles: int, env_options: dict, cache: str 
     return out
 
 
-def reference_lines(rows: list[dict], max_time_s: float) -> dict:
-    """``{policy: (mean mission time, maps not solved)}`` (a timeout at the limit)."""
-    out = {}
-    for p in dict.fromkeys(r["policy"] for r in rows):
-        rs = [r for r in rows if r["policy"] == p]
-        t = [max_time_s if r["timed_out"] == "True" else float(r["mission_time_s"]) for r in rs]
-        out[p] = (sum(t) / len(t), sum(r["valid"] != "True" for r in rs))
-    return out
+def reference_lines(rows: list[dict], max_time_s: float, with_channel: set) -> dict:
+    """``{policy: its scores}`` (:func:`_score`)."""
+    return {p: _score([r for r in rows if r["policy"] == p], with_channel, max_time_s)
+            for p in dict.fromkeys(r["policy"] for r in rows)}
 
 
 def plot(points: list[dict], lines: dict, path: str, title: str) -> None:
@@ -121,10 +133,13 @@ def plot(points: list[dict], lines: dict, path: str, title: str) -> None:
         a1.plot(x, [p["mean_mission_time_s"] for p in ps], "o-", color=colors[k % 10], label=label, ms=3)
         a2.plot(x, [p["maps"] - p["solved"] for p in ps], "o-", color=colors[k % 10], label=label, ms=3)
     styles = ["--", ":", "-."]
-    for k, (p, (mean, unsolved)) in enumerate(lines.items()):
-        a1.axhline(mean, color="k", ls=styles[k % 3], lw=1, label=f"{p} ({mean:,.0f} s)")
-        a2.axhline(unsolved, color="k", ls=styles[k % 3], lw=1, label=f"{p} ({unsolved})")
-    a1.set(xlabel="PPO agent-steps", ylabel="mean mission time (s; timeout = limit)", title="held-out maps")
+    for k, (p, sc) in enumerate(lines.items()):
+        a1.axhline(sc["mean_mission_time_s"], color="k", ls=styles[k % 3], lw=1,
+                   label=f"{p} ({sc['mean_mission_time_s']:,.0f} s)")
+        a2.axhline(sc["maps"] - sc["solved"], color="k", ls=styles[k % 3], lw=1,
+                   label=f"{p} ({sc['maps'] - sc['solved']})")
+    a1.set(xlabel="PPO agent-steps", ylabel="mean mission time, maps with a channel (timeout = limit)",
+           title="held-out maps")
     a2.set(xlabel="PPO agent-steps", ylabel="maps not solved (timeout or false channel)", title="held-out maps")
     a1.legend(fontsize=7)
     a2.legend(fontsize=7)
@@ -158,24 +173,26 @@ def main(argv=None) -> None:
     from channel_env.config import make_config
 
     max_time_s = float(make_config(first["env_options"])["max_time_s"])
-    points = [pt for label, ds in runs for pt in curve_points(label, ds, max_time_s)]
+    with_channel = maps_with_channel(first["maps"])
+    points = [pt for label, ds in runs for pt in curve_points(label, ds, max_time_s, with_channel)]
     refs = reference_rows(a.references, first["maps"], first["vehicles"], first["env_options"], a.reference_csv)
-    lines = reference_lines(refs, max_time_s)
-    print(f"{len(first['maps'])} maps, {first['vehicles']} vehicles, env {first['env_options']}")
+    lines = reference_lines(refs, max_time_s, with_channel)
+    print(f"{len(first['maps'])} maps ({len(with_channel)} with a channel), {first['vehicles']} vehicles, "
+          f"env {first['env_options']}; mean time over the maps with a channel, a timeout at {max_time_s:.0f} s")
     print(f"{'label':<28} {'agent-steps':>11} {'mean s':>8} {'timeouts':>8} {'false':>5} {'solved':>6}")
     for pt in points:
         print(f"{pt['label']:<28} {pt['agent_steps']:>11,} {pt['mean_mission_time_s']:>8,.0f} {pt['timeouts']:>8} "
               f"{pt['false_channels']:>5} {pt['solved']:>6}")
-    for name, (mean, unsolved) in lines.items():
-        print(f"{name:<28} {'(reference)':>11} {mean:>8,.0f} {'':>8} {'':>5} {len(first['maps']) - unsolved:>6}")
+    for name, sc in lines.items():
+        print(f"{name:<28} {'(reference)':>11} {sc['mean_mission_time_s']:>8,.0f} {sc['timeouts']:>8} "
+              f"{sc['false_channels']:>5} {sc['solved']:>6}")
     if a.csv:
         with open(a.csv, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=COLUMNS)
             w.writeheader()
             w.writerows(points)
-            for name, (mean, unsolved) in lines.items():
-                w.writerow({"label": f"reference {name}", "maps": len(first["maps"]), "mean_mission_time_s":
-                            round(mean, 1), "solved": len(first["maps"]) - unsolved})
+            for name, sc in lines.items():
+                w.writerow({"label": f"reference {name}", **sc})
     plot(points, lines, a.out, f"{first['vehicles']} vehicles, maps {first['maps'][0]} .. {first['maps'][-1]}, "
                                f"env {first['env_options']}")
     print(f"wrote {a.out}")

@@ -40,12 +40,17 @@ def test_chained_stages_add_up_and_a_timeout_counts_at_the_limit(tmp_path):
                              _row(100, "random:1", 700.0), _row(100, "random:2", 300.0, valid=False)])
     b = _run(tmp_path, "b", [_row(0, "random:1", 700.0), _row(0, "random:2", 300.0),
                              _row(50, "random:1", 600.0), _row(50, "random:2", 400.0)])
-    pts = curve.curve_points("c", [a, b], max_time_s=8000.0)
+    both = {"random:1", "random:2"}
+    pts = curve.curve_points("c", [a, b], 8000.0, both)
     assert [p["agent_steps"] for p in pts] == [0, 100, 150]   # b's first point is a's last model: dropped
     assert pts[0]["mean_mission_time_s"] == pytest.approx((900 + 8000) / 2)   # the clone row is not PPO
     assert (pts[0]["timeouts"], pts[0]["solved"]) == (1, 1)
     assert (pts[1]["false_channels"], pts[1]["solved"]) == (1, 1)
     assert pts[2]["mean_mission_time_s"] == 500.0 and pts[2]["solved"] == 2
+    # random:2 without a channel: left out of the mean, solved by not declaring one, its false channel counted
+    one = curve.curve_points("c", [a], 8000.0, {"random:1"})
+    assert one[0]["mean_mission_time_s"] == 900.0 and one[0]["timeouts"] == 0 and one[0]["solved"] == 2
+    assert (one[1]["false_channels"], one[1]["solved"]) == (1, 1)
 
 
 def test_a_stage_without_evaluation_adds_its_steps_and_keeps_the_next_stages_first_point(tmp_path):
@@ -59,15 +64,20 @@ def test_a_stage_without_evaluation_adds_its_steps_and_keeps_the_next_stages_fir
         z.writestr("data", "{}")
     write_meta(first / "model.zip", {"algorithm": "maskable_ppo", "env_config": {}, "train": {"timesteps_done": 60}})
     b = _run(tmp_path, "b", [_row(0, "random:1", 700.0), _row(0, "random:2", 300.0)])
-    pts = curve.curve_points("c", [str(first), b], max_time_s=8000.0)
+    pts = curve.curve_points("c", [str(first), b], 8000.0, {"random:1", "random:2"})
     assert [p["agent_steps"] for p in pts] == [60]
 
 
-def test_reference_lines_count_timeouts_at_the_limit_and_unsolved_maps():
-    rows = [{"policy": "pbacs", "mission_time_s": "100", "timed_out": "False", "valid": "True"},
-            {"policy": "pbacs", "mission_time_s": "7000", "timed_out": "True", "valid": "False"},
-            {"policy": "pursuit", "mission_time_s": "300", "timed_out": "False", "valid": "True"}]
-    assert curve.reference_lines(rows, 8000.0) == {"pbacs": (4050.0, 1), "pursuit": (300.0, 0)}
+def test_reference_lines_count_a_timeout_at_the_limit_and_the_unsolved_maps():
+    rows = [{"policy": "pbacs", "map": "random:1", "mission_time_s": "100", "timed_out": "False", "found": "True",
+             "valid": "True"},
+            {"policy": "pbacs", "map": "random:2", "mission_time_s": "7000", "timed_out": "True", "found": "False",
+             "valid": "False"},
+            {"policy": "pursuit", "map": "random:1", "mission_time_s": "300", "timed_out": "False", "found": "True",
+             "valid": "True"}]
+    lines = curve.reference_lines(rows, 8000.0, {"random:1", "random:2"})
+    assert lines["pbacs"]["mean_mission_time_s"] == 4050.0 and lines["pbacs"]["solved"] == 1
+    assert lines["pursuit"]["mean_mission_time_s"] == 300.0 and lines["pursuit"]["timeouts"] == 0
 
 
 def test_runs_on_other_maps_are_refused(tmp_path):
@@ -75,3 +85,7 @@ def test_runs_on_other_maps_are_refused(tmp_path):
     b = _run(tmp_path, "b", [_row(0, "random:1", 900.0)], vehicles=2)
     with pytest.raises(SystemExit):
         curve.main([f"x={a}", f"y={b}", "--references", "--out", str(tmp_path / "f.png")])
+
+
+def test_maps_with_channel_reads_the_truth():
+    assert curve.maps_with_channel(["random:4000", "random:4001"]) == {"random:4000"}   # 4001: decoys only

@@ -82,6 +82,7 @@ def reference_rows(policies, maps, vehicles: int, env_options: dict, cache: str 
     """The scripted policies' missions on ``maps`` (seed 0), read back from ``cache`` where it has them."""
     import channel_env
     from agents.runner import run_episode
+    from baselines.rl.training import _append_csv
 
     done = []
     if cache and os.path.exists(cache):
@@ -103,12 +104,7 @@ def reference_rows(policies, maps, vehicles: int, env_options: dict, cache: str 
                    "timed_out": r.timed_out, "found": r.found, "valid": r.valid}
             out.append({k: str(v) for k, v in row.items()})
             if cache:
-                new = not os.path.exists(cache)
-                with open(cache, "a", newline="") as f:
-                    w = csv.DictWriter(f, fieldnames=list(row))
-                    if new:
-                        w.writeheader()
-                    w.writerow(row)
+                _append_csv(cache, row)
             print(f"reference {p} on {m}: {r.mission_time_s:.0f} s{' (timeout)' if r.timed_out else ''}", flush=True)
     return out
 

@@ -74,7 +74,10 @@ from channel_env.onboard.estimators.base import Estimator
 
 PAPER_LENGTH_M = 28.8 * 0.3048
 SOLVERS = ("banded", "dense")
-COMBINES = ("mean", "bcm", "rbcm")
+COMBINES = ("mean", "bcm", "rbcm", "informed")
+#: ``combine="informed"``: a cell some subset holds a sample of (variance reduction >= this share of
+#: the prior in one subset at least) takes the informed mean; others keep the zero prior.
+INFORMED_MIN_GAIN = 0.5
 SCHEDULES = ("round", "field")
 #: Default thinning radius in cells: the field code's 5 m on its 10 m cells (``thin_radius_m=None``).
 THIN_RADIUS_CELLS = 0.5
@@ -98,7 +101,8 @@ class FastGPR(Estimator):
                  length_m: float | None = None, noise_var: float = 0.1, n_subsets: int = 25,
                  freeze_var: float = 0.015, thin_radius_m: float | None = None, solver: str = "banded",
                  combine: str = "mean", eps: float = 1e-12, schedule: str = "round",
-                 subset_period_s: float = 1.0, min_subset_fraction: float = 0.0, **options):
+                 subset_period_s: float = 1.0, min_subset_fraction: float = 0.0,
+                 thaw_sd: float | None = None, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")
@@ -133,6 +137,11 @@ class FastGPR(Estimator):
         self.thin_radius_m = float(thin_radius_m)
         self.schedule, self.subset_period_s = schedule, float(subset_period_s)
         self.min_subset_fraction = float(min_subset_fraction)
+        if thaw_sd is not None and not (isinstance(thaw_sd, (int, float)) and not isinstance(thaw_sd, bool)
+                                        and math.isfinite(thaw_sd) and thaw_sd > 0):
+            raise ValueError(f"thaw_sd must be None or a number of standard errors > 0, got {thaw_sd!r}")
+        self.thaw_sd = None if thaw_sd is None else float(thaw_sd)
+        self.thawed = 0
         self._next_subset_t = self.subset_period_s     # field schedule: time of the next subset
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []
         self._have_estimate = False
@@ -205,7 +214,25 @@ class FastGPR(Estimator):
         """Samples per subset for ``n`` eligible: the paper's rule, raised to ``min_subset_fraction * n``."""
         return min(n, max(subset_size(n), math.ceil(self.min_subset_fraction * n)))
 
+    def _thaw(self) -> None:
+        """``thaw_sd``: a frozen cell whose own soundings (within ``thin_radius_m`` of its centre, all of
+        them, the thinned ones too) average more than ``thaw_sd`` standard errors (``noise_var_ft2 / n``)
+        from its frozen mean is computed again, its soundings eligible again."""
+        if self.thaw_sd is None or not self.frozen.any():
+            return
+        cell = self._cell[:self._n]
+        ok = cell >= 0
+        m = self.geometry.n_cells
+        cnt = np.bincount(cell[ok], minlength=m)
+        tot = np.bincount(cell[ok], weights=self._d[:self._n][ok], minlength=m)
+        have = self.frozen & (cnt > 0)
+        gap = np.abs(tot[have] / cnt[have] - self._mean[have])
+        bad = np.flatnonzero(have)[gap > self.thaw_sd * np.sqrt(self.noise_var_ft2 / cnt[have])]
+        self.frozen[bad] = False
+        self.thawed += len(bad)
+
     def estimate(self, t):
+        self._thaw()
         if self.schedule == "field":
             return self._estimate_field(float(t))
         el = self.eligible()
@@ -263,12 +290,20 @@ class FastGPR(Estimator):
         if not len(cells):
             return np.zeros((K, 0)), np.ones((K, 0))
         X = self._xy[subsets]                                        # (K, ns, 2)
-        y = self._d[subsets]                                         # (K, ns)
+        mu = self._prior_mean(subsets)
+        y = self._d[subsets] - mu                                    # (K, ns)
         if self.solver == "dense":
-            return _dense_predictions(X, y, self.geometry.centers_xy[cells], self.ks, self.noise_var)
-        f = self._frame
-        return subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
-                                  f.pos_v, self.ks, self.noise_var, self.eps)
+            mk, vk = _dense_predictions(X, y, self.geometry.centers_xy[cells], self.ks, self.noise_var)
+        else:
+            f = self._frame
+            mk, vk = subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
+                                        f.pos_v, self.ks, self.noise_var, self.eps)
+        return mk + mu, vk
+
+    def _prior_mean(self, subsets: np.ndarray) -> float:
+        """The regression's prior mean: 0 ft (the authors'), or with ``combine="informed"`` the mean of
+        the soundings in the subsets."""
+        return float(self._d[subsets].mean()) if self.combine == "informed" else 0.0
 
     def _combine_at(self, mk, vk, cells, K):
         mean = np.zeros(self.geometry.n_cells)
@@ -294,7 +329,7 @@ class FastGPR(Estimator):
 
     def _uncomputed_var(self, K: int) -> float:
         """Combined variance of a cell no subset reaches (every subset: mean 0, variance 1)."""
-        return self.prior_var_ft2 / K if self.combine == "mean" else self.prior_var_ft2
+        return self.prior_var_ft2 / K if self.combine in ("mean", "informed") else self.prior_var_ft2
 
     def _combine(self, mk: np.ndarray, vk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Combine per-subset ``(K, m)`` means and variances into one ``(m,)`` mean and variance."""
@@ -303,6 +338,12 @@ class FastGPR(Estimator):
         vk = np.clip(vk, TINY_VAR, pv)
         if self.combine == "mean":
             return mk.mean(0), vk.sum(0) / K ** 2
+        if self.combine == "informed":
+            gain = np.clip(pv - vk, 0.0, pv)                   # each subset's variance reduction at the cell
+            w = gain.sum(0)
+            informed = gain.max(0) >= INFORMED_MIN_GAIN * pv
+            mean = np.where(informed, (gain * mk).sum(0) / np.where(w > 0, w, 1.0), 0.0)
+            return mean, vk.sum(0) / K ** 2
         if self.combine == "bcm":
             beta = np.ones_like(vk)
         else:

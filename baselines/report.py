@@ -51,8 +51,10 @@ NOTES = """\
   --aligned`) put them back.
 * **Estimator.** The default is `exact_gp`: the GP that the paper's Fast GPR approximates (same kernel,
   noise and zero prior mean), computed exactly. Fast GPR (`--env estimator=fast_gpr`) thins within
-  half a cell of frozen cells by default (the field code's 5 m on its 10 m cells); with the authors'
-  literal 5 m on these 20 m cells (`estimator_options={"thin_radius_m": 5}`) it finds no channel
+  half a cell of frozen cells by default (the field code's 5 m on its 10 m cells) and combines its
+  subsets without the authors' shrinkage toward 0 ft (`combine="informed"`, frozen cells its soundings
+  contradict thawed: `thaw_sd=3`); with the authors' form and literal 5 m on these 20 m cells
+  (`estimator_options={"combine": "mean", "thaw_sd": None, "thin_radius_m": 5}`) it finds no channel
   (`docs/estimators.md` measures why); its bagged, "skewed" variance also changes the policies' choices. Fast GPR's schedule: one full
   estimate per consensus round (40 s) by default; `estimator_options={"schedule": "field"}` is the
   field code's one subset a second.

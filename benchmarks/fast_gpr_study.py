@@ -17,6 +17,8 @@ the channel or the 8000 s limit. Settings (``--settings`` picks some):
 ``field+thin+10pct`` the three estimator changes together
 ``thin-10m+field``, ``thin-10m+10pct``, ``thin-10m+margin-2``: the 10 m thinning with one other change
 ``rbcm``            the robust BCM combination (``combine="rbcm"``)
+``informed``        ``fast_gpr``'s default since issue 26 (``combine="informed"``, ``thaw_sd=3``, half-cell
+                    thinning): every other setting keeps the authors' ``combine="mean"`` without thawing
 ``exact_gp``        the exact GP (the env default) for reference
 ==================  ===========================================================================
 
@@ -46,20 +48,24 @@ import sys
 import time
 from pathlib import Path
 
-_LIT = {"thin_radius_m": 5.0}   # the authors' literal thinning radius (the default is now half a cell)
+from channel_env.onboard.estimators.fast_gpr import AUTHORS_FORM  # combine="mean", no thawing
+
+_LIT = {**AUTHORS_FORM, "thin_radius_m": 5.0}   # the authors' literal form (the default thins half a cell)
+_TH10 = {**AUTHORS_FORM, "thin_radius_m": 10.0}  # the authors' combination, half-cell thinning
 SETTINGS = {
     "authors": (dict(_LIT), None),
     "margin-2": (dict(_LIT), 2.0),
     "margin-4": (dict(_LIT), 4.0),
     "margin-6": (dict(_LIT), 6.0),
-    "thin-10m": ({"thin_radius_m": 10.0}, None),
+    "thin-10m": (dict(_TH10), None),
     "field": ({**_LIT, "schedule": "field"}, None),
     "subset-10pct": ({**_LIT, "min_subset_fraction": 0.1}, None),
-    "field+thin+10pct": ({"schedule": "field", "thin_radius_m": 10.0, "min_subset_fraction": 0.1}, None),
-    "thin-10m+field": ({"thin_radius_m": 10.0, "schedule": "field"}, None),
-    "thin-10m+10pct": ({"thin_radius_m": 10.0, "min_subset_fraction": 0.1}, None),
-    "thin-10m+margin-2": ({"thin_radius_m": 10.0}, 2.0),
+    "field+thin+10pct": ({**_TH10, "schedule": "field", "min_subset_fraction": 0.1}, None),
+    "thin-10m+field": ({**_TH10, "schedule": "field"}, None),
+    "thin-10m+10pct": ({**_TH10, "min_subset_fraction": 0.1}, None),
+    "thin-10m+margin-2": (dict(_TH10), 2.0),
     "rbcm": ({**_LIT, "combine": "rbcm"}, None),
+    "informed": ({}, None),
     "exact_gp": (None, None),
 }
 FIELDS = ["setting", "scenario", "run", "seed", "found", "valid", "mission_time_s", "timed_out", "wall_s"]
@@ -144,9 +150,9 @@ def figure(summary: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-MECHANISM = {"authors": dict(_LIT), "field": {**_LIT, "schedule": "field"}, "thin-10m": {"thin_radius_m": 10.0},
-             "thin-10m+field": {"thin_radius_m": 10.0, "schedule": "field"},
-             "thin-10m+10pct": {"thin_radius_m": 10.0, "min_subset_fraction": 0.1},
+MECHANISM = {"authors": dict(_LIT), "field": {**_LIT, "schedule": "field"}, "thin-10m": dict(_TH10),
+             "thin-10m+field": {**_TH10, "schedule": "field"},
+             "thin-10m+10pct": {**_TH10, "min_subset_fraction": 0.1},
              "subset-10pct": {**_LIT, "min_subset_fraction": 0.1}, "rbcm": {**_LIT, "combine": "rbcm"}}
 
 

@@ -10,7 +10,7 @@ feet):
 | ``speed_mps`` | 2.4 | a finite number > 0 | vehicle speed (the paper's simulation) |
 | ``max_time_s`` | 8000.0 | a finite number > 0 | mission time limit; reaching it is a truncation |
 | ``threshold_ft`` | None | a finite number > 0 or None | channel depth threshold; None = the map's (20 ft for the paper's); at most the map's deepest navigable depth (else no channel can exist; checked when the map is known) |
-| ``estimator`` | ``"exact_gp"`` | an estimator name (``estimator_names()``) | ``"exact_gp"`` (the GP that Fast GPR approximates, computed exactly), ``"fast_gpr"`` (the paper's; ``estimator_options={"combine": "mean"}`` is the authors' form) or ``"cell_kalman"`` |
+| ``estimator`` | ``"exact_gp"`` | an estimator name (``estimator_names()``) | ``"exact_gp"`` (the GP that Fast GPR approximates, computed exactly), ``"fast_gpr"`` (the paper's; ``estimator_options={"combine": "mean", "thaw_sd": None}`` is the authors' form) or ``"cell_kalman"`` |
 | ``estimator_options`` | ``{}`` | a table (dict) of options | keyword options of the estimator |
 | ``fusion`` | None | a fusion name (``fusion_names()``) or None | map fusion; None = the estimator's default (``mdkc`` for the GPs, ``share_soundings`` for ``cell_kalman``) |
 | ``fusion_options`` | ``{}`` | a table (dict) of options | keyword options of the fusion |
@@ -99,7 +99,7 @@ ENV_SETTINGS: tuple[Setting, ...] = (
             "map's deepest navigable depth (else no channel can exist; checked when the map is known)",
             lo=0, lo_open=True, none_ok=True),
     _onboard("estimator", "``\"exact_gp\"`` (the GP that Fast GPR approximates, computed exactly), "
-             "``\"fast_gpr\"`` (the paper's; ``estimator_options={\"combine\": \"mean\"}`` is the authors' form) "
+             "``\"fast_gpr\"`` (the paper's; ``estimator_options={\"combine\": \"mean\", \"thaw_sd\": None}`` is the authors' form) "
              "or ``\"cell_kalman\"``"),
     _onboard("estimator_options", "keyword options of the estimator"),
     _onboard("fusion", "map fusion; None = the estimator's default (``mdkc`` for the GPs, ``share_soundings`` "

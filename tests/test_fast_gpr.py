@@ -10,6 +10,8 @@ from channel_env import grid
 from channel_env.onboard.estimators.fast_gpr import PAPER_LENGTH_M, FastGPR, subset_size
 from channel_env.onboard.geometry import MapGeometry
 
+AUTHORS = {"combine": "mean", "thaw_sd": None}   # the authors' combination, no thawing
+
 
 @pytest.fixture(scope="module")
 def small():
@@ -39,14 +41,24 @@ def test_none_then_single_subset_exact(small):
     est.add(np.arange(5.0), xy, np.full(5, 10.0))
     assert est.estimate(5.0) is None
     xy = g.centers_xy[:12]
-    est = FastGPR(g, rng=np.random.default_rng(0))
-    est.add(np.arange(12.0), xy, np.full(12, 10.0))
-    mean, var = est.estimate(12.0)
-    assert est.last_info["K"] == 1
+    y = np.linspace(8.0, 14.0, 12)
     K = np.exp(-0.005 * ((xy[:, None] - xy[None]) ** 2).sum(-1)) + 0.1 * np.eye(12)
     ks = np.exp(-0.005 * ((g.centers_xy[:, None] - xy[None]) ** 2).sum(-1))
-    ref = ks @ np.linalg.solve(K, np.full(12, 10.0))
     rv = 1 - np.einsum("ij,ji->i", ks, np.linalg.solve(K, ks.T))
+    est = FastGPR(g, rng=np.random.default_rng(0), **AUTHORS)
+    est.add(np.arange(12.0), xy, y)
+    mean, var = est.estimate(12.0)
+    assert est.last_info["K"] == 1
+    assert np.allclose(mean, ks @ np.linalg.solve(K, y), atol=1e-9)      # zero prior mean
+    assert np.allclose(var, rv, atol=1e-9)
+    # the default ("informed"): the regression about the soundings' mean; cells with no reduction of at
+    # least half the prior variance keep the zero prior
+    est = FastGPR(g, rng=np.random.default_rng(0))
+    est.add(np.arange(12.0), xy, y)
+    mean, var = est.estimate(12.0)
+    mu = y.mean()
+    ref = np.where(1 - rv >= 0.5, mu + ks @ np.linalg.solve(K, y - mu), 0.0)
+    assert (1 - rv >= 0.5).sum() >= 12 and (1 - rv < 0.5).any()
     assert np.allclose(mean, ref, atol=1e-9)
     assert np.allclose(var, rv, atol=1e-9)
 
@@ -82,7 +94,7 @@ def _run(b, g, seed=1, **options):
     "channel; paper-1: 1% and no channel; with the default half-cell radius: 96% / 94% and a valid channel"))
 def test_full_pass_deep_cells_with_the_literal_5_m_thinning(small):
     b, g = small
-    est, (mean, var) = _run(b, g, thin_radius_m=5.0)
+    est, (mean, var) = _run(b, g, thin_radius_m=5.0, **AUTHORS)
     assert est.frozen.any()
     m2 = mean.reshape(g.shape)
     deep = b.depth_ft > g.threshold_ft + 1
@@ -103,7 +115,7 @@ def test_full_pass_finds_the_channel_with_the_default_half_cell_thinning(small):
     deep = b.depth_ft > g.threshold_ft + 1
     interior = deep.copy()
     interior[0, :] = interior[-1, :] = False
-    assert np.mean(m2[interior] >= g.threshold_ft) >= 0.9          # measured 96 %
+    assert np.mean(m2[interior] >= g.threshold_ft) >= 0.9          # measured 100 % (authors' combination: 96 %)
     path = grid.shortest_path(g.navigable & (m2 >= g.threshold_ft), g.start_mask, g.goal_mask)
     assert path is not None and b.is_valid_channel(path)
 
@@ -138,8 +150,14 @@ def test_combine_formulas(small):
     rng = np.random.default_rng(0)
     mk = rng.normal(20, 3, (25, 40))
     vk = rng.uniform(0.05, 0.5, (25, 40))
-    m, v = FastGPR(g)._combine(mk, vk)
+    m, v = FastGPR(g, combine="mean")._combine(mk, vk)
     assert np.allclose(m, mk.mean(0)) and np.allclose(v, vk.sum(0) / 625)
+    m, v = FastGPR(g)._combine(mk, vk)                       # "informed": weights 1 - var_k
+    assert np.allclose(m, ((1 - vk) * mk).sum(0) / (1 - vk).sum(0)) and np.allclose(v, vk.sum(0) / 625)
+    vk2 = vk.copy()
+    vk2[:, 0] = 0.6                                           # no subset reduces the variance by half
+    m, _ = FastGPR(g)._combine(mk, vk2)
+    assert m[0] == 0.0 and np.allclose(m[1:], ((1 - vk) * mk).sum(0)[1:] / (1 - vk).sum(0)[1:])
     m, v = FastGPR(g, combine="bcm")._combine(mk, vk)
     rv = 1 / ((1 / vk).sum(0) - 24)
     assert np.allclose(v, rv) and np.allclose(m, rv * (mk / vk).sum(0))
@@ -185,6 +203,23 @@ def test_full_pass_paper1_rbcm(paper1):
     assert est.frozen.any()
     assert share == 1.0
     assert path is not None and b.is_valid_channel(path)
+
+
+def test_full_pass_paper1_default_informed_no_shrinkage_no_overshoot(paper1):
+    """The default (``combine="informed"``, ``thaw_sd=3``) after a full pass of paper-1: every interior
+    cell deeper than threshold + 1 ft estimated deep, no truly shallow cell estimated deep, a valid
+    channel (measured: share 1.0, shallow cells at most 1.3 ft too deep, 87 thawed; the authors'
+    combination with the same half-cell thinning: share 0.94, the mean of ``test_full_pass_*`` above)."""
+    b, g = paper1
+    est, (mean, var) = _run(b, g)
+    share, path = _channel_check(b, g, mean)
+    shallow = g.navigable & (b.depth_ft < g.threshold_ft)
+    assert est.frozen.any() and est.thawed > 0
+    assert share == 1.0
+    assert not (mean.reshape(g.shape)[shallow] >= g.threshold_ft).any()
+    assert path is not None and b.is_valid_channel(path)
+    _, (m_auth, _) = _run(b, g, **AUTHORS)
+    assert _channel_check(b, g, m_auth)[0] < 0.97
 
 
 @pytest.mark.parametrize("n", [2, 6, 31, 32, 33, 65, 150])

@@ -147,6 +147,9 @@ def test_exact_gp_auto_form_by_size_and_kernel():
 
 
 # --------------------------------------------------------------------------- fast_gpr
+AUTHORS = {"combine": "mean", "thaw_sd": None}   # the authors' combination (zero prior mean), no thawing
+
+
 def _samples(n, rng, g):
     lo, hi = g.centers_xy.min(0) - 9.0, g.centers_xy.max(0) + 9.0
     return np.arange(n, dtype=float), rng.uniform(lo, hi, (n, 2)), rng.normal(18.0, 3.0, n)
@@ -155,7 +158,7 @@ def _samples(n, rng, g):
 @pytest.mark.parametrize("solver", ["dense", "banded"])
 def test_fast_gpr_one_subset_is_the_gp_posterior(solver):
     g = _geometry()
-    est = make_estimator("fast_gpr", g, ks=0.001, solver=solver, freeze_var=0.0)  # reach covers the map
+    est = make_estimator("fast_gpr", g, ks=0.001, solver=solver, freeze_var=0.0, **AUTHORS)  # reach covers the map
     t, xy, d = _samples(12, np.random.default_rng(3), g)
     est.add(t[:5], xy[:5], d[:5])
     assert est.n_samples == 5 and est.estimate(5.0) is None        # 5 samples: no estimate
@@ -171,7 +174,7 @@ def test_fast_gpr_one_subset_is_the_gp_posterior(solver):
 @pytest.mark.parametrize("shape", [(12, 3), (3, 12)])
 def test_fast_gpr_leaves_cells_beyond_its_reach_at_the_prior(solver, shape):
     g = _geometry(*shape)
-    est = make_estimator("fast_gpr", g, solver=solver)                 # ks 0.005: reach 74 m, 3.7 cells
+    est = make_estimator("fast_gpr", g, solver=solver, **AUTHORS)                 # ks 0.005: reach 74 m, 3.7 cells
     first = [0, 1, 2] if shape[1] == 3 else [0, 12, 24]   # the first row (or column) of cells
     xy = np.repeat(g.centers_xy[first], 3, axis=0) + np.tile([[0.5, -1.5], [-3.0, 2.0], [4.0, 0.0]], (3, 1))
     est.add(np.arange(9.0), xy, np.full(9, 20.0))
@@ -193,7 +196,7 @@ def _reference_subsets(seed, el, ns, K):
 
 
 @pytest.mark.parametrize("combine, solver", [("mean", "dense"), ("bcm", "dense"), ("rbcm", "dense"),
-                                             ("mean", "banded")])
+                                             ("mean", "banded"), ("informed", "dense"), ("informed", "banded")])
 def test_fast_gpr_bagging_combines_the_subsets(combine, solver):
     g = _geometry()
     n = 200
@@ -204,11 +207,17 @@ def test_fast_gpr_bagging_combines_the_subsets(combine, solver):
     ns = subset_size(n)
     assert ns == 119
     mean, var = est.estimate(float(n))
-    mk, vk = zip(*(_post(xy[s], d[s], np.full(ns, 0.1), g.centers_xy, 0.001)
-                   for s in _reference_subsets(9, np.arange(n), ns, 4)))
-    mk, vk = np.array(mk), np.clip(np.array(vk), 1e-9, 1.0)
+    subs = _reference_subsets(9, np.arange(n), ns, 4)
+    mu = d[np.stack(subs)].mean() if combine == "informed" else 0.0      # prior mean: the subsets' soundings
+    mk, vk = zip(*(_post(xy[s], d[s] - mu, np.full(ns, 0.1), g.centers_xy, 0.001) for s in subs))
+    mk, vk = np.array(mk) + mu, np.clip(np.array(vk), 1e-9, 1.0)
     if combine == "mean":
         want_m, want_v = mk.mean(0), vk.sum(0) / 16
+    elif combine == "informed":
+        w = 1.0 - vk
+        want_m = np.where(w.max(0) >= 0.5, (w * mk).sum(0) / w.sum(0), 0.0)
+        want_v = vk.sum(0) / 16
+        assert (w.max(0) >= 0.5).any()
     else:
         beta = np.ones_like(vk) if combine == "bcm" else 0.5 * (0.0 - np.log(vk))
         prec = (beta / vk).sum(0) + (1 - beta.sum(0))
@@ -217,7 +226,7 @@ def test_fast_gpr_bagging_combines_the_subsets(combine, solver):
     np.testing.assert_allclose(var, want_v, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(mean, want_m, atol=1e-5)
     assert est.last_info["K"] == 4 and est.last_info["Ns"] == 119 and est.last_info["N"] == 200
-    assert est.unmeasured_var_ft2 == (0.25 if combine == "mean" else 1.0)
+    assert est.unmeasured_var_ft2 == (0.25 if combine in ("mean", "informed") else 1.0)
 
 
 def test_fast_gpr_subset_sizes():
@@ -235,7 +244,7 @@ def test_fast_gpr_subset_sizes():
 
 def test_fast_gpr_freezes_confident_cells_and_thins_around_them():
     g = _geometry()
-    est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", freeze_var=0.05)
+    est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", freeze_var=0.05, **AUTHORS)
     c = g.centers_xy
     xy = np.array([c[0], c[0] + 1.0, c[0] - 1.0, c[14] + 2.0, c[14], c[14] - 2.0, c[35] + 12.0])
     est.add(np.arange(7.0), xy, np.array([20.0, 21.0, 22.0, 15.0, 16.0, 17.0, 30.0]))
@@ -267,17 +276,40 @@ def test_fast_gpr_freezes_confident_cells_and_thins_around_them():
     assert est.last_info["cells"] == (~frozen).sum()
 
 
+def test_fast_gpr_thaws_a_frozen_cell_its_own_soundings_contradict():
+    g = _geometry()
+    c = g.centers_xy
+    for thaw_sd, thawed in ((3.0, True), (None, False)):
+        est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", freeze_var=0.05, thaw_sd=thaw_sd)
+        xy = np.array([c[0], c[0] + 1.0, c[0] - 1.0, c[14] + 2.0, c[14], c[14] - 2.0, c[35] + 12.0])
+        est.add(np.arange(7.0), xy, np.array([20.0, 21.0, 22.0, 15.0, 16.0, 17.0, 30.0]))
+        est.estimate(7.0)
+        assert est.frozen[0] and est.frozen[14]
+        m0 = est._mean.copy()
+        # cell 0's soundings now average 25 ft (5 more at 27 ft): 13 ft from its frozen ~20 ft, 1 ft / sqrt(8)
+        # standard error; cell 14 gets soundings that agree with its frozen mean
+        est.add(np.arange(7.0, 18.0), np.vstack([np.repeat(c[[0]], 5, 0), np.repeat(c[[14]], 2, 0), c[[20, 21, 29, 30]]]),
+                np.r_[np.full(5, 27.0), np.full(2, m0[14]), [40.0, 30.0, 20.0, 10.0]])
+        m1, _ = est.estimate(18.0)
+        assert est.frozen[14] and m1[14] == m0[14]
+        assert est.thawed == (1 if thawed else 0)
+        if thawed:   # computed again from all its soundings: deeper than before
+            assert m1[0] > m0[0] + 3.0
+        else:
+            assert m1[0] == m0[0]
+
+
 def test_fast_gpr_field_schedule_one_subset_per_period():
     g = _geometry()
     est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", schedule="field", subset_period_s=2.0,
-                         freeze_var=0.0)
+                         freeze_var=0.0, **AUTHORS)
     t, xy, d = _samples(10, np.random.default_rng(5), g)
     est.add(t, xy, d)                                   # taken at 0..9 s
     assert est.estimate(1.0) is None                    # no subset before 2 s
     assert est.estimate(4.0) is None                    # subsets at 2 s (3 samples) and 4 s (5): too few
     # the subset at 6 s is the first with more than 5 samples (0..6 s): the estimate uses exactly those
     est2 = make_estimator("fast_gpr", g, ks=0.001, solver="dense", schedule="field", subset_period_s=2.0,
-                          freeze_var=0.0)
+                          freeze_var=0.0, **AUTHORS)
     est2.add(t, xy, d)
     assert est2.estimate(5.9) is None
     mean, var = est2.estimate(6.0)
@@ -293,7 +325,10 @@ def test_fast_gpr_field_schedule_one_subset_per_period():
     ({"noise_var": -0.1}, "ks, noise_var must be > 0"),
     ({"n_subsets": 0}, "n_subsets >= 1"),
     ({"solver": "fast"}, r"solver must be one of \('banded', 'dense'\), got 'fast'"),
-    ({"combine": "max"}, r"combine must be one of \('mean', 'bcm', 'rbcm'\), got 'max'"),
+    ({"combine": "max"}, r"combine must be one of \('mean', 'bcm', 'rbcm', 'informed'\), got 'max'"),
+    ({"thaw_sd": 0.0}, "thaw_sd must be None or a number of standard errors > 0, got 0.0"),
+    ({"thaw_sd": True}, "thaw_sd must be"),
+    ({"thaw_sd": float("inf")}, "thaw_sd must be"),
     ({"eps": 1e-6}, r"eps must be in \(0, 1e-6\), got 1e-06"),
     ({"eps": 0.0}, "eps must be in"),
     ({"schedule": "hourly"}, r"schedule must be one of \('round', 'field'\), got 'hourly'"),
@@ -313,8 +348,8 @@ def test_fast_gpr_refuses_bad_options(kw, msg):
 def test_fast_gpr_defaults_and_growth():
     g = _geometry()
     est = make_estimator("fast_gpr", g)
-    assert (est.ks, est.noise_var, est.n_subsets, est.freeze_var, est.solver, est.combine, est.eps, est.schedule) == \
-        (0.005, 0.1, 25, 0.015, "banded", "mean", 1e-12, "round")
+    assert (est.ks, est.noise_var, est.n_subsets, est.freeze_var, est.solver, est.combine, est.eps, est.schedule,
+            est.thaw_sd) == (0.005, 0.1, 25, 0.015, "banded", "informed", 1e-12, "round", 3.0)
     assert est.thin_radius_m == 10.0 and make_estimator("fast_gpr", _geometry(cell=5.0)).thin_radius_m == 2.5
     assert make_estimator("fast_gpr", g, thin_radius_m=0).thin_radius_m == 0.0
     assert make_estimator("fast_gpr", g, length_m=PAPER_LENGTH_M).ks == pytest.approx(1 / (2 * 8.77824 ** 2))
@@ -372,7 +407,7 @@ def test_fast_gpr_field_schedule_bags_subsets_once_it_has_more_than_20_samples()
     g = _geometry()
     t, xy, d = _samples(30, np.random.default_rng(8), g)         # taken at 0, 1, ..., 29 s
     est = make_estimator("fast_gpr", g, ks=0.001, solver="dense", schedule="field", n_subsets=2, freeze_var=0.0,
-                         rng=np.random.default_rng(11))
+                         rng=np.random.default_rng(11), **AUTHORS)
     est.add(t, xy, d)
     assert est.estimate(4.0) is None                             # subsets at 1..4 s: at most 5 samples
     m19 = est.estimate(19.0)[0]                                  # 20 samples by 19 s: one subset of all

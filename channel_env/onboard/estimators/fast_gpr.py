@@ -1,7 +1,14 @@
-"""``fast_gpr``: the paper's Fast GPR (bagged GP subsets, Das et al., arXiv 1509.05142), authors' settings.
+"""``fast_gpr``: the paper's Fast GPR (bagged GP subsets, Das et al., arXiv 1509.05142).
 
 Kernel ``k(x, x') = exp(-ks |x - x'|^2)``, signal variance 1, noise variance ``noise_var`` (0.1) on the
-diagonal, prior mean zero and not subtracted (an unmeasured cell regresses to 0 ft, variance ~1).
+diagonal. The authors' form (``combine="mean", thaw_sd=None``; with ``thin_radius_m=5.0`` their literal
+thinning) has prior mean zero, not subtracted (an unmeasured cell regresses to 0 ft, variance ~1), and
+averages every subset's mean, so a cell freezes at the shrinkage of the few subsets that hold its
+soundings (a 21 ft channel cell frozen at 13-19.9 ft: no channel test can pass on it). The default
+(``combine="informed"``, ``thaw_sd=3``) keeps the authors' subsets, variance and freezing and removes
+that bias: each subset regresses about the mean of its soundings, the subset means are weighted by
+their variance reduction at the cell, and a frozen cell that its own soundings contradict is
+computed again (docs/method.md, "Fast GPR").
 
 Bagging: with ``N`` eligible samples, ``N <= 5``: no estimate (None); ``N <= 20``: one subset of all
 ``N``; otherwise ``K = 25`` subsets of ``Ns = min(N, floor(5 N^(1 / ln ln N)))`` samples, each drawn
@@ -20,18 +27,29 @@ Options (keyword arguments)
   (``"round"`` | ``"field"``), ``subset_period_s`` (1), ``min_subset_fraction`` (0).
 * ``solver``: ``"banded"`` (default) or ``"dense"`` (the exact dense posterior per subset, no
   truncation: reference and fallback). ``eps`` (1e-12): the banded path's truncation.
-* ``combine``: ``"mean"`` (default, the authors': mean of the subset means, ``(1/K^2) sum`` of the
+* ``combine``: ``"mean"`` (the authors': mean of the subset means, ``(1/K^2) sum`` of the
   subset variances, the paper's "skewed" variance); ``"bcm"``: Bayesian Committee Machine (Tresp
   2000): ``1/var = sum_k 1/var_k - (K - 1)/prior_var``, ``mean = var sum_k mean_k / var_k``;
   ``"rbcm"``: generalized robust BCM (Deisenroth and Ng 2015), ``beta_k = 0.5 (ln prior_var -
   ln var_k)``, ``1/var = sum_k beta_k / var_k + (1 - sum_k beta_k)/prior_var``, ``mean = var sum_k
-  beta_k mean_k / var_k``. ``prior_var = 1`` (the signal variance); subset variances and the result
+  beta_k mean_k / var_k``; ``"informed"`` (default): every subset regresses ``depth - mu`` (``mu``: the
+  mean of the soundings in the subsets), ``mean = sum_k g_k (mu + mean_k) / sum_k g_k`` with the
+  variance reduction ``g_k = prior_var - var_k``, where some subset has ``g_k >= 0.5 prior_var``
+  (a sample within ~8 m at ks = 0.005), else 0 (the zero prior, as an unmeasured cell); the variance is
+  the authors' ``(1/K^2) sum var_k``. A convex weighting of the subset means: no over-shoot beyond them
+  (unlike the BCMs), and the subsets that never saw the cell no longer pull it toward 0 ft.
+  ``prior_var = 1`` (the signal variance); subset variances and the result
   are clipped to ``[1e-9, prior_var]``. Freezing is ``var <= freeze_var`` in every mode. With the zero
   prior mean and ``"mean"``, cells first measured when ``N`` is large freeze while still shrunk toward
   0 (paper-1, one full boustrophedon, an estimate every 40 s: 1 % of interior cells deeper than
   threshold + 1 ft estimated deep, no channel); ``"bcm"``: 100 % but one truly shallow cell
   (19.0 ft) frozen at 20.6 ft, so the channel found is not valid; ``"rbcm"``: 100 % and a valid
   channel (``tests/test_fast_gpr.py``).
+
+Thawing, ``thaw_sd`` (3.0; None: never, the authors'): before each estimate, a frozen cell whose own
+soundings (within ``thin_radius_m`` of its centre, the thinned ones included) average more than
+``thaw_sd`` standard errors (``sqrt(noise_var_ft2 / n)``, the sonar's noise) away from its frozen mean
+is unfrozen, so its soundings are eligible again and it is computed anew (``thawed`` counts them).
 
 Truncation (``solver="banded"``): cells with no eligible sample within ``R = sqrt(-ln eps / ks)``
 (74 m at ks = 0.005) are not computed (prior from every subset); kernel entries ``< eps`` (distance
@@ -79,6 +97,8 @@ COMBINES = ("mean", "bcm", "rbcm", "informed")
 #: the prior in one subset at least) takes the informed mean; others keep the zero prior.
 INFORMED_MIN_GAIN = 0.5
 SCHEDULES = ("round", "field")
+#: The authors' combination and no thawing (add ``thin_radius_m=5.0`` for their literal thinning).
+AUTHORS_FORM = {"combine": "mean", "thaw_sd": None}
 #: Default thinning radius in cells: the field code's 5 m on its 10 m cells (``thin_radius_m=None``).
 THIN_RADIUS_CELLS = 0.5
 TINY_VAR = 1e-9
@@ -100,9 +120,9 @@ class FastGPR(Estimator):
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
                  length_m: float | None = None, noise_var: float = 0.1, n_subsets: int = 25,
                  freeze_var: float = 0.015, thin_radius_m: float | None = None, solver: str = "banded",
-                 combine: str = "mean", eps: float = 1e-12, schedule: str = "round",
+                 combine: str = "informed", eps: float = 1e-12, schedule: str = "round",
                  subset_period_s: float = 1.0, min_subset_fraction: float = 0.0,
-                 thaw_sd: float | None = None, **options):
+                 thaw_sd: float | None = 3.0, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")

@@ -57,10 +57,11 @@ def test_none_then_single_subset_exact(small):
     est.add(np.arange(12.0), xy, y)
     mean, var = est.estimate(12.0)
     mu = y.mean()
-    ref = np.where(1 - rv >= 0.5, mu + ks @ np.linalg.solve(K, y - mu), 0.0)
-    assert (1 - rv >= 0.5).sum() >= 12 and (1 - rv < 0.5).any()
+    informed = 1 - rv >= 0.5
+    ref = np.where(informed, mu + ks @ np.linalg.solve(K, y - mu), 0.0)
+    assert informed.sum() >= 12 and (~informed).any()
     assert np.allclose(mean, ref, atol=1e-9)
-    assert np.allclose(var, rv, atol=1e-9)
+    assert np.allclose(var, np.where(informed, rv, 1.0), atol=1e-9)
 
 
 def test_thinning_keeps_earliest_near_frozen_centre(small):
@@ -156,8 +157,8 @@ def test_combine_formulas(small):
     assert np.allclose(m, ((1 - vk) * mk).sum(0) / (1 - vk).sum(0)) and np.allclose(v, vk.sum(0) / 625)
     vk2 = vk.copy()
     vk2[:, 0] = 0.6                                           # no subset reduces the variance by half
-    m, _ = FastGPR(g)._combine(mk, vk2)
-    assert m[0] == 0.0 and np.allclose(m[1:], ((1 - vk) * mk).sum(0)[1:] / (1 - vk).sum(0)[1:])
+    m, v = FastGPR(g)._combine(mk, vk2)
+    assert m[0] == 0.0 and v[0] == 1.0 and np.allclose(m[1:], ((1 - vk) * mk).sum(0)[1:] / (1 - vk).sum(0)[1:])
     m, v = FastGPR(g, combine="bcm")._combine(mk, vk)
     rv = 1 / ((1 / vk).sum(0) - 24)
     assert np.allclose(v, rv) and np.allclose(m, rv * (mk / vk).sum(0))

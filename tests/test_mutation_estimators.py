@@ -216,7 +216,7 @@ def test_fast_gpr_bagging_combines_the_subsets(combine, solver):
     elif combine == "informed":
         w = 1.0 - vk
         want_m = np.where(w.max(0) >= 0.5, (w * mk).sum(0) / w.sum(0), 0.0)
-        want_v = vk.sum(0) / 16
+        want_v = np.where(w.max(0) >= 0.5, vk.sum(0) / 16, 1.0)
         assert (w.max(0) >= 0.5).any()
     else:
         beta = np.ones_like(vk) if combine == "bcm" else 0.5 * (0.0 - np.log(vk))
@@ -226,7 +226,7 @@ def test_fast_gpr_bagging_combines_the_subsets(combine, solver):
     np.testing.assert_allclose(var, want_v, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(mean, want_m, atol=1e-5)
     assert est.last_info["K"] == 4 and est.last_info["Ns"] == 119 and est.last_info["N"] == 200
-    assert est.unmeasured_var_ft2 == (0.25 if combine in ("mean", "informed") else 1.0)
+    assert est.unmeasured_var_ft2 == (0.25 if combine == "mean" else 1.0)
 
 
 def test_fast_gpr_subset_sizes():
@@ -353,7 +353,7 @@ def test_fast_gpr_defaults_and_growth():
     assert est.thin_radius_m == 10.0 and make_estimator("fast_gpr", _geometry(cell=5.0)).thin_radius_m == 2.5
     assert make_estimator("fast_gpr", g, thin_radius_m=0).thin_radius_m == 0.0
     assert make_estimator("fast_gpr", g, length_m=PAPER_LENGTH_M).ks == pytest.approx(1 / (2 * 8.77824 ** 2))
-    assert est.unmeasured_var_ft2 == pytest.approx(1 / 25)
+    assert est.unmeasured_var_ft2 == 1.0 and make_estimator("fast_gpr", g, combine="mean").unmeasured_var_ft2 == 0.04
     n = 1500                                             # past the first buffer of 1,024
     t, xy, d = _samples(n, np.random.default_rng(6), g)
     est.add(t[:1000], xy[:1000], d[:1000])

@@ -35,8 +35,12 @@ Options (keyword arguments)
   beta_k mean_k / var_k``; ``"informed"`` (default): every subset regresses ``depth - mu`` (``mu``: the
   mean of the soundings in the subsets), ``mean = sum_k g_k (mu + mean_k) / sum_k g_k`` with the
   variance reduction ``g_k = prior_var - var_k``, where some subset has ``g_k >= 0.5 prior_var``
-  (a sample within ~8 m at ks = 0.005), else 0 (the zero prior, as an unmeasured cell); the variance is
-  the authors' ``(1/K^2) sum var_k``. A convex weighting of the subset means: no over-shoot beyond them
+  (a sample within ~8 m at ks = 0.005), else the prior (mean 0, variance ``prior_var``, as a cell beyond
+  reach); the variance of a measured cell is the authors' ``(1/K^2) sum var_k`` (so freezing is theirs;
+  a cell no subset measures never froze: its ``var_k > 0.5``). The prior's variance where nothing was
+  measured matters to the fusion: MDKC weights each teammate's map by its variance, and the authors'
+  ``1/K`` there (0.04) made a teammate's "0 ft" outweigh the deep soundings of a channel cell it never
+  saw (fused 21 ft cells at 18-19.9 ft on paper-4). A convex weighting of the subset means: no over-shoot beyond them
   (unlike the BCMs), and the subsets that never saw the cell no longer pull it toward 0 ft.
   ``prior_var = 1`` (the signal variance); subset variances and the result
   are clipped to ``[1e-9, prior_var]``. Freezing is ``var <= freeze_var`` in every mode. With the zero
@@ -344,12 +348,12 @@ class FastGPR(Estimator):
 
     @property
     def unmeasured_var_ft2(self) -> float:
-        """An unmeasured cell's combined variance with every subset: ``1/K`` for ``combine="mean"``."""
+        """An unmeasured cell's combined variance with every subset: ``1/K`` for ``combine="mean"``, else 1."""
         return float(self._uncomputed_var(self.n_subsets))
 
     def _uncomputed_var(self, K: int) -> float:
         """Combined variance of a cell no subset reaches (every subset: mean 0, variance 1)."""
-        return self.prior_var_ft2 / K if self.combine in ("mean", "informed") else self.prior_var_ft2
+        return self.prior_var_ft2 / K if self.combine == "mean" else self.prior_var_ft2
 
     def _combine(self, mk: np.ndarray, vk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Combine per-subset ``(K, m)`` means and variances into one ``(m,)`` mean and variance."""
@@ -363,7 +367,7 @@ class FastGPR(Estimator):
             w = gain.sum(0)
             informed = gain.max(0) >= INFORMED_MIN_GAIN * pv
             mean = np.where(informed, (gain * mk).sum(0) / np.where(w > 0, w, 1.0), 0.0)
-            return mean, vk.sum(0) / K ** 2
+            return mean, np.where(informed, vk.sum(0) / K ** 2, pv)
         if self.combine == "bcm":
             beta = np.ones_like(vk)
         else:

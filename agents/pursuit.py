@@ -10,9 +10,9 @@ pose, its teammates' node reports and claims):
    when its part is done.
 2. **Candidate channel.** On every map epoch (and whenever its current run is done) a vehicle computes
    ``P(cell deep)`` (:func:`agents.pursuit_belief.deep_probability`: the posterior on measured cells,
-   a local extrapolation of the measured means elsewhere, optionally wider along the start-to-goal axis) and the path of greatest ``prod P`` from
-   the start edge to the goal edge (:func:`agents.pursuit_belief.candidate`), plus ``open_cost`` (off by
-   default) per cell still to visit. Measured shallow cells cost ``-log 1e-6`` each, so the candidate bends around
+   a local extrapolation of the measured means elsewhere, wider along the start-to-goal axis) and the path of greatest ``prod P`` from
+   the start edge to the goal edge (:func:`agents.pursuit_belief.candidate`), plus ``open_cost`` per
+   cell still to visit. Measured shallow cells cost ``-log 1e-6`` each, so the candidate bends around
    them and along measured deep cells.
 3. **Split of the open cells.** The candidate's cells still to measure (not confirmed, not clearly
    shallow, not visited since the last epoch by anyone, as its own track and its teammates' node
@@ -29,14 +29,14 @@ The channel test is the env's (each map epoch); the policy does not repeat it, a
 Options
 -------
 ``confidence`` (0.95: a cell counts as confirmed deep at ``P >= confidence`` and as refuted at
-``P <= 1 - confidence``), ``length_cells`` (1.5), ``along_cells`` (None: ``length_cells`` both ways; a
-number: the extrapolation's width along the start-to-goal axis; 3.0 is the "v3" of docs/method.md),
+``P <= 1 - confidence``), ``length_cells`` (1.5), ``along_cells`` (3.0: the extrapolation's width
+along the start-to-goal axis; None: ``length_cells`` both ways, "v2", the method before issue 26),
 ``prior_weight`` (0.5), ``prior_offset_ft`` (0.0),
 ``prior_sd_ft`` (4.0), ``ext_sd_ft`` (1.5) (:func:`agents.pursuit_belief.deep_probability`),
-``step_cost`` (0.05 per cell of length), ``open_cost`` (0.0; a number: nats per candidate cell still
-to visit, not measured and not visited this epoch, so the candidate keeps to the cells already sounded
-when another path is hardly likelier; 0.25 is v3: faster with ``exact_gp``, but it times out with
-``fast_gpr`` where the defaults do not, docs/method.md), ``hedge_cost`` (3.0 per candidate cell avoided),
+``step_cost`` (0.05 per cell of length), ``open_cost`` (0.25 nats per candidate cell still to visit:
+not measured, not visited this epoch; the candidate keeps to the cells already sounded when another
+path is hardly likelier, instead of sending a vehicle back for a lane switch; 0: v2. ``along_cells=None
+open_cost=0`` is v2, docs/method.md), ``hedge_cost`` (3.0 per candidate cell avoided),
 ``sweep`` (``"auto"``: the split sweep with three vehicles or more, none with one or two;
 True / False force it), ``claims`` (True), ``stale_s`` (120: a teammate not heard for this long is left out of
 the split), ``pending_s`` (120: how long a visited cell waits for its epoch), ``lookahead`` (3), ``measured_frac``
@@ -87,7 +87,7 @@ class PursuitPolicy(VehiclePolicy):
                  step_cost: float = 0.05, hedge_cost: float = 3.0, sweep="auto", claims: bool = True,
                  stale_s: float = 120.0, pending_s: float = 120.0, lookahead: int = 3,
                  measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None,
-                 along_cells: float | None = None, open_cost: float = 0.0):
+                 along_cells: float | None = 3.0, open_cost: float = 0.25):
         super().__init__(ctx)
         if not 0.5 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0.5, 1), got {confidence}")

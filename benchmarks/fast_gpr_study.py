@@ -153,7 +153,8 @@ def figure(summary: list[dict], path: Path) -> None:
 MECHANISM = {"authors": dict(_LIT), "field": {**_LIT, "schedule": "field"}, "thin-10m": dict(_TH10),
              "thin-10m+field": {**_TH10, "schedule": "field"},
              "thin-10m+10pct": {**_TH10, "min_subset_fraction": 0.1},
-             "subset-10pct": {**_LIT, "min_subset_fraction": 0.1}, "rbcm": {**_LIT, "combine": "rbcm"}}
+             "subset-10pct": {**_LIT, "min_subset_fraction": 0.1}, "rbcm": {**_LIT, "combine": "rbcm"},
+             "informed, no thaw": {"thaw_sd": None}, "informed (default)": {}}
 
 
 def mechanism() -> str:
@@ -177,7 +178,8 @@ def mechanism() -> str:
     bins = [(0, 1000), (1000, 3000), (3000, 6000), (6000, 10000), (10000, 10 ** 9)]
     lines = ["| setting | channel cells frozen | frozen shallower than 20 ft | median ratio frozen/true | "
              "ratio by N at freezing (" + ", ".join(f"{lo}-{hi if hi < 10 ** 9 else ''}" for lo, hi in bins) + ") | "
-             "rescued by a margin of 2 / 4 / 6 ft |", "|---|---|---|---|---|---|"]
+             "rescued by a margin of 2 / 4 / 6 ft | truly shallow cells estimated >= 20 ft |",
+             "|---|---|---|---|---|---|---|"]
     for name, opts in MECHANISM.items():
         est = FastGPR(g, rng=np.random.default_rng(1), **opts)
         n_at = np.full(g.n_cells, -1)
@@ -202,8 +204,9 @@ def mechanism() -> str:
             per_bin.append(f"{np.median(ratio[sel]):.2f} ({sel.sum()})" if sel.any() else "-")
         bad = ratio[mean[fz] < b.threshold_ft]
         resc = [f"{np.mean(bad >= 20.0 / (20.0 + m)):.0%}" if bad.size else "-" for m in (2, 4, 6)]
+        over = int((np.isfinite(truth) & (truth < b.threshold_ft) & (mean >= b.threshold_ft)).sum())
         lines.append(f"| {name} | {fz.sum()}/{deep.sum()} | {shallow:.0%} | {np.median(ratio):.2f} | "
-                     f"{', '.join(per_bin)} | {' / '.join(resc)} |")
+                     f"{', '.join(per_bin)} | {' / '.join(resc)} | {over} |")
     return "\n".join(lines)
 
 

@@ -13,7 +13,8 @@ Both: ``depth`` (6), ``gamma`` (0.9), ``epsilon`` (0.1), ``max_sweeps`` (50), ``
 (``"reward"``: the implementation's next cell = the child with the highest reward, default;
 ``"utility"``: argmax of expected utility), ``var_scale`` (``"auto"``: the scale that keeps the
 paper's balance for the vehicle's own estimator, :func:`agents.rewards.balanced_var_scale` of
-``ctx.view.unmeasured_var``: 10000 for Fast GPR, 400 for ``exact_gp``; or a number, e.g. 10000 for
+``ctx.view.unmeasured_var``: 10000 for Fast GPR's authors' ``combine="mean"``, 400 for ``exact_gp`` and
+Fast GPR's default; or a number, e.g. 10000 for
 the implementation's factor on any estimator), ``form
 (``"implementation"`` default | ``"textbook"``; see :mod:`agents.rewards`).
 ``ucb`` only: ``delta`` (0.1). ``mvi`` only: ``n_samples`` (M = 20), ``noise`` (1.0).

@@ -21,7 +21,8 @@ def test_balanced_scale_maps_an_unmeasured_cell_to_400():
 
 
 @pytest.mark.parametrize("estimator, options, scale", [
-    ("exact_gp", {}, 400.0), ("fast_gpr", {}, 1e4), ("fast_gpr", {"n_subsets": 10}, 4000.0),
+    ("exact_gp", {}, 400.0), ("fast_gpr", {}, 400.0), ("fast_gpr", {"combine": "mean"}, 1e4),
+    ("fast_gpr", {"combine": "mean", "n_subsets": 10}, 4000.0),
     ("fast_gpr", {"combine": "rbcm"}, 400.0), ("cell_kalman", {}, 0.04)])
 def test_auto_follows_the_vehicles_estimator(estimator, options, scale):
     env = channel_env.parallel_env(scenario="test-straight", n_vehicles=1, estimator=estimator,

@@ -1,7 +1,14 @@
-"""``fast_gpr``: the paper's Fast GPR (bagged GP subsets, Das et al., arXiv 1509.05142), authors' settings.
+"""``fast_gpr``: the paper's Fast GPR (bagged GP subsets, Das et al., arXiv 1509.05142).
 
 Kernel ``k(x, x') = exp(-ks |x - x'|^2)``, signal variance 1, noise variance ``noise_var`` (0.1) on the
-diagonal, prior mean zero and not subtracted (an unmeasured cell regresses to 0 ft, variance ~1).
+diagonal. The authors' form (``combine="mean", thaw_sd=None``; with ``thin_radius_m=5.0`` their literal
+thinning) has prior mean zero, not subtracted (an unmeasured cell regresses to 0 ft, variance ~1), and
+averages every subset's mean, so a cell freezes at the shrinkage of the few subsets that hold its
+soundings (a 21 ft channel cell frozen at 13-19.9 ft: no channel test can pass on it). The default
+(``combine="informed"``, ``thaw_sd=3``) keeps the authors' subsets, variance and freezing and removes
+that bias: each subset regresses about the mean of its soundings, the subset means are weighted by
+their variance reduction at the cell, and a frozen cell that its own soundings contradict is
+computed again (docs/method.md, "Fast GPR").
 
 Bagging: with ``N`` eligible samples, ``N <= 5``: no estimate (None); ``N <= 20``: one subset of all
 ``N``; otherwise ``K = 25`` subsets of ``Ns = min(N, floor(5 N^(1 / ln ln N)))`` samples, each drawn
@@ -20,18 +27,33 @@ Options (keyword arguments)
   (``"round"`` | ``"field"``), ``subset_period_s`` (1), ``min_subset_fraction`` (0).
 * ``solver``: ``"banded"`` (default) or ``"dense"`` (the exact dense posterior per subset, no
   truncation: reference and fallback). ``eps`` (1e-12): the banded path's truncation.
-* ``combine``: ``"mean"`` (default, the authors': mean of the subset means, ``(1/K^2) sum`` of the
+* ``combine``: ``"mean"`` (the authors': mean of the subset means, ``(1/K^2) sum`` of the
   subset variances, the paper's "skewed" variance); ``"bcm"``: Bayesian Committee Machine (Tresp
   2000): ``1/var = sum_k 1/var_k - (K - 1)/prior_var``, ``mean = var sum_k mean_k / var_k``;
   ``"rbcm"``: generalized robust BCM (Deisenroth and Ng 2015), ``beta_k = 0.5 (ln prior_var -
   ln var_k)``, ``1/var = sum_k beta_k / var_k + (1 - sum_k beta_k)/prior_var``, ``mean = var sum_k
-  beta_k mean_k / var_k``. ``prior_var = 1`` (the signal variance); subset variances and the result
+  beta_k mean_k / var_k``; ``"informed"`` (default): every subset regresses ``depth - mu`` (``mu``: the
+  mean of the soundings in the subsets), ``mean = sum_k g_k (mu + mean_k) / sum_k g_k`` with the
+  variance reduction ``g_k = prior_var - var_k``, where some subset has ``g_k >= 0.5 prior_var``
+  (a sample within ~8 m at ks = 0.005), else the prior (mean 0, variance ``prior_var``, as a cell beyond
+  reach); the variance of a measured cell is the authors' ``(1/K^2) sum var_k`` (so freezing is theirs;
+  a cell no subset measures never froze: its ``var_k > 0.5``). The prior's variance where nothing was
+  measured matters to the fusion: MDKC weights each teammate's map by its variance, and the authors'
+  ``1/K`` there (0.04) made a teammate's "0 ft" outweigh the deep soundings of a channel cell it never
+  saw (fused 21 ft cells at 18-19.9 ft on paper-4). A convex weighting of the subset means: no over-shoot beyond them
+  (unlike the BCMs), and the subsets that never saw the cell no longer pull it toward 0 ft.
+  ``prior_var = 1`` (the signal variance); subset variances and the result
   are clipped to ``[1e-9, prior_var]``. Freezing is ``var <= freeze_var`` in every mode. With the zero
   prior mean and ``"mean"``, cells first measured when ``N`` is large freeze while still shrunk toward
   0 (paper-1, one full boustrophedon, an estimate every 40 s: 1 % of interior cells deeper than
   threshold + 1 ft estimated deep, no channel); ``"bcm"``: 100 % but one truly shallow cell
   (19.0 ft) frozen at 20.6 ft, so the channel found is not valid; ``"rbcm"``: 100 % and a valid
   channel (``tests/test_fast_gpr.py``).
+
+Thawing, ``thaw_sd`` (3.0; None: never, the authors'): before each estimate, a frozen cell whose own
+soundings (within ``thin_radius_m`` of its centre, the thinned ones included) average more than
+``thaw_sd`` standard errors (``sqrt(noise_var_ft2 / n)``, the sonar's noise) away from its frozen mean
+is unfrozen, so its soundings are eligible again and it is computed anew (``thawed`` counts them).
 
 Truncation (``solver="banded"``): cells with no eligible sample within ``R = sqrt(-ln eps / ks)``
 (74 m at ks = 0.005) are not computed (prior from every subset); kernel entries ``< eps`` (distance
@@ -74,8 +96,13 @@ from channel_env.onboard.estimators.base import Estimator
 
 PAPER_LENGTH_M = 28.8 * 0.3048
 SOLVERS = ("banded", "dense")
-COMBINES = ("mean", "bcm", "rbcm")
+COMBINES = ("mean", "bcm", "rbcm", "informed")
+#: ``combine="informed"``: a cell some subset holds a sample of (variance reduction >= this share of
+#: the prior in one subset at least) takes the informed mean; others keep the zero prior.
+INFORMED_MIN_GAIN = 0.5
 SCHEDULES = ("round", "field")
+#: The authors' combination and no thawing (add ``thin_radius_m=5.0`` for their literal thinning).
+AUTHORS_FORM = {"combine": "mean", "thaw_sd": None}
 #: Default thinning radius in cells: the field code's 5 m on its 10 m cells (``thin_radius_m=None``).
 THIN_RADIUS_CELLS = 0.5
 TINY_VAR = 1e-9
@@ -97,8 +124,9 @@ class FastGPR(Estimator):
     def __init__(self, geometry, *, noise_var_ft2=1.0, rng=None, ks: float | None = None,
                  length_m: float | None = None, noise_var: float = 0.1, n_subsets: int = 25,
                  freeze_var: float = 0.015, thin_radius_m: float | None = None, solver: str = "banded",
-                 combine: str = "mean", eps: float = 1e-12, schedule: str = "round",
-                 subset_period_s: float = 1.0, min_subset_fraction: float = 0.0, **options):
+                 combine: str = "informed", eps: float = 1e-12, schedule: str = "round",
+                 subset_period_s: float = 1.0, min_subset_fraction: float = 0.0,
+                 thaw_sd: float | None = 3.0, **options):
         super().__init__(geometry, noise_var_ft2=noise_var_ft2, rng=rng, **options)
         if ks is not None and length_m is not None:
             raise ValueError("give ks or length_m, not both")
@@ -133,6 +161,11 @@ class FastGPR(Estimator):
         self.thin_radius_m = float(thin_radius_m)
         self.schedule, self.subset_period_s = schedule, float(subset_period_s)
         self.min_subset_fraction = float(min_subset_fraction)
+        if thaw_sd is not None and not (isinstance(thaw_sd, (int, float)) and not isinstance(thaw_sd, bool)
+                                        and math.isfinite(thaw_sd) and thaw_sd > 0):
+            raise ValueError(f"thaw_sd must be None or a number of standard errors > 0, got {thaw_sd!r}")
+        self.thaw_sd = None if thaw_sd is None else float(thaw_sd)
+        self.thawed = 0
         self._next_subset_t = self.subset_period_s     # field schedule: time of the next subset
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []
         self._have_estimate = False
@@ -205,7 +238,25 @@ class FastGPR(Estimator):
         """Samples per subset for ``n`` eligible: the paper's rule, raised to ``min_subset_fraction * n``."""
         return min(n, max(subset_size(n), math.ceil(self.min_subset_fraction * n)))
 
+    def _thaw(self) -> None:
+        """``thaw_sd``: a frozen cell whose own soundings (within ``thin_radius_m`` of its centre, all of
+        them, the thinned ones too) average more than ``thaw_sd`` standard errors (``noise_var_ft2 / n``)
+        from its frozen mean is computed again, its soundings eligible again."""
+        if self.thaw_sd is None or not self.frozen.any():
+            return
+        cell = self._cell[:self._n]
+        ok = cell >= 0
+        m = self.geometry.n_cells
+        cnt = np.bincount(cell[ok], minlength=m)
+        tot = np.bincount(cell[ok], weights=self._d[:self._n][ok], minlength=m)
+        have = self.frozen & (cnt > 0)
+        gap = np.abs(tot[have] / cnt[have] - self._mean[have])
+        bad = np.flatnonzero(have)[gap > self.thaw_sd * np.sqrt(self.noise_var_ft2 / cnt[have])]
+        self.frozen[bad] = False
+        self.thawed += len(bad)
+
     def estimate(self, t):
+        self._thaw()
         if self.schedule == "field":
             return self._estimate_field(float(t))
         el = self.eligible()
@@ -263,12 +314,20 @@ class FastGPR(Estimator):
         if not len(cells):
             return np.zeros((K, 0)), np.ones((K, 0))
         X = self._xy[subsets]                                        # (K, ns, 2)
-        y = self._d[subsets]                                         # (K, ns)
+        mu = self._prior_mean(subsets)
+        y = self._d[subsets] - mu                                    # (K, ns)
         if self.solver == "dense":
-            return _dense_predictions(X, y, self.geometry.centers_xy[cells], self.ks, self.noise_var)
-        f = self._frame
-        return subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
-                                  f.pos_v, self.ks, self.noise_var, self.eps)
+            mk, vk = _dense_predictions(X, y, self.geometry.centers_xy[cells], self.ks, self.noise_var)
+        else:
+            f = self._frame
+            mk, vk = subset_predictions(f.to_uv(X), y, f.cell_line[cells], f.cell_pos[cells], f.line_u,
+                                        f.pos_v, self.ks, self.noise_var, self.eps)
+        return mk + mu, vk
+
+    def _prior_mean(self, subsets: np.ndarray) -> float:
+        """The regression's prior mean: 0 ft (the authors'), or with ``combine="informed"`` the mean of
+        the soundings in the subsets."""
+        return float(self._d[subsets].mean()) if self.combine == "informed" else 0.0
 
     def _combine_at(self, mk, vk, cells, K):
         mean = np.zeros(self.geometry.n_cells)
@@ -289,7 +348,7 @@ class FastGPR(Estimator):
 
     @property
     def unmeasured_var_ft2(self) -> float:
-        """An unmeasured cell's combined variance with every subset: ``1/K`` for ``combine="mean"``."""
+        """An unmeasured cell's combined variance with every subset: ``1/K`` for ``combine="mean"``, else 1."""
         return float(self._uncomputed_var(self.n_subsets))
 
     def _uncomputed_var(self, K: int) -> float:
@@ -303,6 +362,12 @@ class FastGPR(Estimator):
         vk = np.clip(vk, TINY_VAR, pv)
         if self.combine == "mean":
             return mk.mean(0), vk.sum(0) / K ** 2
+        if self.combine == "informed":
+            gain = np.clip(pv - vk, 0.0, pv)                   # each subset's variance reduction at the cell
+            w = gain.sum(0)
+            informed = gain.max(0) >= INFORMED_MIN_GAIN * pv
+            mean = np.where(informed, (gain * mk).sum(0) / np.where(w > 0, w, 1.0), 0.0)
+            return mean, np.where(informed, vk.sum(0) / K ** 2, pv)
         if self.combine == "bcm":
             beta = np.ones_like(vk)
         else:

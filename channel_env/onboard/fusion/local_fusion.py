@@ -27,7 +27,8 @@ lattice needs the dense fusion (the nugget), the whole map is fused as before.
 
 Arguments (:func:`fuse_local`): ``kp`` (the whole map's :class:`KernelPrecision`), ``z``, ``var``
 (k, m), ``w`` (k,), the factory ``sub(shape)`` giving a rectangle's KernelPrecision, ``halo``
-(:func:`fusion_halo`), ``rtol``.
+(:func:`fusion_halo`), ``rtol``, ``within`` (a mask the active cells are restricted to). Between
+rounds MDKC fuses again only where some input changed (:mod:`~channel_env.onboard.fusion.round_reuse`).
 """
 
 from __future__ import annotations
@@ -131,9 +132,11 @@ def cached(key, shape, build):
     return kp
 
 
-def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10):
+def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10, within=None):
     """One MDKC fusion (as :meth:`KernelPrecision.fuse`), the structured solve only on the active
-    rectangles; ``sub((rows, cols))`` gives a rectangle's KernelPrecision."""
+    rectangles; ``sub((rows, cols))`` gives a rectangle's KernelPrecision. ``within`` ((rows, cols)
+    bool, optional): only the active cells there count (the result is then right only on the cells
+    further than ``halo`` inside it; :mod:`~channel_env.onboard.fusion.round_reuse`)."""
     z = np.asarray(z, float)
     var = np.maximum(np.asarray(var, float), 1e-12)
     w = np.asarray(w, float)
@@ -143,6 +146,8 @@ def fuse_local(kp, z, var, w, sub, halo: int, rtol: float = 1e-10):
     c = far_field(var)
     active = ((np.abs(var - c[:, None]) > ACTIVE_RTOL * c[:, None]).any(0)
               | (np.abs(z[1:] - z[0]) > ACTIVE_ATOL_FT).any(0)).reshape(rows, cols)
+    if within is not None:
+        active &= within
     boxes = rectangles(active, halo) if active.any() else []
     if sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes) > MAX_FRACTION * rows * cols:
         return kp.fuse(z, var, w, rtol=rtol)

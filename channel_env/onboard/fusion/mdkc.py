@@ -57,7 +57,10 @@ Arguments: ``round_period_s`` (40), ``iteration_gap_s`` (3), ``n_iterations`` (N
 strips, cost linear in the width; a large value fuses any grid as one band, as before v2), ``local``
 (True: on a large map only rectangles around the cells where the estimates differ from their far field
 are fused, the rest takes the closed form; :mod:`~channel_env.onboard.fusion.local_fusion`; maps of at
-most 10,000 cells are always fused whole; False fuses every map whole).
+most 10,000 cells are always fused whole; False fuses every map whole), ``reuse`` (True: on such a
+map, from one round to the next only the cells within the fusion's halo of a changed input are fused
+again, the rest keeps the same iteration's values of the round before;
+:mod:`~channel_env.onboard.fusion.round_reuse`; stat ``fusion_cells_recomputed``).
 
 Every grid (cells of 1 m to 50 m): the correlation ``C`` of a fine lattice is numerically singular
 (neighbour correlation ``exp(-ks h^2)``: 0.88 for 5 m cells at ks = 0.005 m^-2, 0.995 for 1 m; its
@@ -87,7 +90,8 @@ from channel_env.onboard.fusion.kernel_precision import (
     KernelPrecision,
     kernel_precision,
 )
-from channel_env.onboard.fusion.local_fusion import cached, fuse_local, fusion_halo
+from channel_env.onboard.fusion.local_fusion import MIN_CELLS, cached, fuse_local, fusion_halo
+from channel_env.onboard.fusion.round_reuse import RoundReuse
 
 TOPIC = "mdkc"
 #: Iterations per round by default: one per vehicle (the authors' rule) up to the paper's largest team.
@@ -106,7 +110,7 @@ class MDKC(Fusion):
                  max_age_s: float = 6.0, q: float = 0.0005, ks: float | None = None,
                  iterate_on: str = "consensus", min_eigenvalue: float = MIN_EIGENVALUE,
                  dense_max_cells: int = 6000, strip_cells: int = STRIP_CELLS, adapt_iterations: bool = True,
-                 local: bool = True, **options):
+                 local: bool = True, reuse: bool = True, **options):
         super().__init__(owner, geometry, radio, estimator, n_vehicles=n_vehicles, rng=rng, **options)
         for k, v in (("round_period_s", round_period_s), ("iteration_gap_s", iteration_gap_s),
                      ("max_age_s", max_age_s)):
@@ -145,12 +149,16 @@ class MDKC(Fusion):
         if not isinstance(local, (bool, np.bool_)):
             raise ValueError(f"local must be True or False, got {local!r}")
         self.local = bool(local)
+        if not isinstance(reuse, (bool, np.bool_)):
+            raise ValueError(f"reuse must be True or False, got {reuse!r}")
         self._halo = fusion_halo(self.ks * float(geometry.cell_size_m) ** 2) if self.local else 0
         self.min_eigenvalue = float(min_eigenvalue)
         self.dense_max_cells = int(dense_max_cells)
         self.strip_cells = int(strip_cells)
         self._kp = None
         _ = self.kp                       # validate the geometry now (a grid too fine to fuse raises here)
+        self._reuse = (RoundReuse(tuple(geometry.shape), self._halo)
+                       if self.local and reuse and not self.kp.dense and self.kp.m > MIN_CELLS else None)
         self._round = 1
         self._it = 0
         self._mu = 1                      # fresh neighbours fused in my previous iteration (>= 1)
@@ -238,7 +246,10 @@ class MDKC(Fusion):
             vs = np.vstack([v0] + [np.maximum(f["var"].astype(float), 1e-12) for f in fresh])
             w = np.array([1.0] + [1.0 / max(1, int(f["mu"][0])) for f in fresh])
             t_cpu = time.perf_counter()
-            if self.local:
+            if self._reuse is not None:
+                self._z, self._v = self._reuse.fuse(self._it, self.kp, zs, vs, w, self._sub_kp, rtol=1e-8)
+                self.stats["fusion_cells_recomputed"] = self._reuse.recomputed
+            elif self.local:
                 self._z, self._v = fuse_local(self.kp, zs, vs, w, self._sub_kp, self._halo, rtol=1e-8)
             else:
                 self._z, self._v = self.kp.fuse(zs, vs, w, rtol=1e-8)

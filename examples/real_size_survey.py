@@ -2,14 +2,22 @@
 4-vehicle team finding its channel with the default estimator (``exact_gp``, local form, MDKC).
 
     python examples/real_size_survey.py [--policies pbacs pursuit] [--vehicles 4] [--seed 0]
-        [--rows 400] [--cols 252] [--cell-m 5] [--tif PATH]
+        [--rows 400] [--cols 252] [--cell-m 5] [--tif PATH] [--max-steps N] [--fusion-options JSON]
+        [--observation v0|v1]
 
 The map: ``rows x cols`` cells of ``cell-m`` metres (default 400 x 252 of 5 m: 2.0 x 1.26 km; read back
 as 400 x 251 = 100,400 cells, the loader's grid of the raster's extent), flats of 11-16 ft (smoothed seeded noise), one meandering channel 60 m wide (floor 24 ft, banks
 from 19 ft to the flats), start edge the first row, goal edge the last; threshold 20 ft. It is written
 as a GeoTIFF (UTM zone 19N, depths in feet positive down; needs the ``geo`` extra) and loaded back with
 :func:`channel_env.load_bathymetry`. Each policy runs in its own process (its peak RSS is its own).
-Printed per policy: found / valid / mission time, wall time, wall per mission-second, peak RSS.
+Printed per policy: found / valid / mission time, wall time, wall per mission-second, peak RSS, and the
+fusion's share (wall time of the four vehicles' fusions; cells fused against cells asked for, where MDKC
+reuses the round before: :mod:`channel_env.onboard.fusion.round_reuse`). ``--max-steps`` stops each
+mission early (a partial run, for comparisons); ``--fusion-options`` passes MDKC options (e.g.
+``'{"reuse": false}'``). ``--observation`` (default ``v0``): the scripted policies read only the action
+mask, and the default ``v1`` layout's per-action features search the whole route graph (803,200
+states here) whenever the vehicle's candidate channel changes (81 % of a PBACS run's wall time on
+this map in a py-spy profile, 2026-12-22), so the example asks for the layout without them.
 """
 
 from __future__ import annotations
@@ -63,20 +71,26 @@ def write_geotiff(path: Path, depth_ft: np.ndarray, cell_m: float) -> None:
         ds.write(depth_ft.astype("float32"), 1)
 
 
-def run_policy(tif: str, policy: str, vehicles: int, seed: int, cell_m: float) -> dict:
+def run_policy(tif: str, policy: str, vehicles: int, seed: int, cell_m: float, max_steps: int | None = None,
+               fusion_options: dict | None = None, observation: str = "v0") -> dict:
     import agents
     import channel_env
 
     t0 = time.perf_counter()
     bathy = channel_env.load_bathymetry(tif, units="ft", positive="down", threshold_ft=20.0, cell_size_m=cell_m)
     load_s = time.perf_counter() - t0
-    env = channel_env.parallel_env(scenario=bathy, n_vehicles=vehicles)
-    r = agents.run_episode(env, policy, seed=seed)
+    env = channel_env.parallel_env(scenario=bathy, n_vehicles=vehicles, fusion_options=fusion_options or {},
+                                   observation=observation)
+    r = agents.run_episode(env, policy, seed=seed, max_steps=max_steps)
+    st = [env.unwrapped.onboard(a).stats for a in env.possible_agents]
     return {"policy": policy, "vehicles": vehicles, "cells": int(np.prod(bathy.depth_ft.shape)),
             "shape": list(bathy.depth_ft.shape), "estimator": env.unwrapped.config["estimator"],
             "found": bool(r.found), "valid": bool(r.valid), "timed_out": bool(r.timed_out),
             "mission_time_s": float(r.mission_time_s), "wall_s": float(r.wall_s), "load_s": load_s,
-            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "fusion_wall_s": float(sum(s.get("fusion_wall_s", 0.0) for s in st)),
+            "fusions": int(sum(s.get("fusions", 0) for s in st)),
+            "fusion_cells_recomputed": int(sum(s.get("fusion_cells_recomputed", 0) for s in st))}
 
 
 def main(argv=None) -> int:
@@ -88,6 +102,10 @@ def main(argv=None) -> int:
     p.add_argument("--cols", type=int, default=252)
     p.add_argument("--cell-m", type=float, default=5.0)
     p.add_argument("--tif", type=Path, default=None, help="where to write the GeoTIFF (default: a temp dir)")
+    p.add_argument("--max-steps", type=int, default=None, help="stop each mission after this many env steps")
+    p.add_argument("--fusion-options", type=json.loads, default=None, help="MDKC options, JSON")
+    p.add_argument("--observation", choices=["v0", "v1"], default="v0",
+                   help="observation layout (the scripted policies read only the action mask)")
     p.add_argument("--one", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.one:
@@ -99,7 +117,8 @@ def main(argv=None) -> int:
         print(f"wrote {a.rows} x {a.cols} cells of {a.cell_m:g} m ({a.rows * a.cols:,} cells) to {tif}", flush=True)
         ok = True
         for pol in a.policies:
-            spec = {"tif": str(tif), "policy": pol, "vehicles": a.vehicles, "seed": a.seed, "cell_m": a.cell_m}
+            spec = {"tif": str(tif), "policy": pol, "vehicles": a.vehicles, "seed": a.seed, "cell_m": a.cell_m,
+                    "max_steps": a.max_steps, "fusion_options": a.fusion_options, "observation": a.observation}
             out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
             if out.returncode:
                 print(f"{pol}: failed\n{out.stderr[-3000:]}")
@@ -109,8 +128,11 @@ def main(argv=None) -> int:
             print(f"{pol} x{r['vehicles']} on {r['shape'][0]}x{r['shape'][1]} ({r['cells']:,} cells, {r['estimator']}): "
                   f"found={r['found']} valid={r['valid']} timed_out={r['timed_out']} mission {r['mission_time_s']:.0f} s; "
                   f"wall {r['wall_s']:.1f} s ({1e3 * r['wall_s'] / max(r['mission_time_s'], 1e-9):.1f} ms per "
-                  f"mission-second; GeoTIFF load {r['load_s']:.2f} s); peak RSS {r['peak_rss_mib']:.0f} MiB", flush=True)
-            ok &= r["found"] and r["valid"]
+                  f"mission-second; GeoTIFF load {r['load_s']:.2f} s); peak RSS {r['peak_rss_mib']:.0f} MiB; fusion "
+                  f"{r['fusion_wall_s']:.1f} s wall in {r['fusions']} fusions, cells fused "
+                  f"{r['fusion_cells_recomputed'] / max(1, r['fusions'] * r['cells']):.1%} of those asked for "
+                  f"(fusion_options {a.fusion_options or {}}, observation {a.observation})", flush=True)
+            ok &= (r["found"] and r["valid"]) or a.max_steps is not None
     return 0 if ok else 1
 
 

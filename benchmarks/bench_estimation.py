@@ -8,7 +8,8 @@ missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_
 dense form on this map), ``exact_gp`` local and ``cell_kalman`` interleaved in one process, twice, with the ratio of
 wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them,
-``--fusion`` only the fusion lines (one fusion, then the band factor in float32 against float64, interleaved).
+``--fusion`` only the fusion lines; ``--against REV`` adds this tree's fusion against that of git revision
+``REV`` (its ``kernel_precision.py``), interleaved in one process (e.g. ``--fusion --against main``).
 """
 
 from __future__ import annotations
@@ -72,38 +73,46 @@ def bench_fusion(g):
           f"dense {np.abs(z1 - z2).max():.1e} ft (rel {np.abs(z1 / z2 - 1).max():.1e}), max rel dvar "
           f"{np.abs(v1 / v2 - 1).max():.1e} [goal <= 1e-4]; "
           f"message {len(msg)} B payload, {wire} B on the wire")
-    bench_factor_dtype(kp, z, v, w, z2, v2)
+    if "--against" in sys.argv:
+        bench_against(kp, z, v, w, z2, v2, sys.argv[sys.argv.index("--against") + 1])
 
 
-def bench_factor_dtype(kp, z, v, w, z_dense, v_dense, rounds=7):
-    """The band factor in float32 (the default) against float64, interleaved: median ms per fusion of each
-    round, the ratio, and both forms' errors against the dense fusion."""
-    from scipy.linalg import lapack
+def bench_against(kp, z, v, w, z_dense, v_dense, rev="main", rounds=9):
+    """This tree's fusion against ``kernel_precision.py`` of git revision ``rev`` (default ``main``),
+    interleaved in this process: median ms per fusion of each round, the ratio, both forms' errors
+    against the dense fusion."""
+    import importlib.util
+    import subprocess
+    import tempfile
 
-    from channel_env.onboard.fusion import kernel_precision as kpm
-
-    def use(dt):
-        kpm.FACTOR_DTYPE = dt
-        kpm._POTRF, kpm._TRTRI = lapack.get_lapack_funcs(("potrf", "trtri"), dtype=dt)
-
-    ms = {np.float32: [], np.float64: []}
-    err = {}
+    path = "channel_env/onboard/fusion/kernel_precision.py"
+    root = Path(__file__).resolve().parents[1]
     try:
-        for _ in range(rounds):
-            for dt in ms:
-                use(dt)
-                ms[dt].append(_best(lambda: kp.fuse(z, v, w, rtol=1e-8), 15))
-        for dt in ms:
-            use(dt)
-            zf, vf = kp.fuse(z, v, w, rtol=1e-8)
-            err[dt] = (np.abs(zf - z_dense).max(), np.abs(vf / v_dense - 1).max())
-    finally:
-        use(np.float32)
-    ratios = np.array(ms[np.float64]) / np.array(ms[np.float32])
-    print(f"band factor float32 (default) {np.median(ms[np.float32]):.2f} ms, float64 {np.median(ms[np.float64]):.2f} ms "
-          f"per fusion (median of {rounds} interleaved rounds); float64 / float32 {np.median(ratios):.2f}x "
-          f"(rounds {ratios.min():.2f}-{ratios.max():.2f}); vs dense: float32 |dz| {err[np.float32][0]:.1e} ft, rel dvar "
-          f"{err[np.float32][1]:.1e}; float64 {err[np.float64][0]:.1e} ft, {err[np.float64][1]:.1e}")
+        src = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True,
+                             check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as e:
+        print(f"fusion against {rev}: not run (git show {rev}:{path} failed: {e})")
+        return
+    with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("kernel_precision_then", f.name)
+    then = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(then)
+    os.unlink(f.name)
+    kps = {"this tree": kp, rev: then.KernelPrecision(kp.shape, 20.0, 0.005)}
+    ms = {k: [] for k in kps}
+    for _ in range(rounds):
+        for k, kk in kps.items():
+            ms[k].append(_best(lambda kk=kk: kk.fuse(z, v, w, rtol=1e-8), 15))
+    err = {}
+    for k, kk in kps.items():
+        zf, vf = kk.fuse(z, v, w, rtol=1e-8)
+        err[k] = (np.abs(zf - z_dense).max(), np.abs(vf / v_dense - 1).max())
+    ratios = np.array(ms[rev]) / np.array(ms["this tree"])
+    print(f"fusion, this tree {np.median(ms['this tree']):.2f} ms, {rev} {np.median(ms[rev]):.2f} ms (median of "
+          f"{rounds} interleaved rounds); {rev} / this tree {np.median(ratios):.2f}x (rounds {ratios.min():.2f}-"
+          f"{ratios.max():.2f}); vs dense: this tree |dz| {err['this tree'][0]:.1e} ft, rel dvar "
+          f"{err['this tree'][1]:.1e}; {rev} {err[rev][0]:.1e} ft, {err[rev][1]:.1e}")
 
 
 def lawnmower(b, g, name, seed=1, label=None, **options):

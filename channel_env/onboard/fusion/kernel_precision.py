@@ -42,6 +42,8 @@ form if its block Cholesky fails. Fused variances are clipped to ``[1e-12, own v
 from __future__ import annotations
 
 import functools
+import math
+import threading
 
 import numpy as np
 from scipy.linalg import blas, lapack
@@ -57,6 +59,23 @@ HALO_TOL = 1e-4
 FACTOR_DTYPE = np.float32
 _POTRF = lapack.get_lapack_funcs("potrf", dtype=FACTOR_DTYPE)
 _TRSM = blas.get_blas_funcs("trsm", dtype=FACTOR_DTYPE)
+
+
+_POOL = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A reused ``FACTOR_DTYPE`` work array (one per name and thread, grown as needed). A fresh array of
+    a few hundred kB is mapped anew by malloc at every call, and on this machine its page faults cost
+    more than the band's products: 0.66 ms against 0.04 ms for the paper's map (interleaved, 2026-12-22)."""
+    pool = getattr(_POOL, "arrays", None)
+    if pool is None:
+        pool = _POOL.arrays = {}
+    n = math.prod(shape)
+    buf = pool.get(name)
+    if buf is None or buf.size < n:
+        buf = pool[name] = np.empty(n, FACTOR_DTYPE)
+    return buf[:n].reshape(shape)
 
 
 def _toeplitz_gauss(n: int, ks_h2: float) -> np.ndarray:
@@ -275,10 +294,12 @@ class _Band:
         B = Bi[lo:hi, lo:hi]
         # C^-1's blocks are kron(a_k, B) with a_k the g x g blocks of A^-1: only the a_k and B are kept (the
         # kron is taken inside each fusion's products; kept whole it held 8 (2 g w)^2 bytes a block row)
-        self.aD = np.stack([Aip[k * g:(k + 1) * g, k * g:(k + 1) * g] for k in range(nblk)])[:, :, None, :, None]
+        dt = FACTOR_DTYPE
+        self.aD = np.stack([Aip[k * g:(k + 1) * g, k * g:(k + 1) * g] for k in range(nblk)]
+                           ).astype(dt)[:, :, None, :, None]
         self.aE = np.stack([Aip[(k + 1) * g:(k + 2) * g, k * g:(k + 1) * g] for k in range(nblk - 1)]
-                           )[:, :, None, :, None] if nblk > 1 else np.zeros((0, g, 1, g, 1))
-        self.B5 = np.ascontiguousarray(B)[None, None, :, None, :]
+                           ).astype(dt)[:, :, None, :, None] if nblk > 1 else np.zeros((0, g, 1, g, 1), dt)
+        self.B5 = np.ascontiguousarray(B, dtype=dt)[None, None, :, None, :]
         self._eye = np.eye(self.gb, dtype=FACTOR_DTYPE)
 
     def _blocks(self, yg: np.ndarray) -> np.ndarray:
@@ -289,26 +310,29 @@ class _Band:
         return yg.reshape(*yg.shape[:-2], self.nblk, self.gb)
 
     def _kron_mul(self, a5: np.ndarray, X: np.ndarray) -> np.ndarray:
-        """``kron(a_k, B) * X_k`` for every block ``k`` (X: (n, gb, gb)), in the factor's dtype."""
+        """``X_k *= kron(a_k, B)`` for every block ``k`` (X: (n, gb, gb), in place), returns X."""
         n, g, w = X.shape[0], self.g, self.w
-        out = X.reshape(n, g, w, g, w) * a5
-        out *= self.B5
-        return out.reshape(n, self.gb, self.gb).astype(FACTOR_DTYPE)
+        X5 = X.reshape(n, g, w, g, w)
+        X5 *= a5
+        X5 *= self.B5
+        return X
 
     def factor(self, ug: np.ndarray):
         """Block Cholesky of the band's block-tridiagonal matrix (``ug``: (k, nb, w)), plus what
-        Takahashi needs. The blocks are built in float64 and factored in float32 (``FACTOR_DTYPE``):
-        the factor only preconditions the exact float64 refinement of the mean, and its diagonal
-        inverse carries the truncation's ~1e-5 relative error, against float32's 6e-8."""
+        Takahashi needs. The blocks are built and factored in float32 (``FACTOR_DTYPE``), in reused work
+        arrays (:func:`_scratch`): the factor only preconditions the exact float64 refinement of the
+        mean, and its diagonal inverse carries the truncation's ~1e-5 relative error, against float32's 6e-8."""
         ub = self._blocks(ug)                               # (k, nblk, gb)
-        ubt = np.moveaxis(ub, 0, -1)                        # (nblk, gb, k)
-        UD = ubt @ np.swapaxes(ubt, -1, -2)                 # (nblk, gb, gb)
-        D = self._kron_mul(self.aD, UD)
+        ubt = _scratch("u", (self.nblk, self.gb, ub.shape[0]))
+        ubt[...] = np.moveaxis(ub, 0, -1)                   # (nblk, gb, k)
+        D = _scratch("D", (self.nblk, self.gb, self.gb))
+        self._kron_mul(self.aD, np.matmul(ubt, np.swapaxes(ubt, -1, -2), out=D))
         if self.pad:
             idx = np.arange(self.gb - self.pad * self.w, self.gb)
             D[-1, idx, idx] = 1.0
         if self.nblk > 1:
-            E = self._kron_mul(self.aE, ubt[1:] @ np.swapaxes(ubt[:-1], -1, -2))   # M[I+1, I]
+            E = _scratch("E", (self.nblk - 1, self.gb, self.gb))                  # M[I+1, I]
+            self._kron_mul(self.aE, np.matmul(ubt[1:], np.swapaxes(ubt[:-1], -1, -2), out=E))
         Ws, Hs = [], []
         Dk = D[0]
         for k in range(self.nblk):

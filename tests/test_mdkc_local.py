@@ -83,14 +83,19 @@ def test_mdkc_with_and_without_the_local_fusion_agree():
                              clock=lambda t=t: t[0], comms_range_m=5000.0)
         fs = [MDKC(n, g, medium.radios[i], FixedEstimator(g, z[i], v[i]), n_vehicles=2, local=local)
               for i, n in enumerate(["usv_0", "usv_1"])]
-        done = False
-        while not done:
-            t[0] = min(f.next_event_time() for f in fs)
-            for f in fs:
-                f.send_phase(t[0])
-            done = all([f.receive_phase(t[0]) for f in fs])
+        run_round(fs, t)
         out.append([(f.mean.copy(), f.var.copy()) for f in fs])
     for (m1, v1), (m2, v2) in zip(out[0], out[1], strict=True):
         assert np.abs(m1 - m2).max() < 1e-5      # MDKC solves the mean to a relative residual of 1e-8 (2e-6 ft here)
         assert np.abs(v1 / v2 - 1).max() < 1e-4
     assert not np.array_equal(out[0][0][1], out[1][0][1])      # the local path ran (banded noise differs)
+
+
+def run_round(fs, t):
+    """One MDKC round of the fusions ``fs`` on the clock ``t`` (a one-item list), through their radios."""
+    done = False
+    while not done:
+        t[0] = min(f.next_event_time() for f in fs)
+        for f in fs:
+            f.send_phase(t[0])
+        done = all([f.receive_phase(t[0]) for f in fs])

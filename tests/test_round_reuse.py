@@ -35,17 +35,19 @@ def _round1(rng):
     return z, v, np.array([1.0, 1 / 3, 1 / 3, 1 / 3])
 
 
+def _setup(seed):
+    rng = np.random.default_rng(seed)
+    halo = fusion_halo(2.0)
+    return rng, kernel_precision(SHAPE, 20.0, 0.005), halo, RoundReuse(SHAPE, halo), _round1(rng)
+
+
 def _check(z1, v1, z2, v2, atol=1e-6, rtol=1e-4):
     assert np.abs(z1 - z2).max() < atol
     assert np.abs(v1 / v2 - 1).max() < rtol
 
 
 def test_reuse_equals_fusing_each_round_anew():
-    rng = np.random.default_rng(0)
-    kp = kernel_precision(SHAPE, 20.0, 0.005)
-    halo = fusion_halo(2.0)
-    reuse = RoundReuse(SHAPE, halo)
-    z, v, w = _round1(rng)
+    rng, kp, halo, reuse, (z, v, w) = _setup(0)
     za, va = reuse.fuse(0, kp, z, v, w, _sub, rtol=1e-10)
     assert reuse.recomputed == kp.m                               # nothing to reuse yet
     np.testing.assert_array_equal(za, fuse_local(kp, z, v, w, _sub, halo, rtol=1e-10)[0])
@@ -74,11 +76,7 @@ def test_reuse_equals_fusing_each_round_anew():
 
 
 def test_a_small_change_far_away_is_fused_again_and_other_weights_fuse_all():
-    rng = np.random.default_rng(1)
-    kp = kernel_precision(SHAPE, 20.0, 0.005)
-    halo = fusion_halo(2.0)
-    reuse = RoundReuse(SHAPE, halo)
-    z, v, w = _round1(rng)
+    rng, kp, halo, reuse, (z, v, w) = _setup(1)
     reuse.fuse(1, kp, z, v, w, _sub, rtol=1e-10)
     z2 = z.copy()
     z2[3, 75 * SHAPE[1] + 70] += 1e-3                                # one neighbour's depth, 1e-3 ft, one cell
@@ -103,6 +101,7 @@ def test_mdkc_with_and_without_reuse_publish_the_same_maps():
     from channel_env.onboard.fusion.mdkc import MDKC
     from channel_env.sim.radio import RadioMedium
     from tests.test_mdkc import FixedEstimator, _geo
+    from tests.test_mdkc_local import run_round
 
     g = _geo(SHAPE, rot=0.0)
     out, stats = [], []
@@ -117,12 +116,7 @@ def test_mdkc_with_and_without_reuse_publish_the_same_maps():
               for i, n in enumerate(["usv_0", "usv_1"])]
         maps = []
         for rnd in range(3):
-            done = False
-            while not done:
-                t[0] = min(f.next_event_time() for f in fs)
-                for f in fs:
-                    f.send_phase(t[0])
-                done = all([f.receive_phase(t[0]) for f in fs])
+            run_round(fs, t)
             maps.append([(f.mean.copy(), f.var.copy()) for f in fs])
             _patch(z, v, 0, 20 + 10 * rnd, 30, rng)                     # usv_0 sounds more between rounds
             ests[0].z, ests[0].v = z[0].copy(), v[0].copy()

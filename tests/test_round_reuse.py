@@ -9,7 +9,7 @@ import numpy as np
 
 from channel_env.onboard.fusion.kernel_precision import kernel_precision
 from channel_env.onboard.fusion.local_fusion import fuse_local, fusion_halo
-from channel_env.onboard.fusion.round_reuse import RoundReuse
+from channel_env.onboard.fusion.round_reuse import OUT_ATOL_FT, OUT_RTOL, RoundReuse
 
 SHAPE = (150, 140)
 
@@ -59,7 +59,8 @@ def test_reuse_equals_fusing_each_round_anew():
     assert kp.m < reuse.recomputed < 1.5 * kp.m                   # only around the changes
     zl, vl = fuse_local(kp, z, v, w, _sub, halo, rtol=1e-10)
     zw, vw = kp.fuse(z, v, w, rtol=1e-10)
-    _check(zb, vb, zl, vl, atol=1e-8, rtol=2e-5)
+    # kept values are within OUT_ATOL_FT / OUT_RTOL of a fresh fusion's (plus the band factor's noise)
+    _check(zb, vb, zl, vl, atol=1.5 * OUT_ATOL_FT, rtol=2 * OUT_RTOL)
     _check(zb, vb, zw, vw)
     far = np.zeros(SHAPE, bool)
     far[120:, 100:] = True                                        # no input changed near here: kept as is
@@ -127,3 +128,25 @@ def test_mdkc_with_and_without_reuse_publish_the_same_maps():
             _check(m1, v1, m2, v2, atol=1e-5, rtol=1e-4)   # the mean is solved to 1e-8 relative residual
     assert stats[0]["fusion_cells_recomputed"] < 0.6 * stats[0]["fusions"] * g.n_cells
     assert "fusion_cells_recomputed" not in stats[1]
+
+
+def test_the_fused_region_does_not_grow_over_the_iterations():
+    """A round of four iterations, each fusing the last iteration's consensus, twice, the second with new
+    data in one patch: at every iteration only the cells near that patch are fused again (values that
+    the band factor's noise alone would move are kept), and the result is that of fusing anew."""
+    rng, kp, halo, reuse, (z, v, w) = _setup(2)
+    fresh = RoundReuse(SHAPE, halo)
+    counts = []
+    for rnd in range(2):
+        if rnd:
+            _patch(z, v, 0, 70, 60, rng)
+        zi, vi = z, v
+        for it in range(4):
+            n = reuse.recomputed
+            zo, vo = reuse.fuse(it, kp, zi, vi, w, _sub, rtol=1e-10)
+            counts.append(reuse.recomputed - n)
+            zf, vf = fresh.fuse(it + 4 * rnd, kp, zi, vi, w, _sub, rtol=1e-10)      # never reused
+            _check(zo, vo, zf, vf, atol=1e-6, rtol=1e-4)
+            zi, vi = np.vstack([zo] * 4), np.vstack([vo] * 4)
+    first, later = counts[4], counts[5:]
+    assert first < 0.2 * kp.m and max(later) <= 1.2 * first, counts

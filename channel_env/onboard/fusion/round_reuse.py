@@ -17,12 +17,16 @@ in depth and ``LOG_VAR_TOL`` (1e-9) in the log of the variance, so a block count
 if every input there is within those of the inputs its kept values were fused from (a value is kept
 from round to round only while its neighbourhood's hashes stay equal, so the drift never adds up);
 a fused value depends on inputs further than ``halo`` cells (the local fusion's truncation: the
-correlation's inverse below 1e-8 of its diagonal) only below the fusion's own tolerance. Hash
+correlation's inverse below 1e-8 of its diagonal) only below the fusion's own tolerance. A value fused
+again is written only where it moved by more than ``OUT_ATOL_FT`` (1e-7 ft) or ``OUT_RTOL`` (2e-5
+relative variance): the banded factor's noise differs with the rectangles' layout (up to 2e-5), and
+a value rewritten by noise alone would count as a changed input at the next iteration, so the fused
+region would grow by the halo at every iteration. Hash
 collisions (a 64-bit linear hash with a fixed table) have probability 2^-64 per block. Measured
 against fusing every round anew (tests: a map of 150 x 140 cells, rounds with data added in one
-place): depth within 1e-9 ft, variance within 1e-5 relative (the banded factor's own noise, which
-differs with the rectangles' layout); both within the documented 1e-6 ft and 1e-4 relative of the
-dense fusion.
+place; four iterations each fusing the last one's consensus): depth within 1e-7 ft, variance within
+4e-5 relative; within the documented 1e-6 ft and 1e-4 relative of the whole-map and dense fusions
+(asserted).
 
 Memory: the fused depth and variance per iteration (16 bytes a cell each: 6.4 MB for 4 iterations on
 100,000 cells) and the block hashes.
@@ -48,6 +52,10 @@ BLOCK = 8
 Z_TOL_FT = 1e-9
 #: ... and variances within this in their natural log.
 LOG_VAR_TOL = 1e-9
+#: A value fused again is written only if it moved by more than this (ft) in depth ...
+OUT_ATOL_FT = 1e-7
+#: ... or this, relative, in variance (the band factor's own noise between rectangle layouts: <= 2e-5).
+OUT_RTOL = 2e-5
 
 
 @functools.lru_cache(maxsize=4)
@@ -111,7 +119,12 @@ class RoundReuse:
                 need = self._cells(need_b).ravel()
                 zr, vr = fuse_local(kp, z, var, w, sub, self.halo, rtol=rtol, within=self._cells(data_b))
                 z_new, v_new = prev[2].copy(), prev[3].copy()
-                z_new[need], v_new[need] = zr[need], vr[need]
+                # only values that moved are written: a cell fused again far from the change differs from
+                # its last value by the band factor's noise alone, and keeping it bit for bit keeps it
+                # unchanged as an input of the next iteration (else the changed cells would grow by the
+                # halo at every iteration)
+                moved = need & ((np.abs(zr - z_new) > OUT_ATOL_FT) | (np.abs(vr - v_new) > OUT_RTOL * v_new))
+                z_new[moved], v_new[moved] = zr[moved], vr[moved]
                 self.recomputed += int(need.sum())
         self._store[it] = (key, h, z_new, v_new)
         return z_new.copy(), v_new.copy()

@@ -8,6 +8,7 @@ missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_
 dense form on this map), ``exact_gp`` local and ``cell_kalman`` interleaved in one process, twice, with the ratio of
 wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them,
+``--missions --no-local`` only ``exact_gp`` and ``cell_kalman``, alternately (no local form, no Fast GPR);
 ``--fusion`` only the fusion lines; ``--against REV`` adds this tree's fusion against that of git revision
 ``REV`` (its ``kernel_precision.py``), interleaved in one process (e.g. ``--fusion --against main``).
 """
@@ -233,17 +234,18 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0, estimator_option
     return wall / sim
 
 
-def bench_ratio(repeats=2):
+def bench_ratio(repeats=2, local=True):
     """The default estimator's 4-vehicle ``paper-1`` mission against the same mission with
     ``cell_kalman`` (its own default fusion), interleaved in this process: wall time per mission-second
     and the ratio (goal <= 2x); ``exact_gp``'s local form (``form="local"``) beside it."""
     per = {"exact_gp": [], "exact_gp local": [], "cell_kalman": []}
     for _ in range(repeats):
         per["exact_gp"].append(bench_env_mission("exact_gp", goal_s=4.0))
-        per["exact_gp local"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "local"},
-                                                       label="exact_gp form=local"))
+        if local:
+            per["exact_gp local"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "local"},
+                                                           label="exact_gp form=local"))
         per["cell_kalman"].append(bench_env_mission("cell_kalman", goal_s=4.0))
-    med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
+    med = {k: float(np.median(v)) * 1e3 if v else float("nan") for k, v in per.items()}
     print(f"per mission-second (median of {repeats}): exact_gp (default: dense on this map) {med['exact_gp']:.3f} ms, "
           f"exact_gp form=local {med['exact_gp local']:.3f} ms, cell_kalman {med['cell_kalman']:.3f} ms; exact_gp / "
           f"cell_kalman {med['exact_gp'] / med['cell_kalman']:.2f}x [goal <= 2x], local / dense "
@@ -255,5 +257,6 @@ if __name__ == "__main__":
     if "--missions" not in sys.argv:
         main(quick)
     if not quick:
-        bench_ratio()
-        bench_env_mission("fast_gpr", goal_s=20.0)
+        bench_ratio(local="--no-local" not in sys.argv)
+        if "--no-local" not in sys.argv:
+            bench_env_mission("fast_gpr", goal_s=20.0)

@@ -10,7 +10,9 @@ wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them,
 ``--missions --no-local`` only ``exact_gp`` and ``cell_kalman``, alternately (no local form, no Fast GPR);
 ``--fusion`` only the fusion lines; ``--against REV`` adds this tree's fusion against that of git revision
-``REV`` (its ``kernel_precision.py``), interleaved in one process (e.g. ``--fusion --against main``).
+``REV`` (its ``kernel_precision.py``), interleaved in one process, first in the fresh process, then after
+the dense reference has freed its large arrays (malloc's reuse of freed memory differs; e.g.
+``--fusion --against main``).
 """
 
 from __future__ import annotations
@@ -59,11 +61,16 @@ def bench_fusion(g):
     rng = np.random.default_rng(0)
     m = g.n_cells
     xy = g.centers_xy
-    C = np.exp(-0.005 * ((xy[:, None] - xy[None]) ** 2).sum(-1))
     z = rng.normal(12, 4, (4, m))
     v = np.exp(rng.uniform(np.log(0.004), 0, (4, m)))
     w = np.array([1, 1 / 3, 1 / 3, 1 / 3])
     kp = kernel_precision(g.shape, g.cell_size_m, 0.005)
+    rev = sys.argv[sys.argv.index("--against") + 1] if "--against" in sys.argv else None
+    if rev:                                     # first in a fresh process: no large array freed yet
+        kps = _against(kp, rev)
+        if kps:
+            _interleaved(kps, z, v, w, "in a fresh process")
+    C = np.exp(-0.005 * ((xy[:, None] - xy[None]) ** 2).sum(-1))
     ms = _best(lambda: kp.fuse(z, v, w, rtol=1e-8))
     z1, v1 = kp.fuse(z, v, w, rtol=1e-8)
     z2, v2 = dense_fuse(C, z, v, w)
@@ -74,14 +81,15 @@ def bench_fusion(g):
           f"dense {np.abs(z1 - z2).max():.1e} ft (rel {np.abs(z1 / z2 - 1).max():.1e}), max rel dvar "
           f"{np.abs(v1 / v2 - 1).max():.1e} [goal <= 1e-4]; "
           f"message {len(msg)} B payload, {wire} B on the wire")
-    if "--against" in sys.argv:
-        bench_against(kp, z, v, w, z2, v2, sys.argv[sys.argv.index("--against") + 1])
+    if rev and kps:
+        _interleaved(kps, z, v, w, "after the dense reference (large arrays freed)")
+        for k, kk in kps.items():
+            zf, vf = kk.fuse(z, v, w, rtol=1e-8)
+            print(f"  {k} vs dense: |dz| {np.abs(zf - z2).max():.1e} ft, rel dvar {np.abs(vf / v2 - 1).max():.1e}")
 
 
-def bench_against(kp, z, v, w, z_dense, v_dense, rev="main", rounds=9):
-    """This tree's fusion against ``kernel_precision.py`` of git revision ``rev`` (default ``main``),
-    interleaved in this process: median ms per fusion of each round, the ratio, both forms' errors
-    against the dense fusion."""
+def _against(kp, rev):
+    """``{"this tree": kp, rev: the same structure from git revision rev's kernel_precision.py}``."""
     import importlib.util
     import subprocess
     import tempfile
@@ -93,27 +101,28 @@ def bench_against(kp, z, v, w, z_dense, v_dense, rev="main", rounds=9):
                              check=True).stdout
     except (OSError, subprocess.CalledProcessError) as e:
         print(f"fusion against {rev}: not run (git show {rev}:{path} failed: {e})")
-        return
+        return None
     with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as f:
         f.write(src)
     spec = importlib.util.spec_from_file_location("kernel_precision_then", f.name)
     then = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(then)
     os.unlink(f.name)
-    kps = {"this tree": kp, rev: then.KernelPrecision(kp.shape, 20.0, 0.005)}
+    return {"this tree": kp, rev: then.KernelPrecision(kp.shape, 20.0, 0.005)}
+
+
+def _interleaved(kps, z, v, w, when, rounds=9):
+    """This tree's fusion against another revision's, interleaved: median ms per fusion of each round and
+    the ratio (``--fusion --against REV``)."""
     ms = {k: [] for k in kps}
     for _ in range(rounds):
         for k, kk in kps.items():
             ms[k].append(_best(lambda kk=kk: kk.fuse(z, v, w, rtol=1e-8), 15))
-    err = {}
-    for k, kk in kps.items():
-        zf, vf = kk.fuse(z, v, w, rtol=1e-8)
-        err[k] = (np.abs(zf - z_dense).max(), np.abs(vf / v_dense - 1).max())
-    ratios = np.array(ms[rev]) / np.array(ms["this tree"])
-    print(f"fusion, this tree {np.median(ms['this tree']):.2f} ms, {rev} {np.median(ms[rev]):.2f} ms (median of "
+    this, rev = list(kps)
+    ratios = np.array(ms[rev]) / np.array(ms[this])
+    print(f"fusion {when}: this tree {np.median(ms[this]):.2f} ms, {rev} {np.median(ms[rev]):.2f} ms (median of "
           f"{rounds} interleaved rounds); {rev} / this tree {np.median(ratios):.2f}x (rounds {ratios.min():.2f}-"
-          f"{ratios.max():.2f}); vs dense: this tree |dz| {err['this tree'][0]:.1e} ft, rel dvar "
-          f"{err['this tree'][1]:.1e}; {rev} {err[rev][0]:.1e} ft, {err[rev][1]:.1e}")
+          f"{ratios.max():.2f})")
 
 
 def lawnmower(b, g, name, seed=1, label=None, **options):

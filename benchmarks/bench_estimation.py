@@ -8,7 +8,11 @@ missions (4 vehicles, ``paper-1``, random legal actions, 8000 s, MDKC): ``exact_
 dense form on this map), ``exact_gp`` local and ``cell_kalman`` interleaved in one process, twice, with the ratio of
 wall time per mission-second (goal <= 2x), then ``fast_gpr``; with the process's peak RSS
 (``resource.getrusage(...).ru_maxrss``). ``--quick`` skips the env missions, ``--missions`` runs only them,
-``--fusion`` only the fusion lines (one fusion, then the band factor in float32 against float64, interleaved).
+``--missions --no-local`` only ``exact_gp`` and ``cell_kalman``, alternately (no local form, no Fast GPR);
+``--fusion`` only the fusion lines; ``--against REV`` adds this tree's fusion against that of git revision
+``REV`` (its ``kernel_precision.py``), interleaved in one process, first in the fresh process, then after
+the dense reference has freed its large arrays (malloc's reuse of freed memory differs; e.g.
+``--fusion --against main``).
 """
 
 from __future__ import annotations
@@ -57,11 +61,16 @@ def bench_fusion(g):
     rng = np.random.default_rng(0)
     m = g.n_cells
     xy = g.centers_xy
-    C = np.exp(-0.005 * ((xy[:, None] - xy[None]) ** 2).sum(-1))
     z = rng.normal(12, 4, (4, m))
     v = np.exp(rng.uniform(np.log(0.004), 0, (4, m)))
     w = np.array([1, 1 / 3, 1 / 3, 1 / 3])
     kp = kernel_precision(g.shape, g.cell_size_m, 0.005)
+    rev = sys.argv[sys.argv.index("--against") + 1] if "--against" in sys.argv else None
+    if rev:                                     # first in a fresh process: no large array freed yet
+        kps = _against(kp, rev)
+        if kps:
+            _interleaved(kps, z, v, w, "in a fresh process")
+    C = np.exp(-0.005 * ((xy[:, None] - xy[None]) ** 2).sum(-1))
     ms = _best(lambda: kp.fuse(z, v, w, rtol=1e-8))
     z1, v1 = kp.fuse(z, v, w, rtol=1e-8)
     z2, v2 = dense_fuse(C, z, v, w)
@@ -72,38 +81,48 @@ def bench_fusion(g):
           f"dense {np.abs(z1 - z2).max():.1e} ft (rel {np.abs(z1 / z2 - 1).max():.1e}), max rel dvar "
           f"{np.abs(v1 / v2 - 1).max():.1e} [goal <= 1e-4]; "
           f"message {len(msg)} B payload, {wire} B on the wire")
-    bench_factor_dtype(kp, z, v, w, z2, v2)
+    if rev and kps:
+        _interleaved(kps, z, v, w, "after the dense reference (large arrays freed)")
+        for k, kk in kps.items():
+            zf, vf = kk.fuse(z, v, w, rtol=1e-8)
+            print(f"  {k} vs dense: |dz| {np.abs(zf - z2).max():.1e} ft, rel dvar {np.abs(vf / v2 - 1).max():.1e}")
 
 
-def bench_factor_dtype(kp, z, v, w, z_dense, v_dense, rounds=7):
-    """The band factor in float32 (the default) against float64, interleaved: median ms per fusion of each
-    round, the ratio, and both forms' errors against the dense fusion."""
-    from scipy.linalg import lapack
+def _against(kp, rev):
+    """``{"this tree": kp, rev: the same structure from git revision rev's kernel_precision.py}``."""
+    import importlib.util
+    import subprocess
+    import tempfile
 
-    from channel_env.onboard.fusion import kernel_precision as kpm
-
-    def use(dt):
-        kpm.FACTOR_DTYPE = dt
-        kpm._POTRF, kpm._TRTRI = lapack.get_lapack_funcs(("potrf", "trtri"), dtype=dt)
-
-    ms = {np.float32: [], np.float64: []}
-    err = {}
+    path = "channel_env/onboard/fusion/kernel_precision.py"
+    root = Path(__file__).resolve().parents[1]
     try:
-        for _ in range(rounds):
-            for dt in ms:
-                use(dt)
-                ms[dt].append(_best(lambda: kp.fuse(z, v, w, rtol=1e-8), 15))
-        for dt in ms:
-            use(dt)
-            zf, vf = kp.fuse(z, v, w, rtol=1e-8)
-            err[dt] = (np.abs(zf - z_dense).max(), np.abs(vf / v_dense - 1).max())
-    finally:
-        use(np.float32)
-    ratios = np.array(ms[np.float64]) / np.array(ms[np.float32])
-    print(f"band factor float32 (default) {np.median(ms[np.float32]):.2f} ms, float64 {np.median(ms[np.float64]):.2f} ms "
-          f"per fusion (median of {rounds} interleaved rounds); float64 / float32 {np.median(ratios):.2f}x "
-          f"(rounds {ratios.min():.2f}-{ratios.max():.2f}); vs dense: float32 |dz| {err[np.float32][0]:.1e} ft, rel dvar "
-          f"{err[np.float32][1]:.1e}; float64 {err[np.float64][0]:.1e} ft, {err[np.float64][1]:.1e}")
+        src = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True,
+                             check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as e:
+        print(f"fusion against {rev}: not run (git show {rev}:{path} failed: {e})")
+        return None
+    with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("kernel_precision_then", f.name)
+    then = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(then)
+    os.unlink(f.name)
+    return {"this tree": kp, rev: then.KernelPrecision(kp.shape, 20.0, 0.005)}
+
+
+def _interleaved(kps, z, v, w, when, rounds=9):
+    """This tree's fusion against another revision's, interleaved: median ms per fusion of each round and
+    the ratio (``--fusion --against REV``)."""
+    ms = {k: [] for k in kps}
+    for _ in range(rounds):
+        for k, kk in kps.items():
+            ms[k].append(_best(lambda kk=kk: kk.fuse(z, v, w, rtol=1e-8), 15))
+    this, rev = list(kps)
+    ratios = np.array(ms[rev]) / np.array(ms[this])
+    print(f"fusion {when}: this tree {np.median(ms[this]):.2f} ms, {rev} {np.median(ms[rev]):.2f} ms (median of "
+          f"{rounds} interleaved rounds); {rev} / this tree {np.median(ratios):.2f}x (rounds {ratios.min():.2f}-"
+          f"{ratios.max():.2f})")
 
 
 def lawnmower(b, g, name, seed=1, label=None, **options):
@@ -224,17 +243,18 @@ def bench_env_mission(estimator="exact_gp", seed=0, goal_s=4.0, estimator_option
     return wall / sim
 
 
-def bench_ratio(repeats=2):
+def bench_ratio(repeats=2, local=True):
     """The default estimator's 4-vehicle ``paper-1`` mission against the same mission with
     ``cell_kalman`` (its own default fusion), interleaved in this process: wall time per mission-second
     and the ratio (goal <= 2x); ``exact_gp``'s local form (``form="local"``) beside it."""
     per = {"exact_gp": [], "exact_gp local": [], "cell_kalman": []}
     for _ in range(repeats):
         per["exact_gp"].append(bench_env_mission("exact_gp", goal_s=4.0))
-        per["exact_gp local"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "local"},
-                                                       label="exact_gp form=local"))
+        if local:
+            per["exact_gp local"].append(bench_env_mission("exact_gp", goal_s=4.0, estimator_options={"form": "local"},
+                                                           label="exact_gp form=local"))
         per["cell_kalman"].append(bench_env_mission("cell_kalman", goal_s=4.0))
-    med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
+    med = {k: float(np.median(v)) * 1e3 if v else float("nan") for k, v in per.items()}
     print(f"per mission-second (median of {repeats}): exact_gp (default: dense on this map) {med['exact_gp']:.3f} ms, "
           f"exact_gp form=local {med['exact_gp local']:.3f} ms, cell_kalman {med['cell_kalman']:.3f} ms; exact_gp / "
           f"cell_kalman {med['exact_gp'] / med['cell_kalman']:.2f}x [goal <= 2x], local / dense "
@@ -246,5 +266,6 @@ if __name__ == "__main__":
     if "--missions" not in sys.argv:
         main(quick)
     if not quick:
-        bench_ratio()
-        bench_env_mission("fast_gpr", goal_s=20.0)
+        bench_ratio(local="--no-local" not in sys.argv)
+        if "--no-local" not in sys.argv:
+            bench_env_mission("fast_gpr", goal_s=20.0)

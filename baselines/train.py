@@ -69,6 +69,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="missions stepped together by the vector core (channel_env.vector) when the config is one "
                         "it runs (one --maps entry, no --min-cell-m, cell_kalman, heading moves); otherwise env "
                         "copies: 1 runs in this process, more run one worker process each (default 1)")
+    p.add_argument("--env-workers", type=int, default=_D["env_workers"], metavar="W",
+                   help="worker processes that step the vector core's --envs missions, each a share of them, all "
+                        f"at once (at most --envs; 1: in this process; default {_D['env_workers']}, one per core of a "
+                        "2-core machine); the run is the same whatever W")
+    p.add_argument("--torch-threads", type=int, default=_D["torch_threads"], metavar="T",
+                   help=f"torch threads for the policy's passes and PPO's updates (default {_D['torch_threads']})")
     p.add_argument("--seed", type=int, default=_D["seed"], help="seed of the model, the maps and the missions (default 0)")
     p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per sub-environment (default 512)")
     p.add_argument("--learning-rate", type=float, default=None, help="PPO learning rate (default 3e-4)")
@@ -159,7 +165,8 @@ def main(argv=None) -> int:
     cfg = {"algorithm": args.algo, "vehicles": args.vehicles, "maps": args.maps, "min_cell_m": args.min_cell_m,
            "eval_maps": args.eval_maps, "eval_seeds": [0], "eval_every": args.eval_every,
            "checkpoint_every": args.checkpoint_every, "env_options": env, "timesteps": args.timesteps,
-           "max_wall_s": args.max_wall_s, "envs": args.envs, "seed": args.seed,
+           "max_wall_s": args.max_wall_s, "envs": args.envs, "env_workers": args.env_workers,
+           "torch_threads": args.torch_threads, "seed": args.seed,
            "out": args.out or os.path.join("runs", time.strftime("train-%Y%m%d-%H%M%S")),
            "progress": not args.no_progress, "tensorboard": not args.no_tensorboard,
            "hyperparameters": {k: v for k, v in (("n_steps", args.n_steps), ("learning_rate", args.learning_rate),

@@ -18,6 +18,8 @@ sub-environment cannot leave a fixed-size batch.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 
@@ -28,8 +30,9 @@ class EnvCopy:
         self.env = env
         self.agents = list(env.possible_agents)
         self.n = len(self.agents)
-        space = env.observation_space(self.agents[0])
-        self.obs_shape = space["observation"].shape
+        self.observation_space = env.observation_space(self.agents[0])
+        self.action_space = env.action_space(self.agents[0])
+        self.obs_shape = self.observation_space["observation"].shape
         self._obs = None
 
     def _pack(self, obs: dict):
@@ -84,41 +87,46 @@ class EnvCopy:
     def set(self, name, value):
         setattr(self.env, name, value)
 
+    def cpu_s(self) -> float:
+        """CPU seconds this process has used (what a benchmark adds up over the worker processes)."""
+        return time.process_time()
+
     def close(self):
         self.env.close()
 
 
-def worker(remote, parent_remote, env_fn_pickled: bytes) -> None:
-    """A worker process's loop: builds the env from a cloudpickled factory, answers commands."""
+def make_env_copy(env_fn) -> EnvCopy:
+    """An :class:`EnvCopy` of the env ``env_fn()`` builds (a picklable copy factory with ``functools.partial``)."""
+    return EnvCopy(env_fn())
+
+
+#: The commands a worker answers: a method of its copy each, called with the command's arguments.
+COMMANDS = ("reset", "step", "call", "get", "set", "has", "cpu_s")
+
+
+def worker(remote, parent_remote, copy_fn_pickled: bytes) -> None:
+    """A worker process's loop: builds its copy (an :class:`EnvCopy`, or a
+    :class:`~baselines.rl.vector_copy.VectorCopy`) from a cloudpickled zero-argument factory, sends its
+    ``(agents, observation_space, action_space)``, then answers ``(command, args)`` messages
+    (:data:`COMMANDS`, and ``close``) with ``("ok", result)`` or ``("error", traceback)``."""
     import cloudpickle
 
     parent_remote.close()
-    copy = EnvCopy(cloudpickle.loads(env_fn_pickled)())
-    remote.send(("ok", (copy.agents, copy.env.observation_space(copy.agents[0]),
-                        copy.env.action_space(copy.agents[0]))))
+    copy = cloudpickle.loads(copy_fn_pickled)()
+    remote.send(("ok", (copy.agents, copy.observation_space, copy.action_space)))
     while True:
         try:
-            cmd, data = remote.recv()
+            cmd, args = remote.recv()
         except EOFError:
             break
         try:
-            if cmd == "reset":
-                out = copy.reset(*data)
-            elif cmd == "step":
-                out = copy.step(data)
-            elif cmd == "call":
-                out = copy.call(*data)
-            elif cmd == "get":
-                out = copy.get(data)
-            elif cmd == "set":
-                out = copy.set(*data)
-            elif cmd == "close":
+            if cmd == "close":
                 copy.close()
                 remote.send(("ok", None))
                 break
-            else:
+            if cmd not in COMMANDS:
                 raise ValueError(f"unknown command {cmd!r}")
-            remote.send(("ok", out))
+            remote.send(("ok", getattr(copy, cmd)(*args)))
         except Exception as e:  # sent back and raised in the parent, with the worker's traceback
             import traceback
 

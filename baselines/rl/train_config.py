@@ -1,4 +1,4 @@
-"""``channel-train``'s configuration: its 28 keys as typed settings, their defaults and checks.
+"""``channel-train``'s configuration: its 30 keys as typed settings, their defaults and checks.
 
 :data:`TRAIN_SETTINGS` (:class:`~channel_env.onboard.settings.Setting`: type, default, bounds, meaning)
 is the one source of the command line's defaults (:mod:`baselines.train`), of the checks of
@@ -19,6 +19,8 @@ of the table below. Imports neither torch nor Stable-Baselines3.
 | ``timesteps`` | 200000 | an integer >= 0 | agent-steps of PPO (0 with ``bc_policy``: imitation only) |
 | ``max_wall_s`` | None | a finite number > 0 or None | stop cleanly after this many seconds of wall time (a final model is saved) |
 | ``envs`` | 1 | an integer >= 1 | env copies; 1 runs in the training process, more one worker process each |
+| ``env_workers`` | 2 | an integer >= 1 | worker processes stepping the vector core's ``envs`` missions (each a share of them, all at once; at most ``envs``; 1: in the training process); the same run whatever the count. The per-mission ``ParallelVecEnv`` ignores it |
+| ``torch_threads`` | 1 | an integer >= 1 | torch threads of the training process (the policy's forward passes and PPO's updates) |
 | ``seed`` | 0 | an integer >= 0 | seed of the model, the maps and the missions |
 | ``out`` | None | a non-empty string | output folder (the command line: ``runs/train-YYYYmmdd-HHMMSS``) |
 | ``progress`` | True | true or false | a progress bar |
@@ -64,6 +66,11 @@ TRAIN_SETTINGS: tuple[Setting, ...] = (
     Setting("max_wall_s", None, "stop cleanly after this many seconds of wall time (a final model is saved)",
             lo=0, lo_open=True, none_ok=True),
     Setting("envs", 1, "env copies; 1 runs in the training process, more one worker process each", "int", lo=1),
+    Setting("env_workers", 2, "worker processes stepping the vector core's ``envs`` missions (each a share of "
+            "them, all at once; at most ``envs``; 1: in the training process); the same run whatever the count. "
+            "The per-mission ``ParallelVecEnv`` ignores it", "int", lo=1),
+    Setting("torch_threads", 1, "torch threads of the training process (the policy's forward passes and PPO's "
+            "updates)", "int", lo=1),
     Setting("seed", 0, "seed of the model, the maps and the missions", "int", lo=0),
     Setting("out", None, "output folder (the command line: ``runs/train-YYYYmmdd-HHMMSS``)", "str"),
     Setting("progress", True, "a progress bar", "bool"),
@@ -99,9 +106,8 @@ def flag(key: str) -> str:
 
 def check_train_config(cfg: dict, name=flag) -> dict:
     """``cfg`` with the defaults filled in and every typed key checked; ``ValueError`` naming the key
-    (``name(key)``: the flag by default) for an unknown key or a bad value. Keys not declared here that
-    :func:`~baselines.rl.training.train` also reads (``torch_threads``) pass through."""
-    extra = unknown_keys(cfg, TRAIN_SETTINGS + (Setting("torch_threads", 1, "", "int", lo=1),))
+    (``name(key)``: the flag by default) for an unknown key or a bad value."""
+    extra = unknown_keys(cfg, TRAIN_SETTINGS)
     if extra:
         raise ValueError(f"unknown training config key(s) {', '.join(extra)}")
     out = {**defaults(TRAIN_SETTINGS), **cfg}

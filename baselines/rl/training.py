@@ -436,7 +436,7 @@ def train(cfg: dict) -> str:
     from baselines.rl.model_file import recorded_config, write_meta
     from channel_env.config import make_config
 
-    torch.set_num_threads(cfg.get("torch_threads", 1))
+    torch.set_num_threads(cfg["torch_threads"])
     _limit_blas_threads()
     out = cfg["out"]
     os.makedirs(out, exist_ok=True)
@@ -451,7 +451,8 @@ def train(cfg: dict) -> str:
                 "network": PolicyNetwork.from_sb3(model.policy).spec,
                 "train": {"command": cfg.get("command"), "seed": cfg["seed"], "vehicles": cfg["vehicles"],
                           "maps": [str(m) for m in cfg["maps"]], "min_cell_m": cfg["min_cell_m"],
-                          "envs": cfg["envs"], "timesteps": cfg["timesteps"], "eval_maps": cfg["eval_maps"],
+                          "envs": cfg["envs"], "env_workers": cfg["env_workers"],
+                          "torch_threads": cfg["torch_threads"], "timesteps": cfg["timesteps"], "eval_maps": cfg["eval_maps"],
                           "semi_mdp_tau_s": cfg.get("semi_mdp_tau_s"),
                           "hyperparameters": {**HYPERPARAMETERS, **cfg.get("hyperparameters", {})},
                           "python": sys.version.split()[0], "versions": provenance.versions(_RL_PACKAGES)}}

@@ -1,7 +1,8 @@
 """The training ``VecEnv`` of a ``channel-train`` config: which simulator steps the missions.
 
 :func:`make_venv` gives the vector core (:class:`~baselines.rl.vector_vec_env.VectorVecEnv`, ``envs``
-missions stepped together in the training process) whenever :func:`vector_supported` allows it, else a
+missions stepped together, shared out over ``env_workers`` worker processes (at most one per mission; 1:
+in the training process)) whenever :func:`vector_supported` allows it, else a
 :class:`~baselines.rl.vec_env.ParallelVecEnv` over a :class:`~baselines.rl.map_pool.MapPool`; both wrapped
 in SB3's ``VecMonitor``. Arguments: the config dict of :func:`baselines.rl.training.train`.
 """
@@ -31,8 +32,8 @@ def vector_supported(cfg: dict) -> str | None:
 
 def make_venv(cfg: dict):
     """The training ``VecEnv`` (wrapped in ``VecMonitor``) of a :func:`train` config: the vector core's
-    :class:`~baselines.rl.vector_vec_env.VectorVecEnv` (``envs`` missions stepped together in this
-    process) whenever :func:`vector_supported` allows it, else a ``ParallelVecEnv`` (``envs`` copies, one
+    :class:`~baselines.rl.vector_vec_env.VectorVecEnv` (``envs`` missions stepped together, over
+    ``min(env_workers, envs)`` worker processes; 1: in this process) whenever :func:`vector_supported` allows it, else a ``ParallelVecEnv`` (``envs`` copies, one
     worker process each when more than one)."""
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -44,7 +45,8 @@ def make_venv(cfg: dict):
 
         entry = cfg["maps"][0]
         entry = entry.strip() if isinstance(entry, str) else entry
-        return VecMonitor(VectorVecEnv(cfg["envs"], scenario=entry, n_vehicles=cfg["vehicles"],
+        workers = min(int(cfg.get("env_workers", 1)), cfg["envs"])
+        return VecMonitor(VectorVecEnv(cfg["envs"], workers=workers, scenario=entry, n_vehicles=cfg["vehicles"],
                                        **cfg["env_options"]))
     fn = functools.partial(MapPool, cfg["maps"], min_cell_m=cfg["min_cell_m"], n_vehicles=cfg["vehicles"],
                            **cfg["env_options"])

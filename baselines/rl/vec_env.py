@@ -28,29 +28,29 @@ start method for workers; default ``forkserver`` where available, else ``spawn``
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from baselines.rl.env_copy import EnvCopy, worker
+from baselines.rl.env_copy import COMMANDS, make_env_copy, worker
 
 MASK_METHOD = "action_masks"
 
 
 class _Remote:
-    """A worker process holding one :class:`EnvCopy`."""
+    """A worker process holding one copy (:func:`baselines.rl.env_copy.worker`)."""
 
-    def __init__(self, ctx, env_fn):
+    def __init__(self, ctx, copy_fn):
         import cloudpickle
 
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=worker, args=(child, self.conn, cloudpickle.dumps(env_fn)), daemon=True)
+        self.proc = ctx.Process(target=worker, args=(child, self.conn, cloudpickle.dumps(copy_fn)), daemon=True)
         self.proc.start()
         child.close()
         self.agents, self.obs_space, self.act_space = self._recv()
         self.n = len(self.agents)
-        self._masks = None
 
     def _recv(self):
         status, out = self.conn.recv()
@@ -58,16 +58,15 @@ class _Remote:
             raise RuntimeError(f"env worker failed: {out}")
         return out
 
-    def send(self, cmd, data=None):
-        self.conn.send((cmd, data))
+    def send(self, cmd, *args):
+        self.conn.send((cmd, args))
 
     def result(self):
-        out = self._recv()
-        return out
+        return self._recv()
 
     def close(self):
         try:
-            self.send("close")
+            self.conn.send(("close", ()))
             self._recv()
         except (BrokenPipeError, EOFError, RuntimeError):
             pass
@@ -77,20 +76,20 @@ class _Remote:
 
 
 class _Local:
-    """The same interface over an :class:`EnvCopy` in this process."""
+    """The same interface over a copy in this process."""
 
-    def __init__(self, env_fn):
-        self.copy = EnvCopy(env_fn())
+    def __init__(self, copy_fn):
+        self.copy = copy_fn()
         self.agents = self.copy.agents
         self.n = self.copy.n
-        self.obs_space = self.copy.env.observation_space(self.agents[0])
-        self.act_space = self.copy.env.action_space(self.agents[0])
+        self.obs_space = self.copy.observation_space
+        self.act_space = self.copy.action_space
         self._out = None
 
-    def send(self, cmd, data=None):
-        fn = {"reset": lambda d: self.copy.reset(*d), "step": self.copy.step, "call": lambda d: self.copy.call(*d),
-              "get": self.copy.get, "set": lambda d: self.copy.set(*d)}[cmd]
-        self._out = fn(data)
+    def send(self, cmd, *args):
+        if cmd not in COMMANDS:
+            raise ValueError(f"unknown command {cmd!r}")
+        self._out = getattr(self.copy, cmd)(*args)
 
     def result(self):
         out, self._out = self._out, None
@@ -107,22 +106,29 @@ class ParallelVecEnv(VecEnv):
         env_fns = list(env_fns)
         if not env_fns:
             raise ValueError("ParallelVecEnv needs at least one env factory")
+        self._start([functools.partial(make_env_copy, fn) for fn in env_fns], processes, start_method)
+
+    def _start(self, copy_fns, processes: bool, start_method: str | None, offsets=None) -> None:
+        """Start the copies (``copy_fns``: zero-argument factories of :class:`~baselines.rl.env_copy.EnvCopy`-
+        like copies), one worker process each when ``processes``. ``offsets``: the first sub-environment of
+        each mission (default: of each copy; a copy is one mission)."""
         if processes:
             if start_method is None:
                 start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
             ctx = mp.get_context(start_method)
-            self.copies = [_Remote(ctx, fn) for fn in env_fns]
+            self.copies = [_Remote(ctx, fn) for fn in copy_fns]
         else:
-            self.copies = [_Local(fn) for fn in env_fns]
+            self.copies = [_Local(fn) for fn in copy_fns]
         first = self.copies[0]
         for c in self.copies[1:]:
             if c.obs_space != first.obs_space or c.act_space != first.act_space:
                 raise ValueError("all env copies must have the same observation and action spaces")
-        self.owner = []  # sub-env index -> (copy index, agent index)
-        self.offsets = []
+        self.owner = []  # sub-env index -> (copy index, index in the copy)
+        self.starts = []  # first sub-env of each copy
         for j, c in enumerate(self.copies):
-            self.offsets.append(len(self.owner))
+            self.starts.append(len(self.owner))
             self.owner.extend((j, i) for i in range(c.n))
+        self.offsets = list(self.starts) if offsets is None else list(offsets)
         self.agent_names = [self.copies[j].agents[i] for j, i in self.owner]
         super().__init__(len(self.owner), first.obs_space, first.act_space)
         self._obs = np.zeros((self.num_envs, *first.obs_space["observation"].shape), dtype=np.float32)
@@ -135,14 +141,14 @@ class ParallelVecEnv(VecEnv):
         return {"observation": self._obs.copy(), "action_mask": self._mask.copy()}
 
     def _store(self, j, o, m):
-        a = self.offsets[j]
+        a = self.starts[j]
         self._obs[a:a + len(o)] = o
         self._mask[a:a + len(m)] = m
 
     def reset(self):
         for j, c in enumerate(self.copies):
-            a = self.offsets[j]
-            c.send("reset", (self._seeds[a], self._options[a] or None))
+            a = self.starts[j]
+            c.send("reset", self._seeds[a], self._options[a] or None)
         infos = []
         for j, c in enumerate(self.copies):
             o, m, inf = c.result()
@@ -154,12 +160,15 @@ class ParallelVecEnv(VecEnv):
         return self._obs_dict()
 
     def step_async(self, actions):
+        """Send each copy its actions: worker processes step at once, in parallel, until :meth:`step_wait`."""
         self._actions = np.asarray(actions).reshape(self.num_envs)
+        remote = [(j, c) for j, c in enumerate(self.copies) if isinstance(c, _Remote)]
+        local = [(j, c) for j, c in enumerate(self.copies) if not isinstance(c, _Remote)]
+        for j, c in remote + local:  # the workers first, so they run while this process steps its own
+            a = self.starts[j]
+            c.send("step", self._actions[a:a + c.n])
 
     def step_wait(self):
-        for j, c in enumerate(self.copies):
-            a = self.offsets[j]
-            c.send("step", self._actions[a:a + c.n])
         rews, dones, infos = [], [], []
         for j, c in enumerate(self.copies):
             o, m, r, d, inf = c.result()
@@ -172,6 +181,16 @@ class ParallelVecEnv(VecEnv):
     def action_masks(self) -> np.ndarray:
         """``(num_envs, 3)`` int8: the current mask of every sub-environment."""
         return self._mask.copy()
+
+    def worker_cpu_s(self) -> float:
+        """CPU seconds the worker processes have used so far (0 without workers; benchmarks add it to
+        this process's own)."""
+        total = 0.0
+        for c in self.copies:
+            if isinstance(c, _Remote):
+                c.send("cpu_s")
+                total += c.result()
+        return total
 
     def close(self):
         if self.closed:
@@ -203,7 +222,7 @@ class ParallelVecEnv(VecEnv):
 
     def set_attr(self, attr_name, value, indices=None):
         for j, _ in self._copies_of(indices):
-            self.copies[j].send("set", (attr_name, value))
+            self.copies[j].send("set", attr_name, value)
             self.copies[j].result()
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
@@ -212,7 +231,7 @@ class ParallelVecEnv(VecEnv):
             return [self._mask[k].copy() for k in idx]
         out = {}
         for j, ks in self._copies_of(idx):
-            self.copies[j].send("call", (method_name, method_args, method_kwargs))
+            self.copies[j].send("call", method_name, method_args, method_kwargs)
             value = self.copies[j].result()
             out.update(dict.fromkeys(ks, value))
         return [out[k] for k in idx]

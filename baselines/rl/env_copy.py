@@ -108,7 +108,8 @@ def worker(remote, parent_remote, copy_fn_pickled: bytes) -> None:
     """A worker process's loop: builds its copy (an :class:`EnvCopy`, or a
     :class:`~baselines.rl.vector_copy.VectorCopy`) from a cloudpickled zero-argument factory, sends its
     ``(agents, observation_space, action_space)``, then answers ``(command, args)`` messages
-    (:data:`COMMANDS`, and ``close``) with ``("ok", result)`` or ``("error", traceback)``."""
+    (:data:`COMMANDS`, and ``close``) with ``("ok", result, CPU seconds the command took)`` or
+    ``("error", traceback)``."""
     import cloudpickle
 
     parent_remote.close()
@@ -126,7 +127,9 @@ def worker(remote, parent_remote, copy_fn_pickled: bytes) -> None:
                 break
             if cmd not in COMMANDS:
                 raise ValueError(f"unknown command {cmd!r}")
-            remote.send(("ok", getattr(copy, cmd)(*args)))
+            c0 = time.process_time()
+            out = getattr(copy, cmd)(*args)
+            remote.send(("ok", out, time.process_time() - c0))
         except Exception as e:  # sent back and raised in the parent, with the worker's traceback
             import traceback
 

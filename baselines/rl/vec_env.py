@@ -53,9 +53,10 @@ class _Remote:
         self.n = len(self.agents)
 
     def _recv(self):
-        status, out = self.conn.recv()
+        status, out, *cpu = self.conn.recv()
         if status == "error":
             raise RuntimeError(f"env worker failed: {out}")
+        self.last_cpu_s = cpu[0] if cpu else 0.0
         return out
 
     def send(self, cmd, *args):
@@ -135,6 +136,9 @@ class ParallelVecEnv(VecEnv):
         self._mask = np.zeros((self.num_envs, first.act_space.n), dtype=np.int8)
         self._actions = None
         self.closed = False
+        #: the sum over ``reset`` / ``step`` calls of the slowest worker's CPU seconds in it: the workers'
+        #: share of the critical path (what a machine with a core per worker would wait for them)
+        self.env_critical_cpu_s = 0.0
 
     # ------------------------------------------------------------------ core
     def _obs_dict(self):
@@ -155,6 +159,7 @@ class ParallelVecEnv(VecEnv):
             self._store(j, o, m)
             infos.extend(inf)
         self.reset_infos = infos
+        self._add_critical()
         self._reset_seeds()
         self._reset_options()
         return self._obs_dict()
@@ -176,11 +181,16 @@ class ParallelVecEnv(VecEnv):
             rews.append(r)
             dones.append(d)
             infos.extend(inf)
+        self._add_critical()
         return self._obs_dict(), np.concatenate(rews), np.concatenate(dones), infos
 
     def action_masks(self) -> np.ndarray:
         """``(num_envs, 3)`` int8: the current mask of every sub-environment."""
         return self._mask.copy()
+
+    def _add_critical(self) -> None:
+        remote = [c.last_cpu_s for c in self.copies if isinstance(c, _Remote)]
+        self.env_critical_cpu_s += max(remote, default=0.0)
 
     def worker_cpu_s(self) -> float:
         """CPU seconds the worker processes have used so far (0 without workers; benchmarks add it to

@@ -43,6 +43,7 @@ import numpy as np
 
 from baselines.rl.vec_env import MASK_METHOD, ParallelVecEnv
 from baselines.rl.vector_copy import VectorCopy
+from channel_env.config import make_config
 
 
 def mission_shares(num_missions: int, workers: int) -> list[int]:
@@ -62,12 +63,11 @@ class VectorVecEnv(ParallelVecEnv):
                              "each worker steps at least one mission")
         shares = mission_shares(int(num_missions), int(workers))
         self.B, self.workers = int(num_missions), int(workers)
+        self.N = int(make_config(config)["n_vehicles"])
         self.first_mission = list(np.cumsum([0] + shares[:-1]).tolist())  # of each worker's share
-        fns = [functools.partial(VectorCopy, n, **config) for n in shares]
-        self._start(fns, self.workers > 1, start_method)
-        self.N = self.copies[0].n // shares[0]
-        self.offsets = [b * self.N for b in range(self.B)]
         self._copy_of = np.repeat(np.arange(self.workers), shares)  # mission -> copy index
+        fns = [functools.partial(VectorCopy, n, **config) for n in shares]
+        self._start(fns, self.workers > 1, start_method, offsets=[b * self.N for b in range(self.B)])
 
     def _missions_of(self, indices):
         """``[(copy index, [missions in that copy, local], [sub-env indices])]`` for ``indices``, in order."""

@@ -110,6 +110,8 @@ def test_worker_counts_are_checked_and_shared_out():
         VectorVecEnv(2, workers=3, n_vehicles=1, **CHEAP)
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         VectorVecEnv(2, workers=0, n_vehicles=1, **CHEAP)
+    with pytest.raises(ValueError, match="'estimator' = 'exact_gp' is not supported by the vector core"):
+        VectorVecEnv(2, workers=2, n_vehicles=2, **{**CHEAP, "estimator": "exact_gp"})
 
 
 def test_channel_train_takes_env_workers_and_caps_it_at_the_missions():

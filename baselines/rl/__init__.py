@@ -3,7 +3,9 @@
 | module | what it holds |
 |---|---|
 | :mod:`~baselines.rl.env_copy` | one env copy as per-vehicle sub-environments (numpy only; runs in workers) |
-| :mod:`~baselines.rl.vec_env` | ``ParallelVecEnv``: the SB3 ``VecEnv`` for parameter sharing, with action masks |
+| :mod:`~baselines.rl.vec_env` | ``ParallelVecEnv``: the SB3 ``VecEnv`` for parameter sharing, with action masks; its worker processes |
+| :mod:`~baselines.rl.vector_copy` | a batch of the vector core's missions as per-vehicle sub-environments (numpy only; runs in workers) |
+| :mod:`~baselines.rl.vector_vec_env` | ``VectorVecEnv``: the SB3 ``VecEnv`` over the vector core, its missions over ``workers`` processes |
 | :mod:`~baselines.rl.map_pool` | ``MapPool``: an env that draws each episode's map from a fixed list |
 | :mod:`~baselines.rl.features` | ``ChannelFeatures``: the CNN feature extractor over the observation (SB3) |
 | :mod:`~baselines.rl.model_file` | writing the model file: the SB3 zip plus the env config it was trained with |

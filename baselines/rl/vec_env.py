@@ -20,6 +20,12 @@ venv = ParallelVecEnv([partial(channel_env.parallel_env, scenario="random", n_ve
 | Seeding | ``seed(s)`` (what ``PPO(seed=s)`` calls): copy ``j`` resets with the seed of its first sub-environment, ``s + j * n``, at the next ``reset()``; later episodes continue each copy's own seed stream, so a run is reproducible |
 | Episode ends | per-vehicle ``done``, ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` (see :mod:`baselines.rl.env_copy`); the copy resets itself |
 
+``step_async`` sends each copy its actions, so worker processes step together until ``step_wait``
+gathers their results; ``worker_cpu_s()`` is the CPU seconds the workers have used,
+``env_critical_cpu_s`` the sum over steps and resets of the slowest worker's (benchmarks). The same
+workers and pipes run :class:`~baselines.rl.vector_vec_env.VectorVecEnv`'s shares of the vector core
+(a subclass: each copy there is a :class:`~baselines.rl.vector_copy.VectorCopy` of several missions).
+
 Arguments: ``env_fns`` (zero-argument factories of PettingZoo ``ParallelEnv``s with the same
 agents and spaces; pickled with cloudpickle for workers), ``processes`` (True: one worker process per
 copy; False: all copies in this process, stepped one after another), ``start_method`` (multiprocessing

@@ -44,6 +44,7 @@ import numpy as np
 from baselines.rl.vec_env import MASK_METHOD, ParallelVecEnv
 from baselines.rl.vector_copy import VectorCopy
 from channel_env.config import make_config
+from channel_env.vector import check_vector_config
 
 
 def mission_shares(num_missions: int, workers: int) -> list[int]:
@@ -63,7 +64,9 @@ class VectorVecEnv(ParallelVecEnv):
                              "each worker steps at least one mission")
         shares = mission_shares(int(num_missions), int(workers))
         self.B, self.workers = int(num_missions), int(workers)
-        self.N = int(make_config(config)["n_vehicles"])
+        cfg = make_config(config)
+        check_vector_config(cfg)  # a bad config is this process's ValueError, before any worker starts
+        self.N = int(cfg["n_vehicles"])
         self.first_mission = list(np.cumsum([0] + shares[:-1]).tolist())  # of each worker's share
         self._copy_of = np.repeat(np.arange(self.workers), shares)  # mission -> copy index
         fns = [functools.partial(VectorCopy, n, **config) for n in shares]

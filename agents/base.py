@@ -64,6 +64,11 @@ class VehiclePolicy(abc.ABC):
     """One vehicle's decision-maker."""
 
     name: ClassVar[str] = "abstract"
+    #: Whether :meth:`act` / :meth:`tick` read ``obs["observation"]``. A policy that reads only
+    #: ``obs["action_mask"]`` and its own belief (every scripted one here) sets it False, so the benchmark
+    #: runs it on the env's ``observation="mask"`` (no vector built; the same missions). A new policy reads it
+    #: unless it says otherwise.
+    reads_observation: ClassVar[bool] = True
     #: Attributes a restart restores (plain values, tuples, sets, dicts, arrays: :mod:`agents.policy_state`).
     state_attrs: ClassVar[tuple[str, ...]] = ()
 

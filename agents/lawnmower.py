@@ -35,6 +35,7 @@ _DRIVER_STATE = ("passes", "deviations", "_tasks", "_queue", "_expect", "_visite
 
 class LawnmowerPolicy(VehiclePolicy):
     name = "lawnmower"
+    reads_observation = False
 
     def __init__(self, ctx, *, skip_penalty: float = SKIP_PENALTY, first_heading: int = 4,
                  cover_silent_s: float | None = 300.0, **options):

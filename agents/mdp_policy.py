@@ -38,6 +38,7 @@ from channel_env.kinematics import make_moves
 
 class _MDPPolicy(VehiclePolicy):
     name = "mdp"
+    reads_observation = False
     state_attrs = ("round",)      # a restart resumes UCB's beta_t (the rewards are recomputed)
 
     def __init__(self, ctx, *, depth: int = 6, gamma: float = 0.9, epsilon: float = 0.1, max_sweeps: int = 50,

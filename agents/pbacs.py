@@ -73,6 +73,7 @@ TIE_BREAKS = ("centre", "seeded")
 
 class PBACSPolicy(VehiclePolicy):
     name = "pbacs"
+    reads_observation = False
     state_attrs = ("mode", "held_path", "current", "keeps", "epoch", "_version", "_t_epochs", "_bidding", "_round",
                    "_next_round_t", "mdp_fallback", "illegal_fixes", "garbled")
 

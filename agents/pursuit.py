@@ -66,6 +66,7 @@ from channel_env import grid
 
 class PursuitPolicy(VehiclePolicy):
     name = "pursuit"
+    reads_observation = False
     state_attrs = ("mode", "candidate_path", "run", "run_epoch_t", "_version", "_replan", "_visits", "_heard",
                    "_where", "_report_t", "_claims", "illegal_fixes")
 

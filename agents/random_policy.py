@@ -10,6 +10,7 @@ from agents.base import VehiclePolicy
 
 class RandomPolicy(VehiclePolicy):
     name = "random"
+    reads_observation = False
 
     def act(self, obs, t):
         legal = np.flatnonzero(obs["action_mask"])

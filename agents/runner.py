@@ -5,6 +5,8 @@
 the episode through ``env.unwrapped.configure`` and restored after it (a scripted policy that picks
 a masked move is a bug). The evaluation reads the ground truth (validity, time on the channel) after
 the mission, through the env's read surface ``env.unwrapped.episode_summary()``; the policies never do.
+An env built with ``observation="mask"`` (no observation vector: faster, the same missions) runs only
+policies that declare ``reads_observation = False`` (the scripted ones); a learned policy on it is an error.
 
 Metrics: ``found``, ``valid`` (truly valid in the ground truth), ``mission_time_s``, ``timed_out``,
 ``time_on_channel_frac`` (sum over vehicles of the time spent in cells of the final channel / sum of
@@ -48,6 +50,9 @@ class EpisodeResult:
 def run_episode(env, policy, *, seed: int = 0, max_steps: int | None = None, **policy_options) -> EpisodeResult:
     cls = policy_class(policy)
     u = env.unwrapped
+    if u.config["observation"] == "mask" and cls.reads_observation:
+        raise ValueError(f"policy {cls.name!r} reads obs['observation'], and this env was built with "
+                         "observation='mask' (no observation vector); build it with observation='v1' or 'v0'")
     old = u.config["illegal_action"]
     u.configure(illegal_action="raise")
     t0 = time.perf_counter()

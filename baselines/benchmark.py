@@ -192,6 +192,14 @@ def _check_scenarios(names) -> str | None:
     return None
 
 
+def _effective(settings, pol, env, options) -> list:
+    """``[env, options]`` a run of ``pol`` gets (``observation="mask"`` for a scripted policy: ``run_env``)."""
+    from baselines.execute import run_env
+
+    run_env_opts, opts = policy_settings(settings, pol, env, options)
+    return [run_env(run_env_opts, pol), opts]
+
+
 def write_config(out, args, env, runs, options=None) -> str | None:
     from channel_env.config import make_config
 
@@ -210,7 +218,7 @@ def write_config(out, args, env, runs, options=None) -> str | None:
            "scenarios": list(dict.fromkeys(r.scenario for r in runs)), "policies": list(counts), "vehicles": sorted({r.vehicles for r in runs}), "runs": args.runs,
            "runs_per_policy": counts, "n_runs": len(runs), "seed": args.seed, "env": env, "env_config": env_cfg,
            "settings": args.settings, "options": options or {},
-           "policy_settings": {pol: list(policy_settings(args.settings, pol, env, options)) for pol in counts},
+           "policy_settings": {pol: _effective(args.settings, pol, env, options) for pol in counts},
            "compare": os.path.relpath(args.compare, out) if args.compare else None,
            "workers": None if args.dask_scheduler else args.workers, "dask_scheduler": args.dask_scheduler,
            "cores": provenance.cores(), "load_avg_at_start": provenance.load_avg(),

@@ -24,7 +24,8 @@ hold a key twice.
 
 Threads: the pool's workers start with ``OMP_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` /
 ``MKL_NUM_THREADS`` = 1 (set before they import numpy) and each run also calls
-``threadpoolctl.threadpool_limits(1)`` where threadpoolctl is installed (Dask workers too).
+``threadpoolctl.threadpool_limits(1)`` where threadpoolctl is installed, after loading numpy's and
+scipy's BLAS (Dask workers and ``workers=1`` too).
 
 ``lower_bound_s`` = ``L / (vehicles * speed_mps)``, ``L`` = the polyline length in metres of the
 shortest true channel (``grid.path_length_cells(bathy.true_channel(threshold)) * cell_size_m``): the
@@ -60,10 +61,16 @@ DIST_HINT = 'Dask is not installed: pip install "channel-env[dist]"'
 
 
 def _limit_threads():
+    """One BLAS thread in this process. threadpoolctl limits the libraries loaded when it is called, and
+    scipy.linalg loads its own OpenBLAS: both are loaded first (a second BLAS left at 2 threads on this 2-core
+    machine under load made one MDKC band factor 1 to 300 ms instead of 0.7 ms, measured 2026-12-22)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
         return
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+
     threadpool_limits(1)
 
 
@@ -72,9 +79,9 @@ def task_of(spec, env: dict, settings: str = "default", options: dict | None = N
     and ``options`` (``{policy: {key: value}}``; :func:`baselines.protocol.policy_settings`)."""
     from baselines.protocol import policy_settings
 
-    run_env, options = policy_settings(settings, spec.policy, env, options)
+    env, options = policy_settings(settings, spec.policy, env, options)
     task = {"scenario": spec.scenario, "policy": spec.policy, "vehicles": spec.vehicles, "run": spec.run,
-            "seed": spec.seed, "env": run_env, "options": options}
+            "seed": spec.seed, "env": env, "options": options}
     if ":" not in spec.policy:  # a registered name: its class travels as "module:Class" (run-time registrations)
         from agents import policy_spec
 
@@ -137,6 +144,20 @@ def scenario_map(name):
     return load_bathymetry(name)
 
 
+def run_env(env: dict, policy) -> dict:
+    """The env options a run of ``policy`` (a name, ``KIND:PATH`` or a class) gets from its options ``env``:
+    with ``observation="mask"`` (no observation vector is built: the same missions, faster) when the policy
+    declares ``reads_observation = False`` (every scripted one) and ``env`` does not set ``observation``;
+    a learned policy, or one that reads the vector, gets ``env`` unchanged."""
+    from agents import policy_class
+
+    env = dict(env)
+    learned = isinstance(policy, str) and ":" in policy
+    if "observation" not in env and not learned and not policy_class(policy).reads_observation:
+        env["observation"] = "mask"
+    return env
+
+
 def check_options(task: dict) -> str | None:
     """Build the task's team once (its env reset, every vehicle's policy with the task's options):
     None, or the error naming the policy. The benchmark calls it before any run starts, so a bad
@@ -147,14 +168,20 @@ def check_options(task: dict) -> str | None:
     from agents import policy_class
     from agents.team import make_team
 
-    env = channel_env.parallel_env(scenario=scenario_map(task["scenario"]), n_vehicles=int(task["vehicles"]),
-                                   **task["env"])
+    def error(e):
+        return f"policy {task['policy']!r} with options {task.get('options') or {}}: {e}"
+
     try:
         policy, options = _policy_of(task)
+    except (TypeError, ValueError) as e:
+        return error(e)
+    env = channel_env.parallel_env(scenario=scenario_map(task["scenario"]), n_vehicles=int(task["vehicles"]),
+                                   **run_env(task["env"], policy))
+    try:
         env.reset(seed=int(task["seed"]))
         make_team(env, policy_class(policy), np.random.SeedSequence(int(task["seed"])), **options)
     except (TypeError, ValueError) as e:
-        return f"policy {task['policy']!r} with options {task.get('options') or {}}: {e}"
+        return error(e)
     finally:
         env.close()
     return None
@@ -169,10 +196,10 @@ def run_one(task: dict) -> tuple[dict, dict]:
 
     t0 = time.perf_counter()
 
+    policy, options = _policy_of(task)
     env = channel_env.parallel_env(scenario=scenario_map(task["scenario"]), n_vehicles=int(task["vehicles"]),
-                                   **task["env"])
+                                   **run_env(task["env"], policy))
     try:
-        policy, options = _policy_of(task)
         res = run_episode(env, policy, seed=int(task["seed"]), **options)
         u = env.unwrapped
         bathy, thr = u.bathymetry, u.episode_summary().threshold_ft

@@ -49,6 +49,8 @@ def settings_lines(cfg) -> list[str]:
         bits = [f"move_model={mm}"]
         if mm == "waypoint" or (isinstance(mm, list) and "waypoint" in mm):
             bits.append(f"turn_rate_dps={env.get('turn_rate_dps', env_cfg.get('turn_rate_dps', 45.0))}")
+        if "observation" in env:   # "mask" for a scripted policy: no observation vector built (same missions)
+            bits.append(f"observation={env['observation']}")
         forms = {**_FORM_OPTIONS.get(pol, {}), **opts}
         bits += [f"{k}={v}" for k, v in sorted(forms.items())]
         parts.append(f"{LABEL.get(pol, pol)}: {', '.join(bits)}")

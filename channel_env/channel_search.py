@@ -18,8 +18,8 @@ while env.agents:
 |---|---|
 | Agents | ``usv_0 ... usv_{n-1}`` (``n_vehicles``, 1-16) |
 | Action space | ``Discrete(3)``: 0 ahead-left, 1 ahead, 2 ahead-right (default ``move_model="heading"``); ``Discrete(8)``: the neighbour in heading 0-7 for a ``"waypoint"`` vehicle (one space object per agent) |
-| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation`. ``channel_search_v1`` (config ``observation="v1"``, the default) appends per-action features (:mod:`channel_env.action_features`): ``N`` = 2,704 with the defaults; ``observation="v0"`` is ``channel_search_v0``'s layout, ``N`` = 2,652 |
-| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one (a mixed team's shorter v1 observations 0-padded to the longest) |
+| Observation space | ``Dict(observation=Box(float32, (N,)), action_mask=Box(int8, (A,)))``, ``A`` = 3 or 8 as the action space; see :mod:`channel_env.observation`. ``channel_search_v1`` (config ``observation="v1"``, the default) appends per-action features (:mod:`channel_env.action_features`): ``N`` = 2,704 with the defaults; ``observation="v0"`` is ``channel_search_v0``'s layout, ``N`` = 2,652; ``observation="mask"`` is ``Dict(action_mask=Box(int8, (A,)))`` alone (no vector is built: for scripted policies, which read their own belief; the missions are the same) |
+| State space | ``Box(float32, (n_vehicles, N))``: every possible agent's observation, zeros for a removed one (a mixed team's shorter v1 observations 0-padded to the longest); ``(n_vehicles, 0)`` with ``observation="mask"`` |
 | Import | ``channel_env.parallel_env(**config)``, ``channel_env.env(**config)`` (AEC); single vehicle: ``gymnasium.make("channel_env/ChannelSearch-v0", **config)`` (:mod:`channel_env.single_vehicle`) |
 
 ## Description
@@ -148,14 +148,16 @@ class ChannelSearchEnv(ParallelEnv):
         models = vehicle_move_models(self.config)
         self._n_actions = {a: (8 if m == "waypoint" else 3) for a, m in zip(self.possible_agents, models)}
         layout = self.config["observation"]
+        self._vectors = layout != "mask"    # "mask": no observation vector is built (scripted policies)
         self._obs_spaces = {a: spaces.Dict({
-            "observation": observation_space(self.config["window"], self.config["summary_cells"], layout,
-                                             self._n_actions[a]),
+            **({"observation": observation_space(self.config["window"], self.config["summary_cells"], layout,
+                                                 self._n_actions[a])} if self._vectors else {}),
             "action_mask": spaces.Box(0, 1, (self._n_actions[a],), dtype=np.int8),
         }) for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(self._n_actions[a]) for a in self.possible_agents}
         # the largest observation (a mixed team's v1 blocks differ in size: 3 or 8 moves); shorter ones 0-padded
-        inner = max((self._obs_spaces[a]["observation"] for a in self.possible_agents), key=lambda b: b.shape[0])
+        inner = (max((self._obs_spaces[a]["observation"] for a in self.possible_agents), key=lambda b: b.shape[0])
+                 if self._vectors else spaces.Box(0.0, 0.0, (0,), dtype=np.float32))
         self.state_space = spaces.Box(np.tile(inner.low, (n, 1)), np.tile(inner.high, (n, 1)), dtype=np.float32)
         self._root = np.random.SeedSequence()
         self.mission: Mission | None = None
@@ -227,7 +229,9 @@ class ChannelSearchEnv(ParallelEnv):
         m = self.mission
         kinds = sorted(set(self._n_actions.values()))   # one builder per action count (the v1 block's size)
         shared = getattr(self, "_shared_builder", None)
-        if len(kinds) == 1 and shared is not None and shared.fits(m.geometry, self.config["observation"], kinds[0]):
+        if not self._vectors:
+            self._builders = {}
+        elif len(kinds) == 1 and shared is not None and shared.fits(m.geometry, self.config["observation"], kinds[0]):
             # a builder shared by the vector core's missions on one map: this mission's slots start afresh
             shared.forget([(self._builder_tag, a) for a in self.possible_agents])
             self._builders = {kinds[0]: shared}
@@ -237,7 +241,7 @@ class ChannelSearchEnv(ParallelEnv):
                                                     max_time_s=self.config["max_time_s"],
                                                     observation=self.config["observation"], n_actions=k)
                               for k in kinds}
-        self._builder = self._builders[kinds[0]]
+        self._builder = self._builders.get(kinds[0])
         self.agents = list(self.possible_agents)
         self._illegal = dict.fromkeys(self.agents, False)
         self._last_obs = {}
@@ -324,6 +328,10 @@ class ChannelSearchEnv(ParallelEnv):
     _builder_tag = None
 
     def _observe(self) -> dict:
+        if not self._vectors:   # "mask": only what the masks need (each vehicle's poll, as the vectors' build)
+            for a in self.agents:
+                self.mission.onboard[self._index[a]].poll()
+            return self._observe_outputs(list(self.agents), None)
         agents, inputs = self._observe_inputs()
         if not agents or len(self._builders) == 1:
             return self._observe_outputs(agents, self._builder.build_many(*inputs) if agents else None)
@@ -358,13 +366,17 @@ class ChannelSearchEnv(ParallelEnv):
         return agents, (views, rows, cols, heads, m.t, needs, mates, keys, moves)
 
     def _observe_outputs(self, agents, vecs) -> dict:
-        """The observation dict from the built vectors ``[len(agents), size]`` (and the masks)."""
+        """The observation dict from the built vectors ``[len(agents), size]`` (and the masks); ``vecs``
+        None: the masks alone (``observation="mask"``)."""
         m = self.mission
         out = {}
         for j, a in enumerate(agents):
             i = self._index[a]
             deciding = bool(m.deciding[i]) and not m.done and bool(m.alive[i])
             mask = m.action_mask(i) if deciding else m.vehicle_moves[i].idle_mask(m.h[i])
+            if vecs is None:
+                out[a] = {"action_mask": mask}
+                continue
             out[a] = {"observation": vecs[j], "action_mask": mask}
             self._last_obs[a] = vecs[j]
         return out

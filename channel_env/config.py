@@ -47,7 +47,7 @@ feet):
 | ``reward_false`` | -10.0 | a finite number | reward when it ends with a channel that is not valid in the truth |
 | ``window`` | 11 | an odd integer >= 1 and <= 101 | side of the egocentric observation window, cells |
 | ``summary_cells`` | 16 | an integer >= 1 and <= 128 | side of the area-pooled whole-map summary, cells |
-| ``observation`` | ``"v1"`` | 'v0' or 'v1' | observation layout (:mod:`channel_env.observation`): ``"v1"`` (window, summary, vector and the per-action features of :mod:`channel_env.action_features`; ``channel_search_v1``) or ``"v0"`` (without the per-action features: ``channel_search_v0``) |
+| ``observation`` | ``"v1"`` | 'v0' or 'v1' or 'mask' | observation layout (:mod:`channel_env.observation`): ``"v1"`` (window, summary, vector and the per-action features of :mod:`channel_env.action_features`; ``channel_search_v1``), ``"v0"`` (without the per-action features: ``channel_search_v0``) or ``"mask"`` (no vector: ``obs[a]`` holds only ``action_mask``, for scripted policies that read their own belief; nothing else changes) |
 | ``render_vehicle`` | 0 | an integer >= 0 | whose belief ``render()`` shows (< ``n_vehicles``) |
 
 Reset options (``env.reset(options=...)``): ``start_poses`` (a list of ``(row, col, heading)`` per
@@ -162,8 +162,9 @@ ENV_SETTINGS: tuple[Setting, ...] = (
     Setting("summary_cells", 16, "side of the area-pooled whole-map summary, cells", "int", lo=1, hi=128),
     Setting("observation", "v1", "observation layout (:mod:`channel_env.observation`): ``\"v1\"`` (window, "
             "summary, vector and the per-action features of :mod:`channel_env.action_features`; "
-            "``channel_search_v1``) or ``\"v0\"`` (without the per-action features: ``channel_search_v0``)",
-            "choice", choices=("v0", "v1")),
+            "``channel_search_v1``), ``\"v0\"`` (without the per-action features: ``channel_search_v0``) or "
+            "``\"mask\"`` (no vector: ``obs[a]`` holds only ``action_mask``, for scripted policies that read their "
+            "own belief; nothing else changes)", "choice", choices=("v0", "v1", "mask")),
     Setting("render_vehicle", 0, "whose belief ``render()`` shows (< ``n_vehicles``)", "int", lo=0),
 )
 ENV_KEYS = by_name(ENV_SETTINGS)

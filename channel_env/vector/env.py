@@ -93,7 +93,7 @@ from channel_env.onboard.autonomy import add_soundings_many
 from channel_env.sim.mission import advance_many
 
 #: What the vector core runs (:func:`check_vector_config`): config key -> accepted values.
-SUPPORTED = {"estimator": ("cell_kalman",), "move_model": ("heading",)}
+SUPPORTED = {"estimator": ("cell_kalman",), "move_model": ("heading",), "observation": ("v0", "v1")}
 AUTORESET_MODES = ("same_step", "disabled")
 _AGENT_INFO = ("needs_action", "illegal_action", "distance_m", "messages", "bytes", "dropped_oversize")
 _AGENT_DTYPE = {"needs_action": bool, "illegal_action": bool, "distance_m": np.float64, "messages": np.int64,

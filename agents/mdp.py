@@ -181,6 +181,16 @@ class MyopicMDP:
 
     def plan(self, row: int, col: int, heading: int, cell_reward: np.ndarray, rng=None) -> int:
         """The next action at ``(row, col, heading)`` for rewards over flat cells."""
+        if self.choose == "reward" and not self.run_vi:   # the root's children alone: no reachable-state graph
+            root = (int(row) * self.cols + int(col)) * 8 + int(heading)
+            r = np.asarray(cell_reward, dtype=float).ravel()
+            legal = self.probs[root].sum(axis=1) > 0
+            kids = self.child[root]
+            score = np.full(3, -np.inf)
+            for a in np.flatnonzero(legal):  # a forced turn's single child sits in slot 1
+                score[a] = r[kids[a] // 8]
+            self.last_sweeps = 0
+            return _argmax(score, rng)
         t = self.tree(row, col, heading)
         r = np.asarray(cell_reward, dtype=float).ravel()[t.cells]
         legal = t.probs[0].sum(axis=1) > 0

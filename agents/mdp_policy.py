@@ -11,7 +11,9 @@ Options (keyword arguments of ``run_episode`` / ``make_team``)
 --------------------------------------------------------------
 Both: ``depth`` (6), ``gamma`` (0.9), ``epsilon`` (0.1), ``max_sweeps`` (50), ``choose``
 (``"reward"``: the implementation's next cell = the child with the highest reward, default;
-``"utility"``: argmax of expected utility), ``var_scale`` (``"auto"``: the scale that keeps the
+``"utility"``: argmax of expected utility), ``run_vi`` (False: with ``choose="reward"`` the value
+iteration, whose result that choice ignores, is skipped; True runs it as the implementation did, the same
+moves at its cost), ``var_scale`` (``"auto"``: the scale that keeps the
 paper's balance for the vehicle's own estimator, :func:`agents.rewards.balanced_var_scale` of
 ``ctx.view.unmeasured_var``: 10000 for Fast GPR's authors' ``combine="mean"``, 400 for ``exact_gp`` and
 Fast GPR's default; or a number, e.g. 10000 for
@@ -42,7 +44,8 @@ class _MDPPolicy(VehiclePolicy):
     state_attrs = ("round",)      # a restart resumes UCB's beta_t (the rewards are recomputed)
 
     def __init__(self, ctx, *, depth: int = 6, gamma: float = 0.9, epsilon: float = 0.1, max_sweeps: int = 50,
-                 choose: str = "reward", var_scale="auto", form: str = "implementation", **options):
+                 choose: str = "reward", run_vi: bool = False, var_scale="auto", form: str = "implementation",
+                 **options):
         extra = self._take_options(options)
         super().__init__(ctx, **options)
         if form not in FORMS:
@@ -60,7 +63,7 @@ class _MDPPolicy(VehiclePolicy):
         self.waypoint = getattr(ctx.moves, "model", "heading") == "waypoint"
         self.plan_moves = make_moves(ctx.geometry.navigable, "heading") if self.waypoint else ctx.moves
         self.mdp = MyopicMDP(self.plan_moves, depth=depth, gamma=gamma, epsilon=epsilon, max_sweeps=max_sweeps,
-                             choose=choose)
+                             choose=choose, run_vi=run_vi)
         self.nav = np.asarray(ctx.geometry.navigable, dtype=bool).ravel()
         self.n_cells = int(self.nav.sum())
         self.round = 0

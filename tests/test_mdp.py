@@ -198,3 +198,25 @@ def test_policy_through_proxy(policy):
                                    max_time_s=8000.0, illegal_action="raise")
     s = run_decentralized(env, policy, seed=2)
     assert s.found and s.valid
+
+
+def test_the_reward_choice_without_value_iteration_makes_the_same_moves():
+    """``run_vi=False`` (the policies' default) skips the reachable-state graph and the value iteration
+    that ``choose="reward"`` ignores: the same move at every root, edges and forced turns included."""
+    from agents.mdp_policy import UCBPolicy
+
+    nav = channel_env.parallel_env(scenario="paper-1").bathymetry.navigable
+    moves = MoveTable(nav)
+    with_vi, without = MyopicMDP(moves, choose="reward"), MyopicMDP(moves, choose="reward", run_vi=False)
+    rng = np.random.default_rng(4)
+    roots = [(r, c, h) for r in range(nav.shape[0]) for c in range(nav.shape[1]) for h in range(8) if nav[r, c]]
+    assert any(moves.forced[r, c, h] for r, c, h in roots)
+    for k in rng.permutation(len(roots))[:600]:
+        r, c, h = roots[k]
+        reward = np.round(rng.random(nav.size) * 4) / 4          # ties too: both draw from the same rng state
+        seed = int(rng.integers(1 << 30))
+        a = with_vi.plan(r, c, h, reward, np.random.default_rng(seed))
+        b = without.plan(r, c, h, reward, np.random.default_rng(seed))
+        assert a == b, (r, c, h)
+    assert with_vi.last_sweeps > 0 and without.last_sweeps == 0 and not without._trees
+    assert UCBPolicy.__init__.__kwdefaults__["run_vi"] is False

@@ -3,12 +3,16 @@
 Usage::
 
     python benchmarks/bench_scaling.py [--mission-s 1000] [--estimators cell_kalman exact_gp fast_gpr]
-        [--factors 1 2 4 8] [--teams 1 2 4 8 16] [--out docs/performance] [--quick]
+        [--factors 1 2 4 8] [--teams 1 2 4 8 16] [--observation mask] [--out docs/performance] [--quick]
 
 Every configuration runs in its own subprocess (one core: BLAS threads pinned to 1), so its peak RSS
 (``ru_maxrss``) and its caches are its own: one mission of ``--mission-s`` simulated seconds with
-random legal actions (seeded), default env settings (MDKC fusion) but the estimator, and a channel
-threshold (40 ft) that only one isolated cell meets, so the channel test never ends a mission early.
+random legal actions (seeded), default env settings (MDKC fusion) but the estimator and the observation,
+and a channel threshold (40 ft) that only one isolated cell meets, so the channel test never ends a
+mission early. The random actions read only the action mask, so the env runs with ``observation="mask"``
+(no observation vector: what is timed is the mission, its estimation and its radio, the same for any
+scripted policy); ``--observation v1`` times the default observation too (its per-action block searches
+routes over the whole map at every decision: most of the wall time on large maps).
 
 Maps: ``paper-1``'s relief resampled (bilinear) to the shape asked for, cells kept at 20 m:
 
@@ -77,12 +81,9 @@ def run_one(spec: dict) -> dict:
     depth[0, 0] = 45.0
     thr = 40.0
     bathy = Bathymetry(depth, base.cell_size_m, threshold_ft=thr, name=f"paper-1@{rows}x{cols}")
-    # exact_gp holds the m x m posterior covariance per vehicle (8 m^2 bytes) and refuses maps above
-    # max_cells=6000 by default; the benchmark lifts the limit to measure what such a map costs.
-    opts = {}
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=spec["vehicles"], estimator=spec["estimator"],
-                                   estimator_options=opts, fusion_options=spec.get("fusion_options", {}),
-                                   max_time_s=spec["mission_s"], threshold_ft=thr)
+                                   fusion_options=spec.get("fusion_options", {}), max_time_s=spec["mission_s"],
+                                   threshold_ft=thr, observation=spec.get("observation", "v1"))
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=0)
@@ -231,6 +232,8 @@ def main(argv=None):
     p.add_argument("--families", nargs="+", default=["long", "wide", "both"], choices=["long", "wide", "both"])
     p.add_argument("--fusion-options", type=json.loads, default={},
                    help='JSON passed as fusion_options, e.g. \'{"strip_cells": 100000}\' (one band, as before strips)')
+    p.add_argument("--observation", choices=["mask", "v0", "v1"], default="mask",
+                   help="the env's observation layout (default mask: the random actions read only the mask)")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--one", help=argparse.SUPPRESS)
@@ -260,13 +263,14 @@ def main(argv=None):
               f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms, local {f['local_ms']:8.1f} ms; "
               f"max rel variance difference one band {f['max_rel_dvar']:.1e}, local {f['local_rel_dvar']:.1e}",
               flush=True)
-    print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC; each row its own process")
+    print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC, observation={a.observation!r}; "
+          "each row its own process")
     hdr = f"{'estimator':>11} {'family':>6} {'k':>3} {'shape':>9} {'cells':>6} {'veh':>4} {'wall s':>8} " \
           f"{'ms/mis-s':>8} {'dec/s':>7} {'RSS MiB':>8} {'msgs':>6} {'MB':>7} {'fusion%':>7}"
     print(hdr)
     rows = []
     for spec in specs:
-        spec = {**spec, "mission_s": a.mission_s, "fusion_options": a.fusion_options}
+        spec = {**spec, "mission_s": a.mission_s, "fusion_options": a.fusion_options, "observation": a.observation}
         out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
         if out.returncode:
             print(f"{spec}: failed\n{out.stderr[-2000:]}")

@@ -79,8 +79,9 @@ def test_faithful_run_beside_the_default_run(tmp_path, capsys):
     # waypoint legs turn in place: the lawnmower's mission differs from the heading-constrained one
     assert _times(f)["lawnmower"] != _times(d)["lawnmower"]
     md = (f / "report.md").read_text()
-    assert "**Settings: `faithful`** (Lawnmower: move_model=waypoint, turn_rate_dps=45.0; PBACS: " \
-           "move_model=waypoint, turn_rate_dps=45.0, follow=paper, tie_break=centre; random: move_model=heading)" in md
+    assert "**Settings: `faithful`** (Lawnmower: move_model=waypoint, turn_rate_dps=45.0, observation=mask; PBACS: " \
+           "move_model=waypoint, turn_rate_dps=45.0, observation=mask, follow=paper, tie_break=centre; random: " \
+           "move_model=heading, observation=mask)" in md
     assert "## Beside `../default` (settings `default`; this run: `faithful`)" in md
     assert "1 rows (random) were copied from `../default`" in md
     assert "| 1 | 0/10 | " in md.split("## Beside")[1]  # Table I: paper / default / faithful

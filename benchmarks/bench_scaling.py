@@ -26,7 +26,7 @@ with each team size in ``--teams``. Printed: a table (one row per run), the fitt
 no consensus; least squares on the logs), and
 ``import channel_env`` time, and one MDKC fusion on the ``both`` grids with strips and as one band
 (timed interleaved in one process). With ``--out DIR``: ``DIR/scaling.csv`` and a log-log figure
-``DIR/scaling.png``. ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
+``DIR/scaling.png`` (``--plot CSV ...`` draws one figure from several such tables). ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
 Printed per row besides: wall per mission-second, map messages fused (they grow as ``N (N - 1)`` per
 iteration for ``N`` vehicles in range of each other), payload MB sent, and the share of wall time
 inside MDKC's fusions. ``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
@@ -202,7 +202,7 @@ def _figure(rows, path):
         for fam, mk in marks.items():
             rs = sorted([r for r in rows if r["estimator"] == e and r["family"] in (fam, "base")],
                         key=lambda r: r["cells"])
-            if len(rs) > 1:
+            if any(r["family"] == fam for r in rs):
                 axes[0].loglog([r["cells"] for r in rs], [r["wall_s"] for r in rs], mk, label=f"{e}, {fam}")
         rs = sorted([r for r in rows if r["estimator"] == e and r["family"] in ("team", "base")],
                     key=lambda r: r["vehicles"])
@@ -223,6 +223,12 @@ def _figure(rows, path):
     plt.close(fig)
 
 
+def _read_row(raw: dict) -> dict:
+    """A ``scaling.csv`` row back as the values :func:`_figure` reads."""
+    return {**raw, "cells": int(raw["cells"]), "vehicles": int(raw["vehicles"]), "wall_s": float(raw["wall_s"]),
+            "mission_s": float(raw["mission_s"])}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mission-s", type=float, default=1000.0)
@@ -236,10 +242,20 @@ def main(argv=None):
                    help="the env's observation layout (default mask: the random actions read only the mask)")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--plot", nargs="+", type=Path, metavar="CSV",
+                   help="only draw the figure of these scaling.csv files together (e.g. a cells and a teams run) "
+                        "into --out/scaling.png")
     p.add_argument("--one", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.one:
         print(json.dumps(run_one(json.loads(a.one))))
+        return
+    if a.plot:
+        rows = [_read_row(r) for path in a.plot for r in csv.DictReader(open(path, newline=""))]
+        out = a.out or Path(".")
+        out.mkdir(parents=True, exist_ok=True)
+        _figure(rows, out / "scaling.png")
+        print(f"wrote {out / 'scaling.png'} from {len(rows)} rows")
         return
     if a.quick:
         a.mission_s, a.factors, a.teams = 300.0, [1, 2, 4], [1, 2, 4, 8]

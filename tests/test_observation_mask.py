@@ -82,3 +82,14 @@ def test_the_vector_core_refuses_the_mask():
 
     with pytest.raises(ValueError, match="'observation' = 'mask' is not supported by the vector core"):
         VectorChannelEnv(2, estimator="cell_kalman", observation="mask")
+
+
+def test_the_mask_env_passes_the_api_tests():
+    from gymnasium.utils.env_checker import check_env
+    from pettingzoo.test import parallel_api_test
+
+    from channel_env.single_vehicle import ChannelSearchSingleEnv
+
+    parallel_api_test(channel_env.parallel_env(scenario="paper-1", n_vehicles=2, observation="mask", max_time_s=600.0),
+                      num_cycles=200)
+    check_env(ChannelSearchSingleEnv(observation="mask", max_time_s=300.0), skip_render_check=True)

@@ -3,12 +3,16 @@
 Usage::
 
     python benchmarks/bench_scaling.py [--mission-s 1000] [--estimators cell_kalman exact_gp fast_gpr]
-        [--factors 1 2 4 8] [--teams 1 2 4 8 16] [--out docs/performance] [--quick]
+        [--factors 1 2 4 8] [--teams 1 2 4 8 16] [--observation mask] [--out docs/performance] [--quick]
 
 Every configuration runs in its own subprocess (one core: BLAS threads pinned to 1), so its peak RSS
 (``ru_maxrss``) and its caches are its own: one mission of ``--mission-s`` simulated seconds with
-random legal actions (seeded), default env settings (MDKC fusion) but the estimator, and a channel
-threshold (40 ft) that only one isolated cell meets, so the channel test never ends a mission early.
+random legal actions (seeded), default env settings (MDKC fusion) but the estimator and the observation,
+and a channel threshold (40 ft) that only one isolated cell meets, so the channel test never ends a
+mission early. The random actions read only the action mask, so the env runs with ``observation="mask"``
+(no observation vector: what is timed is the mission, its estimation and its radio, the same for any
+scripted policy); ``--observation v1`` times the default observation too (its per-action block searches
+routes over the whole map at every decision: most of the wall time on large maps).
 
 Maps: ``paper-1``'s relief resampled (bilinear) to the shape asked for, cells kept at 20 m:
 
@@ -22,7 +26,7 @@ with each team size in ``--teams``. Printed: a table (one row per run), the fitt
 no consensus; least squares on the logs), and
 ``import channel_env`` time, and one MDKC fusion on the ``both`` grids with strips and as one band
 (timed interleaved in one process). With ``--out DIR``: ``DIR/scaling.csv`` and a log-log figure
-``DIR/scaling.png``. ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
+``DIR/scaling.png`` (``--plot CSV ...`` draws one figure from several such tables). ``--quick``: 300 s missions, factors 1 2 4, teams 1 2 4 8 (a smoke run).
 Printed per row besides: wall per mission-second, map messages fused (they grow as ``N (N - 1)`` per
 iteration for ``N`` vehicles in range of each other), payload MB sent, and the share of wall time
 inside MDKC's fusions. ``--fusion-options JSON``: MDKC options for every run (``'{"strip_cells": 100000}'`` fuses every grid as
@@ -77,12 +81,9 @@ def run_one(spec: dict) -> dict:
     depth[0, 0] = 45.0
     thr = 40.0
     bathy = Bathymetry(depth, base.cell_size_m, threshold_ft=thr, name=f"paper-1@{rows}x{cols}")
-    # exact_gp holds the m x m posterior covariance per vehicle (8 m^2 bytes) and refuses maps above
-    # max_cells=6000 by default; the benchmark lifts the limit to measure what such a map costs.
-    opts = {}
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=spec["vehicles"], estimator=spec["estimator"],
-                                   estimator_options=opts, fusion_options=spec.get("fusion_options", {}),
-                                   max_time_s=spec["mission_s"], threshold_ft=thr)
+                                   fusion_options=spec.get("fusion_options", {}), max_time_s=spec["mission_s"],
+                                   threshold_ft=thr, observation=spec.get("observation", "v1"))
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=0)
@@ -201,7 +202,7 @@ def _figure(rows, path):
         for fam, mk in marks.items():
             rs = sorted([r for r in rows if r["estimator"] == e and r["family"] in (fam, "base")],
                         key=lambda r: r["cells"])
-            if len(rs) > 1:
+            if any(r["family"] == fam for r in rs):
                 axes[0].loglog([r["cells"] for r in rs], [r["wall_s"] for r in rs], mk, label=f"{e}, {fam}")
         rs = sorted([r for r in rows if r["estimator"] == e and r["family"] in ("team", "base")],
                     key=lambda r: r["vehicles"])
@@ -222,6 +223,12 @@ def _figure(rows, path):
     plt.close(fig)
 
 
+def _read_row(raw: dict) -> dict:
+    """A ``scaling.csv`` row back as the values :func:`_figure` reads."""
+    return {**raw, "cells": int(raw["cells"]), "vehicles": int(raw["vehicles"]), "wall_s": float(raw["wall_s"]),
+            "mission_s": float(raw["mission_s"])}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mission-s", type=float, default=1000.0)
@@ -231,12 +238,24 @@ def main(argv=None):
     p.add_argument("--families", nargs="+", default=["long", "wide", "both"], choices=["long", "wide", "both"])
     p.add_argument("--fusion-options", type=json.loads, default={},
                    help='JSON passed as fusion_options, e.g. \'{"strip_cells": 100000}\' (one band, as before strips)')
+    p.add_argument("--observation", choices=["mask", "v0", "v1"], default="mask",
+                   help="the env's observation layout (default mask: the random actions read only the mask)")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--plot", nargs="+", type=Path, metavar="CSV",
+                   help="only draw the figure of these scaling.csv files together (e.g. a cells and a teams run) "
+                        "into --out/scaling.png")
     p.add_argument("--one", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.one:
         print(json.dumps(run_one(json.loads(a.one))))
+        return
+    if a.plot:
+        rows = [_read_row(r) for path in a.plot for r in csv.DictReader(open(path, newline=""))]
+        out = a.out or Path(".")
+        out.mkdir(parents=True, exist_ok=True)
+        _figure(rows, out / "scaling.png")
+        print(f"wrote {out / 'scaling.png'} from {len(rows)} rows")
         return
     if a.quick:
         a.mission_s, a.factors, a.teams = 300.0, [1, 2, 4], [1, 2, 4, 8]
@@ -260,13 +279,14 @@ def main(argv=None):
               f"{f['strips_ms']:8.1f} ms vs one band {f['one_band_ms']:8.1f} ms, local {f['local_ms']:8.1f} ms; "
               f"max rel variance difference one band {f['max_rel_dvar']:.1e}, local {f['local_rel_dvar']:.1e}",
               flush=True)
-    print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC; each row its own process")
+    print(f"one {a.mission_s:g} s mission per row, random legal actions, MDKC, observation={a.observation!r}; "
+          "each row its own process")
     hdr = f"{'estimator':>11} {'family':>6} {'k':>3} {'shape':>9} {'cells':>6} {'veh':>4} {'wall s':>8} " \
           f"{'ms/mis-s':>8} {'dec/s':>7} {'RSS MiB':>8} {'msgs':>6} {'MB':>7} {'fusion%':>7}"
     print(hdr)
     rows = []
     for spec in specs:
-        spec = {**spec, "mission_s": a.mission_s, "fusion_options": a.fusion_options}
+        spec = {**spec, "mission_s": a.mission_s, "fusion_options": a.fusion_options, "observation": a.observation}
         out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
         if out.returncode:
             print(f"{spec}: failed\n{out.stderr[-2000:]}")

@@ -32,7 +32,7 @@ values are 0, and the whole block is 0 while the vehicle is not deciding (its ac
 "Visited" cells (the vehicle's own cells, and the teammates' reported cells, within 120 s and not yet
 measured) are not open: they await the next map epoch, as in pursuit. :class:`ActionFeatures` keeps
 that record per vehicle and caches its candidate per belief version; the route searches
-run from the move's successors only and stop once they are settled.
+run forward from the move's successors only and stop once the nearest cell of each goal set is reached.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ ROUTE_CAP = 5.0
 EXCESS_CAP = 4.0
 PENDING_S = 120.0
 CONFIDENCE = 0.95
+TIE = 1e-9  # cells: route lengths closer than this are equal (the searches' sums may differ in the last bits)
 CHUNK = 1024  # vehicles per build_many pass
 
 
@@ -100,15 +101,10 @@ class ActionFeatures:
             st = records[k]
             found = candidate(p, self.geometry)
             st.update(version=views[k].version, p=p, measured=measured, path=found[0] if found else None)
-            st["explore_cells"] = np.flatnonzero(self.nav & ~measured).astype(np.int32)  # (4 bytes a cell)
+            st["explore"] = (self.nav & ~measured).ravel()  # the unmeasured navigable cells
             st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
             st["path_cells"] = pc = np.asarray(st["path"] or [], dtype=np.int64).reshape(-1, 2)
             st["on_path"][pc[:, 0], pc[:, 1]] = True
-
-    def _goals(self, cells) -> np.ndarray:
-        """The route states of these ``(row, col)`` cells, every heading."""
-        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        return ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
 
     def build(self, view, moves, row: int, col: int, heading: int, t: float,
               teammate_cells: list[tuple[int, int]], deciding: bool = True, key=None) -> np.ndarray:
@@ -122,7 +118,8 @@ class ActionFeatures:
     def build_many(self, views, moves, rows, cols, headings, times, teammate_cells, deciding, keys=None) -> np.ndarray:
         """``[K, block_size]`` float32: :meth:`build` of K vehicles (all with the same action count), the
         per-action features as arrays over ``[K, A]`` and the route searches in one compiled call per
-        move table (:meth:`RouteGraph.cost_to_go_many`); in chunks of :data:`CHUNK` vehicles (bounded
+        move table (:meth:`RouteGraph.nearest_many`: from each legal move's successor to the nearest cell
+        of the vehicle's open cells, of mine and of its unmeasured cells); in chunks of :data:`CHUNK` vehicles (bounded
         temporaries at any K)."""
         K = len(views)
         if K > CHUNK:
@@ -183,13 +180,21 @@ class ActionFeatures:
             kids[k] = g.child[state[k]]
             step[k] = g.step[state[k]]
         legal = kids >= 0
-        open_goals = self._goals(oc)
-        mine_goals = self._goals(oc[is_mine])
         ctg = np.full((3, D, n_act), np.inf)
+        n_cells = self.rows * self.cols
+        sets = np.zeros((D, 3, n_cells), dtype=bool)  # per vehicle: its open cells, mine, the unmeasured cells
+        flat_o = oc[:, 0] * self.cols + oc[:, 1]
+        sets[ov, 0, flat_o] = True
+        sets[ov[is_mine], 1, flat_o[is_mine]] = True
+        sets[:, 2] = np.stack([st["explore"] for _, st, _ in dec])
+        which = np.arange(3 * D).reshape(D, 3)
+        which[:, 0][n_open == 0] = -1
+        which[:, 1][(n_mine == 0) | (n_mine == n_open)] = -1  # mine = open: copied below
+        which[:, 2][~sets[:, 2].any(axis=1)] = -1
         for g in {id(g): g for g in graphs}.values():
-            ks = [k for k in range(D) if graphs[k] is g]
-            self._search(g, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals,
-                         [dec[k][1]["explore_cells"] for k in ks])
+            sel = legal & np.fromiter((graphs[k] is g for k in range(D)), dtype=bool, count=D)[:, None]
+            kv = np.nonzero(sel)[0]
+            ctg[:, sel] = g.nearest_many(kids[sel], sets.reshape(3 * D, n_cells), which[kv]).T
         ctg[1] = np.where((n_mine == n_open)[:, None], ctg[0], ctg[1])
         # the features, [D, A]
         kk = np.where(legal, kids, 0)
@@ -217,7 +222,8 @@ class ActionFeatures:
             fin = np.isfinite(cost)
             best = cost.min(axis=1, keepdims=True)  # inf only where no move reaches one (then every cost is)
             f[..., 5 + 2 * k] = np.where(fin, np.minimum(cost / ROUTE_SCALE, ROUTE_CAP), ROUTE_CAP)
-            f[..., 6 + 2 * k] = np.where(fin, np.minimum(cost - np.where(fin, best, 0.0), EXCESS_CAP), EXCESS_CAP)
+            excess = cost - np.where(fin, best, 0.0)  # routes equal within TIE cells are equal (summation order)
+            f[..., 6 + 2 * k] = np.where(fin, np.minimum(np.where(excess < TIE, 0.0, excess), EXCESS_CAP), EXCESS_CAP)
         f[~legal] = 0.0
         block = out[jj]
         block[:, :n_act * N_FEATURES] = f.reshape(D, -1)
@@ -229,28 +235,3 @@ class ActionFeatures:
         ctx[:, 3] = np.minimum(n_mates / 4.0, 1.0)
         out[jj] = block
         return out
-
-    @staticmethod
-    def _search(graph: RouteGraph, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals, explore) -> None:
-        """The three route searches of the deciding vehicles ``ks`` on one graph, in one compiled call: into
-        ``ctg[0]`` (to the open cells), ``ctg[1]`` (to mine; overwritten where mine are all the open
-        cells), ``ctg[2]`` (to the unmeasured cells: ``explore``, each vehicle's flat cells), at each vehicle's legal successors."""
-        o_ptr = np.concatenate([[0], np.cumsum(n_open * 8)])
-        m_ptr = np.concatenate([[0], np.cumsum(n_mine * 8)])
-        goals, gptr, at, aptr = [], [0], [], [0]
-        for i, k in enumerate(ks):
-            tk = kids[k][legal[k]]
-            for gs in (open_goals[o_ptr[k]:o_ptr[k + 1]],
-                       mine_goals[m_ptr[k]:m_ptr[k + 1]] if n_mine[k] != n_open[k] else open_goals[:0],
-                       (explore[i].astype(np.int64)[:, None] * 8 + np.arange(8)).ravel()):
-                goals.append(gs)
-                gptr.append(gptr[-1] + gs.size)
-                at.append(tk)
-                aptr.append(aptr[-1] + tk.size)
-        vals = graph.cost_to_go_many(np.concatenate(goals), np.asarray(gptr), np.concatenate(at), np.asarray(aptr))
-        q = 0
-        for k in ks:
-            li = np.flatnonzero(legal[k])
-            for which in range(3):
-                ctg[which, k, li] = vals[aptr[q]:aptr[q + 1]]
-                q += 1

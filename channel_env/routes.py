@@ -14,6 +14,8 @@ table) and answers every route question of the project:
 * :meth:`RouteGraph.distances_from`: route lengths from given states to every state (Dijkstra);
 * :meth:`RouteGraph.cost_to_go`: for every state, the least ``offset[g] + route(state -> g)`` over
   goal states ``g`` (one backward Dijkstra);
+* :meth:`RouteGraph.nearest_many`: from each of many states, the route length to the nearest cell of
+  each of a few cell sets (one forward search per state, stopped once they are reached);
 * :meth:`RouteGraph.best_action`: the legal action minimizing its step + a cost-to-go;
 * :meth:`RouteGraph.route`: the actions of a least ``route + extra[g]`` route from one state.
 
@@ -145,20 +147,27 @@ class RouteGraph:
         d = d - self.EPS
         return d if at is None else d[targets]
 
-    def cost_to_go_many(self, goals: np.ndarray, goal_ptr: np.ndarray, at: np.ndarray, at_ptr: np.ndarray) -> np.ndarray:
-        """Many :meth:`cost_to_go` queries with ``at`` (zero offsets, no limit) in one compiled call: query
-        ``q`` has the goal states ``goals[goal_ptr[q]:goal_ptr[q + 1]]`` and the states
-        ``at[at_ptr[q]:at_ptr[q + 1]]``; returns the costs at every ``at`` (flat, as ``at``)."""
-        goals, at = np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(at, dtype=np.int64)
-        goal_ptr, at_ptr = np.ascontiguousarray(goal_ptr, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64)
-        self._check_states(goals, "goal")
+    def nearest_many(self, at: np.ndarray, cell_sets: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """``[Q, G]``: for each state ``at[q]`` and each goal set ``g``, the least route length from it to any
+        state on a cell of ``cell_sets[which[q, g]]`` (a ``[M, rows * cols]`` bool or uint8 stack of cell
+        masks; every heading of a goal cell is a goal state); inf where ``which[q, g]`` is -1 or no goal
+        cell is reachable. The value is :meth:`cost_to_go` of those goal states at ``at[q]`` (a state on a
+        goal cell is 0), summed from the state outward (the backward search sums from the goals: the two
+        may differ in the last bits). One forward search per state in one compiled call
+        (:func:`_nearest_many_py`), stopped once every set asked for is reached, so its cost grows with the
+        distance to the farthest of the nearest goals, not with the number of goal cells."""
+        at = np.ascontiguousarray(at, dtype=np.int64).ravel()
+        which = np.ascontiguousarray(which, dtype=np.int64)
+        sets = np.ascontiguousarray(cell_sets).view(np.uint8) if np.asarray(cell_sets).dtype == bool else \
+            np.ascontiguousarray(cell_sets, dtype=np.uint8)
         self._check_states(at, "at")
-        for name, ptr, arr in (("goal_ptr", goal_ptr, goals), ("at_ptr", at_ptr, at)):
-            if ptr.size != goal_ptr.size or ptr[0] != 0 or ptr[-1] != arr.size or (np.diff(ptr) < 0).any():
-                raise ValueError(f"{name} must run from 0 to the length of its array, non-decreasing, one entry "
-                                 f"per query plus one (got {ptr.size} entries for {arr.size} states)")
-        return _kernels()[1](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
-                             goals, goal_ptr, at, at_ptr, self.EPS, self.LIMIT)
+        if which.ndim != 2 or which.shape[0] != at.size:
+            raise ValueError(f"which must be [len(at), G] set indices, got shape {which.shape} for {at.size} states")
+        if sets.ndim != 2 or sets.shape[1] != self.n // 8:
+            raise ValueError(f"cell_sets must be [M, rows * cols = {self.n // 8}] cell masks, got shape {sets.shape}")
+        if which.size and (which.min() < -1 or which.max() >= sets.shape[0]):
+            raise ValueError(f"which holds a set index outside -1..{sets.shape[0] - 1}")
+        return _kernels()[1](self.child, self.step, self._width, self._ring, at, sets, which)
 
     def _check_states(self, states: np.ndarray, what: str) -> None:
         """State ids must lie in ``0 .. S-1`` (the compiled search does not check its indices)."""
@@ -333,29 +342,90 @@ def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets
     return d
 
 
-def _cost_to_go_many_py(indptr, indices, data, width, ring, goals, goal_ptr, at, at_ptr, eps, limit):
-    """:meth:`RouteGraph.cost_to_go_many`'s loop: one :func:`_backward_search` per query."""
-    out = np.full(at.size, np.inf)
-    for q in range(goal_ptr.size - 1):
-        g = goals[goal_ptr[q]:goal_ptr[q + 1]]
-        t = at[at_ptr[q]:at_ptr[q + 1]]
-        if g.size == 0 or t.size == 0:
+def _nearest_many_py(child, step, width, ring, at, sets, which):
+    """:meth:`RouteGraph.nearest_many`'s loop: for each start ``at[q]``, Dial's bucket queue forward over
+    the move graph (``child``, ``step``: :func:`_backward_search_py`'s buckets, settled in order, each in any
+    order), recording per goal set the least label settled on one of its cells; a set's value is final once
+    the bucket where it was first reached is settled (every later label lies in a later bucket), and the
+    search stops after the bucket that completes the sets asked for. Labels of earlier queries are told
+    apart by stamps, so no array is cleared between queries."""
+    n, na = child.shape
+    Q, G = which.shape
+    out = np.full((Q, G), np.inf)
+    d = np.empty(n)
+    seen = np.full(n, -1, dtype=np.int64)
+    done = np.full(n, -1, dtype=np.int64)
+    inv = 1.0 / width
+    mask = ring - 1
+    head = np.full(ring, -1, dtype=np.int64)
+    cap = n * na + 1
+    nxt = np.empty(cap, dtype=np.int64)
+    node = np.empty(cap, dtype=np.int64)
+    fin = np.zeros(G, dtype=np.bool_)
+    for q in range(Q):
+        left = 0
+        for g in range(G):
+            fin[g] = which[q, g] < 0
+            if not fin[g]:
+                left += 1
+        if left == 0:
             continue
-        d = _backward_search(indptr, indices, data, width, ring, g, np.full(g.size, eps), t, limit)
-        for j in range(t.size):
-            out[at_ptr[q] + j] = d[t[j]] - eps
+        head[:] = -1
+        s = at[q]
+        d[s] = 0.0
+        seen[s] = q
+        node[0] = s
+        nxt[0] = -1
+        head[0] = 0
+        used = 1
+        pending = 1
+        cur = 0
+        while pending > 0 and left > 0:
+            b = cur & mask
+            while head[b] >= 0:
+                k = head[b]
+                head[b] = nxt[k]
+                pending -= 1
+                u = node[k]
+                if done[u] == q:
+                    continue
+                done[u] = q
+                du = d[u]
+                cell = u >> 3
+                for g in range(G):
+                    if not fin[g] and sets[which[q, g], cell] and du < out[q, g]:
+                        out[q, g] = du
+                for a in range(na):
+                    v = child[u, a]
+                    if v < 0:
+                        continue
+                    nd = du + step[u, a]
+                    if (seen[v] != q or nd < d[v]) and done[v] != q:
+                        seen[v] = q
+                        d[v] = nd
+                        bv = int(nd * inv) & mask
+                        node[used] = v
+                        nxt[used] = head[bv]
+                        head[bv] = used
+                        used += 1
+                        pending += 1
+            for g in range(G):  # the sets reached in this bucket are settled
+                if not fin[g] and out[q, g] < np.inf:
+                    fin[g] = True
+                    left -= 1
+            cur += 1
     return out
 
 
-_backward_search = _cost_to_go_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
+_backward_search = _nearest_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
 
 
 def _kernels():
     """Compile the searches once (numba, cached on disk); importing this module does not import numba."""
-    global _backward_search, _cost_to_go_many
-    if _cost_to_go_many is None:
+    global _backward_search, _nearest_many
+    if _nearest_many is None:
         from numba import njit
 
         _backward_search = njit(cache=True, nogil=True)(_backward_search_py)
-        _cost_to_go_many = njit(cache=True, nogil=True)(_cost_to_go_many_py)
-    return _backward_search, _cost_to_go_many
+        _nearest_many = njit(cache=True, nogil=True)(_nearest_many_py)
+    return _backward_search, _nearest_many

@@ -256,24 +256,29 @@ def test_cost_to_go_is_scipys_dijkstra_bit_for_bit_and_at_stops_early_with_the_s
     assert np.array_equal(g.cost_to_go([], at=[1, 2]), [np.inf, np.inf])
 
 
-def test_cost_to_go_many_equals_each_query_alone():
-    # Breaks if a query's goals or states are sliced from another's (the pointer arrays), if one search's
-    # labels leak into the next, or if an empty goal set or state list is mishandled.
-    rng, nav, g = _random_graph("heading", 5, (24, 20))
+@pytest.mark.parametrize("table", ["heading", "waypoint"])
+def test_nearest_many_is_the_cost_to_go_of_each_set_at_each_state(table):
+    # Breaks if a query reads another's set (which), if one search's labels leak into the next (stamps),
+    # if a set is declared reached before its bucket is settled (a larger label of the same bucket kept),
+    # if a state on a goal cell is not 0, or if -1 / an empty or unreachable set is not inf.
+    rng, nav, g = _random_graph(table, 5, (24, 20))
     cells = np.flatnonzero(nav.ravel())
-    queries = []
-    for q in range(12):
-        k = int(rng.integers(0, 25)) if q % 4 else 0
-        goals = (rng.choice(cells, k, replace=False)[:, None] * 8 + np.arange(8)).ravel()
-        at = rng.choice(g.n, int(rng.integers(0, 4)))
-        queries.append((goals, at))
-    goal_ptr = np.concatenate([[0], np.cumsum([q[0].size for q in queries])])
-    at_ptr = np.concatenate([[0], np.cumsum([q[1].size for q in queries])])
-    got = g.cost_to_go_many(np.concatenate([q[0] for q in queries]), goal_ptr, np.concatenate([q[1] for q in queries]),
-                            at_ptr)
-    for q, (goals, at) in enumerate(queries):
-        assert np.array_equal(got[at_ptr[q]:at_ptr[q + 1]], g.cost_to_go(goals, at=at)), q
-    assert np.isfinite(got).sum() > 5
+    sets = np.zeros((7, nav.size), dtype=bool)
+    for m in range(6):
+        sets[m, rng.choice(cells, int(rng.integers(1, 25)), replace=False)] = True
+    at = rng.choice(g.n, 40)
+    at[:3] = np.flatnonzero(sets[0])[:1] * 8 + np.arange(3)   # on a goal cell of set 0
+    which = rng.integers(-1, 7, size=(at.size, 3))            # set 6 is empty
+    which[:3, 0] = 0
+    got = g.nearest_many(at, sets, which)
+    assert got.shape == (at.size, 3) and (got[:3, 0] == 0).all()
+    for q in range(at.size):
+        for k in range(3):
+            m = which[q, k]
+            goals = (np.flatnonzero(sets[m])[:, None] * 8 + np.arange(8)).ravel() if m >= 0 else []
+            want = g.cost_to_go(goals, at=[at[q]])[0]
+            assert (np.isinf(got[q, k]) and np.isinf(want)) or abs(got[q, k] - want) <= 1e-9, (q, k)
+    assert np.isfinite(got).sum() > 30 and np.isinf(got[which == -1]).all() and np.isinf(got[which == 6]).all()
 
 
 def test_cost_to_go_rejects_states_outside_the_graph():
@@ -283,7 +288,12 @@ def test_cost_to_go_rejects_states_outside_the_graph():
         g.cost_to_go([-1, 3])
     with pytest.raises(ValueError, match=f"at state {g.n} is outside"):
         g.cost_to_go([3], at=[g.n])
-    with pytest.raises(ValueError, match="goal state"):
-        g.cost_to_go_many(np.array([g.n + 5]), np.array([0, 1]), np.array([0]), np.array([0, 1]))
-    with pytest.raises(ValueError, match="at_ptr must run"):
-        g.cost_to_go_many(np.array([3]), np.array([0, 1]), np.array([0, 1]), np.array([0, 1]))
+    sets = np.zeros((2, nav.size), dtype=bool)
+    with pytest.raises(ValueError, match=f"at state {g.n + 5} is outside"):
+        g.nearest_many([g.n + 5], sets, [[0]])
+    with pytest.raises(ValueError, match="which must be"):
+        g.nearest_many([3, 4], sets, [[0]])
+    with pytest.raises(ValueError, match="cell_sets must be"):
+        g.nearest_many([3], sets[:, 1:], [[0]])
+    with pytest.raises(ValueError, match="set index outside"):
+        g.nearest_many([3], sets, [[2]])

@@ -154,8 +154,8 @@ class RouteGraph:
         cell is reachable. The value is :meth:`cost_to_go` of those goal states at ``at[q]`` (a state on a
         goal cell is 0), summed from the state outward (the backward search sums from the goals: the two
         may differ in the last bits). One forward search per state in one compiled call
-        (:func:`_nearest_many_py`), stopped once every set asked for is reached, so its cost grows with the
-        distance to the farthest of the nearest goals, not with the number of goal cells."""
+        (:func:`_nearest_many_py`), stopped once the set is reached, so its cost grows with the
+        route to the nearest goal cell (A*, guided by the octile distance), not with the map."""
         at = np.ascontiguousarray(at, dtype=np.int64).ravel()
         which = np.ascontiguousarray(which, dtype=np.int64)
         sets = np.ascontiguousarray(cell_sets).view(np.uint8) if np.asarray(cell_sets).dtype == bool else \
@@ -167,7 +167,7 @@ class RouteGraph:
             raise ValueError(f"cell_sets must be [M, rows * cols = {self.n // 8}] cell masks, got shape {sets.shape}")
         if which.size and (which.min() < -1 or which.max() >= sets.shape[0]):
             raise ValueError(f"which holds a set index outside -1..{sets.shape[0] - 1}")
-        return _kernels()[1](self.child, self.step, self._width, self._ring, at, sets, which)
+        return _kernels()[1](self.child, self.step, self.cols, at, sets, which)
 
     def _check_states(self, states: np.ndarray, what: str) -> None:
         """State ids must lie in ``0 .. S-1`` (the compiled search does not check its indices)."""
@@ -342,90 +342,151 @@ def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets
     return d
 
 
-def _nearest_many_py(child, step, width, ring, at, sets, which):
-    """:meth:`RouteGraph.nearest_many`'s loop: for each start ``at[q]``, Dial's bucket queue forward over
-    the move graph (``child``, ``step``: :func:`_backward_search_py`'s buckets, settled in order, each in any
-    order), recording per goal set the least label settled on one of its cells; a set's value is final once
-    the bucket where it was first reached is settled (every later label lies in a later bucket), and the
-    search stops after the bucket that completes the sets asked for. Labels of earlier queries are told
-    apart by stamps, so no array is cleared between queries."""
+def _heap_push_py(hk, hv, size, key, val):
+    """Push ``(key, val)`` onto the binary min-heap ``hk``/``hv`` of ``size`` entries; returns the new size."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= key:
+            break
+        hk[i] = hk[p]
+        hv[i] = hv[p]
+        i = p
+    hk[i] = key
+    hv[i] = val
+    return size + 1
+
+
+def _heap_pop_py(hk, hv, size):
+    """Pop the least entry of the heap; returns ``(val, new size)``."""
+    top = hv[0]
+    size -= 1
+    if size > 0:
+        lk, lv = hk[size], hv[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and hk[c + 1] < hk[c]:
+                c += 1
+            if hk[c] >= lk:
+                break
+            hk[i] = hk[c]
+            hv[i] = hv[c]
+            i = c
+        hk[i] = lk
+        hv[i] = lv
+    return top, size
+
+
+def _octile_bound_py(cell, cols, grow, gcol, lo, hi):
+    """The octile distance (cells) from ``cell`` to the nearest of the goal cells ``lo .. hi - 1``, times
+    ``1 - 1e-9`` (a lower bound that rounding never lifts above a route's length)."""
+    r0, c0 = cell // cols, cell % cols
+    best = np.inf
+    for j in range(lo, hi):
+        dr, dc = abs(grow[j] - r0), abs(gcol[j] - c0)
+        o = max(dr, dc) + 0.41421356237309503 * min(dr, dc)
+        if o < best:
+            best = o
+    return best * (1.0 - 1e-9)
+
+
+def _nearest_many_py(child, step, cols, at, sets, which):
+    """:meth:`RouteGraph.nearest_many`'s loop: for each start ``at[q]`` and set ``which[q, g]``, an A*
+    search forward over the move graph (``child``, ``step``; a binary heap keyed on the route so far plus
+    :func:`_octile_bound_py` to the set's cells, a lower bound of any route there since a move to an
+    8-neighbour costs at least its octile length, and a consistent one), stopped at the first state popped
+    on a goal cell: its label is the least route to the set. Labels and bounds of earlier searches are told
+    apart by stamps, so no array is cleared between searches."""
     n, na = child.shape
+    n_cells = n // 8
     Q, G = which.shape
+    M = sets.shape[0]
     out = np.full((Q, G), np.inf)
+    wanted = np.zeros(M, dtype=np.bool_)
+    for q in range(Q):
+        for g in range(G):
+            if which[q, g] >= 0:
+                wanted[which[q, g]] = True
+    gptr = np.zeros(M + 1, dtype=np.int64)  # the goal cells of each set asked for
+    for m in range(M):
+        cnt = 0
+        if wanted[m]:
+            for c in range(n_cells):
+                if sets[m, c]:
+                    cnt += 1
+        gptr[m + 1] = gptr[m] + cnt
+    grow = np.empty(gptr[M], dtype=np.int64)
+    gcol = np.empty(gptr[M], dtype=np.int64)
+    for m in range(M):
+        j = gptr[m]
+        if wanted[m]:
+            for c in range(n_cells):
+                if sets[m, c]:
+                    grow[j] = c // cols
+                    gcol[j] = c % cols
+                    j += 1
     d = np.empty(n)
     seen = np.full(n, -1, dtype=np.int64)
     done = np.full(n, -1, dtype=np.int64)
-    inv = 1.0 / width
-    mask = ring - 1
-    head = np.full(ring, -1, dtype=np.int64)
-    cap = n * na + 1
-    nxt = np.empty(cap, dtype=np.int64)
-    node = np.empty(cap, dtype=np.int64)
-    fin = np.zeros(G, dtype=np.bool_)
+    hval = np.empty(n_cells)
+    hseen = np.full(n_cells, -1, dtype=np.int64)
+    hk = np.empty(n * na + 1)
+    hv = np.empty(n * na + 1, dtype=np.int64)
+    sid = -1
     for q in range(Q):
-        left = 0
-        for g in range(G):
-            fin[g] = which[q, g] < 0
-            if not fin[g]:
-                left += 1
-        if left == 0:
-            continue
-        head[:] = -1
         s = at[q]
-        d[s] = 0.0
-        seen[s] = q
-        node[0] = s
-        nxt[0] = -1
-        head[0] = 0
-        used = 1
-        pending = 1
-        cur = 0
-        while pending > 0 and left > 0:
-            b = cur & mask
-            while head[b] >= 0:
-                k = head[b]
-                head[b] = nxt[k]
-                pending -= 1
-                u = node[k]
-                if done[u] == q:
+        for g in range(G):
+            m = which[q, g]
+            if m < 0 or gptr[m + 1] == gptr[m]:
+                continue
+            sid += 1
+            lo, hi = gptr[m], gptr[m + 1]
+            d[s] = 0.0
+            seen[s] = sid
+            hseen[s >> 3] = sid
+            hval[s >> 3] = _octile_bound(s >> 3, cols, grow, gcol, lo, hi)
+            size = _heap_push(hk, hv, 0, hval[s >> 3], s)
+            while size > 0:
+                u, size = _heap_pop(hk, hv, size)
+                if done[u] == sid:
                     continue
-                done[u] = q
+                done[u] = sid
                 du = d[u]
-                cell = u >> 3
-                for g in range(G):
-                    if not fin[g] and sets[which[q, g], cell] and du < out[q, g]:
-                        out[q, g] = du
+                if sets[m, u >> 3]:
+                    out[q, g] = du
+                    break
                 for a in range(na):
-                    v = child[u, a]
-                    if v < 0:
+                    w = child[u, a]
+                    if w < 0 or done[w] == sid:
                         continue
-                    nd = du + step[u, a]
-                    if (seen[v] != q or nd < d[v]) and done[v] != q:
-                        seen[v] = q
-                        d[v] = nd
-                        bv = int(nd * inv) & mask
-                        node[used] = v
-                        nxt[used] = head[bv]
-                        head[bv] = used
-                        used += 1
-                        pending += 1
-            for g in range(G):  # the sets reached in this bucket are settled
-                if not fin[g] and out[q, g] < np.inf:
-                    fin[g] = True
-                    left -= 1
-            cur += 1
+                    nw = du + step[u, a]
+                    if seen[w] == sid and nw >= d[w]:
+                        continue
+                    seen[w] = sid
+                    d[w] = nw
+                    cw = w >> 3
+                    if hseen[cw] != sid:
+                        hseen[cw] = sid
+                        hval[cw] = _octile_bound(cw, cols, grow, gcol, lo, hi)
+                    size = _heap_push(hk, hv, size, nw + hval[cw], w)
     return out
 
 
+_heap_push, _heap_pop, _octile_bound = _heap_push_py, _heap_pop_py, _octile_bound_py  # compiled in _kernels
 _backward_search = _nearest_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
 
 
 def _kernels():
     """Compile the searches once (numba, cached on disk); importing this module does not import numba."""
-    global _backward_search, _nearest_many
+    global _backward_search, _nearest_many, _heap_push, _heap_pop, _octile_bound
     if _nearest_many is None:
         from numba import njit
 
+        _heap_push, _heap_pop, _octile_bound = (njit(cache=True, nogil=True)(f) for f in (_heap_push_py, _heap_pop_py,
+                                                                                         _octile_bound_py))
         _backward_search = njit(cache=True, nogil=True)(_backward_search_py)
         _nearest_many = njit(cache=True, nogil=True)(_nearest_many_py)
     return _backward_search, _nearest_many

@@ -170,10 +170,11 @@ _GRAPHS: dict = {}  # the least-cost search's graph structure per (passable, sta
 
 def _graph_structure(passable, start_mask, goal_mask):
     """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start and goal
-    cells, built once (the 16 used last kept): the kept edges ``(src, dst, length)``, the start cells, the CSR
-    ``indptr``, ``indices`` and ``perm`` (the edge, ``perm[k]`` of the list ``kept edges + start edges``,
-    whose weight is CSR entry ``k``), so each search only fills in the weights: the same CSR matrix, entry
-    for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the lists; and :func:`connects`."""
+    cells, built once (the 16 used last kept): per CSR entry ``k`` of the graph (the kept 8-neighbour edges,
+    then the super-source's edges to the start cells), its edge length ``length[k]`` (0 for a start edge),
+    the cell it enters ``cell[k]`` and whether it is a start edge; the CSR matrix itself (``indptr``,
+    ``indices``: the same, entry for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the edge
+    lists), whose ``data`` each search fills in; the passable goal cells; and :func:`connects`."""
     from scipy.sparse import csr_matrix
 
     flat = passable.ravel()
@@ -189,7 +190,12 @@ def _graph_structure(passable, start_mask, goal_mask):
     rows_ = np.concatenate([src[keep], np.full(starts.size, n)])
     cols_ = np.concatenate([dst[keep], starts])
     order = csr_matrix((np.arange(1.0, rows_.size + 1.0), (rows_, cols_)), shape=(n + 1, n + 1))
-    hit = (src[keep], dst[keep], w[keep], starts, order.indptr, order.indices, order.data.astype(np.int64) - 1,
+    perm = order.data.astype(np.int64) - 1  # CSR entry k is edge perm[k] of the lists
+    length = np.concatenate([w[keep], np.zeros(starts.size)])[perm]
+    cell = cols_[perm]
+    is_start = (perm >= int(keep.sum()))
+    graph = csr_matrix((np.ones(perm.size), order.indices, order.indptr), shape=(n + 1, n + 1))
+    hit = (length, cell, is_start, graph, np.flatnonzero((goal_mask & passable).ravel()),
            connects(passable, start_mask, goal_mask))
     if len(_GRAPHS) >= 16:
         _GRAPHS.pop(next(iter(_GRAPHS)))
@@ -203,22 +209,23 @@ def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.
     super-source joined to every passable start cell (weight ``cell_w[start] + start_floor``) over the
     8-connected passable graph (edge ``a -> b``: ``step_w * length + cell_w[b] + edge_floor``; the
     floors keep zero weights, which scipy drops as no edge). Returns the flat cell indices of the least
-    path to any passable goal cell, or None."""
-    from scipy.sparse import csr_matrix
+    path to any passable goal cell, or None. The weights go into the kept graph's ``data`` (no matrix is
+    built per search: the search runs to completion before the next one fills them in)."""
     from scipy.sparse.csgraph import dijkstra
 
-    src, dst, w, starts, indptr, indices, perm, _ = _graph_structure(passable, start_mask, goal_mask)
+    length, cell, is_start, graph, goals, _ = _graph_structure(passable, start_mask, goal_mask)
     n = passable.size
-    data = np.concatenate([step_w * w + cell_w[dst] + edge_floor, cell_w[starts] + start_floor])[perm]
-    graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+    data = step_w * length + cell_w[cell]  # a start edge: 0 + cell_w, exactly cell_w
+    data += np.where(is_start, start_floor, edge_floor)
+    graph.data = data
     dist, pred = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
-    goals = np.flatnonzero((goal_mask & passable).ravel())
     best = goals[int(np.argmin(dist[goals]))]
     if not np.isfinite(dist[best]):
         return None
+    pred = pred.tolist()
     path = [int(best)]
     while pred[path[-1]] >= 0 and pred[path[-1]] != n:
-        path.append(int(pred[path[-1]]))
+        path.append(pred[path[-1]])
     path.reverse()
     return path
 
@@ -254,8 +261,10 @@ def cheapest_path(
     path = _least_cost_path(passable, start_mask, goal_mask, float(step_cost), cf, start_floor=eps, edge_floor=eps)
     if path is None:
         return None
-    cells = [(p // cols, p % cols) for p in path]
-    total = float(cf[path].sum() + step_cost * (path_length_cells(cells) if len(path) > 1 else 0.0))
+    rc = np.divmod(np.asarray(path, dtype=np.int64), cols)
+    cells = list(zip(rc[0].tolist(), rc[1].tolist()))
+    total = float(cf[path].sum() + step_cost * (float(step_lengths(np.stack(rc, axis=1)).sum()) if len(path) > 1
+                                                else 0.0))
     return cells, total
 
 

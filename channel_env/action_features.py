@@ -207,9 +207,7 @@ class ActionFeatures:
         f[..., 1] = np.stack([st["p"].ravel() for _, st, _ in dec])[vid, flat2]
         f[..., 2] = np.stack([st["measured"].ravel() for _, st, _ in dec])[vid, flat2]
         f[..., 3] = np.stack([st["on_path"].ravel() for _, st, _ in dec])[vid, flat2]
-        if oc.size:
-            open_key = np.unique(ov * self.rows * self.cols + oc[:, 0] * self.cols + oc[:, 1])
-            f[..., 4] = np.isin(vid * self.rows * self.cols + flat2, open_key)
+        f[..., 4] = sets[vid, 0, flat2]  # the target is one of the vehicle's open cells
         near = np.hypot(mates[:, None, :, 0] - r2[..., None], mates[:, None, :, 1] - c2[..., None]).min(axis=-1)
         f[..., 11] = np.minimum(near / 10.0, 1.0)
         f[..., 12:14] = HEADING_OFFSETS[h2]

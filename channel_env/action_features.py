@@ -140,26 +140,30 @@ class ActionFeatures:
             if deciding[j]:
                 deciders.append((j, st))
         self._beliefs([st for _, st in deciders], [views[j] for j, _ in deciders])
-        dec = []  # (j, record, opened) of the deciding vehicles
-        for j, st in deciders:
-            pc = st["path_cells"]
-            if pc.size:  # the candidate's open cells (visited ones within PENDING_S await the next epoch)
-                flat = pc[:, 0] * self.cols + pc[:, 1]
-                waiting = (float(times[j]) - st["visits"][flat] <= PENDING_S) & ~st["measured"].ravel()[flat]
-                opened = pc[open_mask(pc, st["p"], st["measured"], waiting, CONFIDENCE)]
-            else:
-                opened = pc
-            dec.append((j, st, opened))
-        if not dec:
+        if not deciders:
             return out
-        D = len(dec)
-        jj = np.fromiter((j for j, _, _ in dec), dtype=np.int64, count=D)
+        D = len(deciders)
+        recs = [st for _, st in deciders]
+        jj = np.fromiter((j for j, _ in deciders), dtype=np.int64, count=D)
         r = np.asarray(rows, dtype=np.int64)[jj]
         c = np.asarray(cols, dtype=np.int64)[jj]
         h = np.asarray(headings, dtype=np.int64)[jj]
-        n_open = np.fromiter((len(o) for _, _, o in dec), dtype=np.int64, count=D)
-        oc = np.concatenate([o for _, _, o in dec]) if D else np.zeros((0, 2), dtype=np.int64)
-        ov = np.repeat(np.arange(D), n_open)  # the vehicle of each open cell
+        p_all = np.stack([st["p"].ravel() for st in recs])  # [D, cells]
+        measured_all = np.stack([st["measured"].ravel() for st in recs])
+        # the candidates' open cells (visited ones within PENDING_S await the next epoch), all at once
+        n_pc = np.fromiter((len(st["path_cells"]) for st in recs), dtype=np.int64, count=D)
+        pcat = np.concatenate([st["path_cells"] for st in recs])
+        owner = np.repeat(np.arange(D), n_pc)
+        flat = pcat[:, 0] * self.cols + pcat[:, 1]
+        if pcat.size:
+            seen_t = np.stack([st["visits"] for st in recs])[owner, flat]
+        else:
+            seen_t = np.zeros(0)
+        waiting = (np.asarray(times, dtype=float)[jj][owner] - seen_t <= PENDING_S) & ~measured_all[owner, flat]
+        # (open_mask on the stacked beliefs: "cell" (vehicle, flat cell) of the [D, cells] stacks)
+        opened = open_mask(np.column_stack([owner, flat]), p_all, measured_all, waiting, CONFIDENCE)
+        oc, ov = pcat[opened], owner[opened]  # the open cells, each with its vehicle
+        n_open = np.bincount(ov, minlength=D)
         # the teammates' last-heard cells, padded with inf (no teammate is nowhere: distance inf)
         n_mates = np.fromiter((len(teammate_cells[j]) for j in jj), dtype=np.int64, count=D)
         mates = np.full((D, max(int(n_mates.max()), 1), 2), np.inf)
@@ -186,7 +190,7 @@ class ActionFeatures:
         flat_o = oc[:, 0] * self.cols + oc[:, 1]
         sets[ov, 0, flat_o] = True
         sets[ov[is_mine], 1, flat_o[is_mine]] = True
-        sets[:, 2] = np.stack([st["explore"] for _, st, _ in dec])
+        sets[:, 2] = np.stack([st["explore"] for st in recs])
         which = np.arange(3 * D).reshape(D, 3)
         which[:, 0][n_open == 0] = -1
         which[:, 1][(n_mine == 0) | (n_mine == n_open)] = -1  # mine = open: copied below
@@ -204,9 +208,9 @@ class ActionFeatures:
         vid = np.arange(D)[:, None]
         f = np.zeros((D, n_act, N_FEATURES))
         f[..., 0] = 1.0
-        f[..., 1] = np.stack([st["p"].ravel() for _, st, _ in dec])[vid, flat2]
-        f[..., 2] = np.stack([st["measured"].ravel() for _, st, _ in dec])[vid, flat2]
-        f[..., 3] = np.stack([st["on_path"].ravel() for _, st, _ in dec])[vid, flat2]
+        f[..., 1] = p_all[vid, flat2]
+        f[..., 2] = measured_all[vid, flat2]
+        f[..., 3] = np.stack([st["on_path"].ravel() for st in recs])[vid, flat2]
         f[..., 4] = sets[vid, 0, flat2]  # the target is one of the vehicle's open cells
         near = np.hypot(mates[:, None, :, 0] - r2[..., None], mates[:, None, :, 1] - c2[..., None]).min(axis=-1)
         f[..., 11] = np.minimum(near / 10.0, 1.0)
@@ -227,7 +231,7 @@ class ActionFeatures:
         block[:, :n_act * N_FEATURES] = f.reshape(D, -1)
         scale = float(self.rows + self.cols)
         ctx = block[:, n_act * N_FEATURES:]
-        ctx[:, 0] = np.fromiter((1.0 if st["path"] else 0.0 for _, st, _ in dec), dtype=float, count=D)
+        ctx[:, 0] = np.fromiter((1.0 if st["path"] else 0.0 for st in recs), dtype=float, count=D)
         ctx[:, 1] = np.minimum(n_open / scale, 1.0)
         ctx[:, 2] = np.minimum(n_mine / scale, 1.0)
         ctx[:, 3] = np.minimum(n_mates / 4.0, 1.0)

@@ -172,9 +172,9 @@ def _graph_structure(passable, start_mask, goal_mask):
     """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start and goal
     cells, built once (the 16 used last kept): per CSR entry ``k`` of the graph (the kept 8-neighbour edges,
     then the super-source's edges to the start cells), its edge length ``length[k]`` (0 for a start edge),
-    the cell it enters ``cell[k]`` and whether it is a start edge; the CSR matrix itself (``indptr``,
-    ``indices``: the same, entry for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the edge
-    lists), whose ``data`` each search fills in; the passable goal cells; and :func:`connects`."""
+    the cell it enters ``cell[k]`` and whether it is a start edge; the CSR ``indptr`` and ``indices`` (int64:
+    the same, entry for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the edge lists), whose
+    weights each search fills in; the passable goal cells; and :func:`connects`."""
     from scipy.sparse import csr_matrix
 
     flat = passable.ravel()
@@ -194,9 +194,8 @@ def _graph_structure(passable, start_mask, goal_mask):
     length = np.concatenate([w[keep], np.zeros(starts.size)])[perm]
     cell = cols_[perm]
     is_start = (perm >= int(keep.sum()))
-    graph = csr_matrix((np.ones(perm.size), order.indices, order.indptr), shape=(n + 1, n + 1))
-    hit = (length, cell, is_start, graph, np.flatnonzero((goal_mask & passable).ravel()),
-           connects(passable, start_mask, goal_mask))
+    hit = (length, cell, is_start, order.indptr.astype(np.int64), order.indices.astype(np.int64),
+           np.flatnonzero((goal_mask & passable).ravel()), connects(passable, start_mask, goal_mask))
     if len(_GRAPHS) >= 16:
         _GRAPHS.pop(next(iter(_GRAPHS)))
     _GRAPHS[key] = hit
@@ -209,16 +208,15 @@ def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.
     super-source joined to every passable start cell (weight ``cell_w[start] + start_floor``) over the
     8-connected passable graph (edge ``a -> b``: ``step_w * length + cell_w[b] + edge_floor``; the
     floors keep zero weights, which scipy drops as no edge). Returns the flat cell indices of the least
-    path to any passable goal cell, or None. The weights go into the kept graph's ``data`` (no matrix is
-    built per search: the search runs to completion before the next one fills them in)."""
-    from scipy.sparse.csgraph import dijkstra
+    path to any passable goal cell, or None. The search is :func:`channel_env.routes.least_cost_tree`
+    (compiled; scipy's Dijkstra bit for bit, predecessors included, so the same path among equal-cost ones)."""
+    from channel_env.routes import least_cost_tree
 
-    length, cell, is_start, graph, goals, _ = _graph_structure(passable, start_mask, goal_mask)
+    length, cell, is_start, indptr, indices, goals, _ = _graph_structure(passable, start_mask, goal_mask)
     n = passable.size
     data = step_w * length + cell_w[cell]  # a start edge: 0 + cell_w, exactly cell_w
     data += np.where(is_start, start_floor, edge_floor)
-    graph.data = data
-    dist, pred = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
+    dist, pred = least_cost_tree(indptr, indices, data, n)
     best = goals[int(np.argmin(dist[goals]))]
     if not np.isfinite(dist[best]):
         return None

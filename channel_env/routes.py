@@ -343,11 +343,13 @@ def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets
 
 
 def _heap_push_py(hk, hv, size, key, val):
-    """Push ``(key, val)`` onto the binary min-heap ``hk``/``hv`` of ``size`` entries; returns the new size."""
+    """Push ``(key, val)`` onto the binary heap ``hk``/``hv`` of ``size`` entries; returns the new size.
+    The heap pops the least key first, and among equal keys the largest ``val`` (the order of
+    ``scipy.sparse.csgraph.dijkstra``'s queue, which :func:`_dijkstra_py` follows)."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if hk[p] <= key:
+        if hk[p] < key or (hk[p] == key and hv[p] >= val):
             break
         hk[i] = hk[p]
         hv[i] = hv[p]
@@ -358,7 +360,7 @@ def _heap_push_py(hk, hv, size, key, val):
 
 
 def _heap_pop_py(hk, hv, size):
-    """Pop the least entry of the heap; returns ``(val, new size)``."""
+    """Pop the first entry of the heap (:func:`_heap_push_py`'s order); returns ``(val, new size)``."""
     top = hv[0]
     size -= 1
     if size > 0:
@@ -368,9 +370,9 @@ def _heap_pop_py(hk, hv, size):
             c = 2 * i + 1
             if c >= size:
                 break
-            if c + 1 < size and hk[c + 1] < hk[c]:
+            if c + 1 < size and (hk[c + 1] < hk[c] or (hk[c + 1] == hk[c] and hv[c + 1] > hv[c])):
                 c += 1
-            if hk[c] >= lk:
+            if lk < hk[c] or (lk == hk[c] and lv >= hv[c]):
                 break
             hk[i] = hk[c]
             hv[i] = hv[c]
@@ -378,6 +380,43 @@ def _heap_pop_py(hk, hv, size):
         hk[i] = lk
         hv[i] = lv
     return top, size
+
+
+def _dijkstra_py(indptr, indices, data, source):
+    """``(dist, pred)`` from ``source`` over the CSR graph ``(indptr, indices, data)`` (weights > 0):
+    ``scipy.sparse.csgraph.dijkstra(graph, indices=source, return_predecessors=True)`` bit for bit,
+    predecessors included (``-9999`` where none): the same label-setting search, its queue popping the
+    least distance and, among equal distances, the largest node first, as scipy's does (checked against
+    it on tie-heavy graphs in ``tests/test_routes.py``), and a label replaced only by a strictly smaller one."""
+    n = indptr.size - 1
+    d = np.full(n, np.inf)
+    pred = np.full(n, -9999, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    hk = np.empty(indices.size + 1)
+    hv = np.empty(indices.size + 1, dtype=np.int64)
+    d[source] = 0.0
+    size = _heap_push(hk, hv, 0, 0.0, source)
+    while size > 0:
+        u, size = _heap_pop(hk, hv, size)
+        if done[u]:
+            continue
+        done[u] = True
+        du = d[u]
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            nd = du + data[e]
+            if not done[v] and nd < d[v]:
+                d[v] = nd
+                pred[v] = u
+                size = _heap_push(hk, hv, size, nd, v)
+    return d, pred
+
+
+def least_cost_tree(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, source: int):
+    """:func:`_dijkstra_py`, compiled: ``(dist, pred)`` of a CSR graph from one source (int64 ``indptr`` and
+    ``indices``, float64 ``data``, every weight > 0), equal to scipy's Dijkstra, predecessors included."""
+    _kernels()
+    return _dijkstra(indptr, indices, data, int(source))
 
 
 def _octile_bound_py(cell, cols, grow, gcol, lo, hi):
@@ -476,12 +515,12 @@ def _nearest_many_py(child, step, cols, at, sets, which):
 
 
 _heap_push, _heap_pop, _octile_bound = _heap_push_py, _heap_pop_py, _octile_bound_py  # compiled in _kernels
-_backward_search = _nearest_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
+_backward_search = _nearest_many = _dijkstra = None  # compiled on first use (:func:`_kernels`): importing numba costs
 
 
 def _kernels():
     """Compile the searches once (numba, cached on disk); importing this module does not import numba."""
-    global _backward_search, _nearest_many, _heap_push, _heap_pop, _octile_bound
+    global _backward_search, _nearest_many, _heap_push, _heap_pop, _octile_bound, _dijkstra
     if _nearest_many is None:
         from numba import njit
 
@@ -489,4 +528,5 @@ def _kernels():
                                                                                          _octile_bound_py))
         _backward_search = njit(cache=True, nogil=True)(_backward_search_py)
         _nearest_many = njit(cache=True, nogil=True)(_nearest_many_py)
+        _dijkstra = njit(cache=True, nogil=True)(_dijkstra_py)
     return _backward_search, _nearest_many

@@ -297,3 +297,33 @@ def test_cost_to_go_rejects_states_outside_the_graph():
         g.nearest_many([3], sets[:, 1:], [[0]])
     with pytest.raises(ValueError, match="set index outside"):
         g.nearest_many([3], sets, [[2]])
+
+
+def test_least_cost_tree_is_scipys_dijkstra_predecessors_included_on_tie_heavy_graphs():
+    # Breaks if the queue breaks ties between equal distances in another order than scipy's (then
+    # equal-cost paths, and so candidate channels and pursuit's plans, change), if a label is replaced
+    # by an equal one, or if a stale queue entry is expanded.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from channel_env.routes import least_cost_tree
+
+    rng = np.random.default_rng(7)
+    ties = 0
+    for trial in range(60):
+        n = int(rng.integers(10, 150))
+        m = n * int(rng.integers(2, 6))
+        src, dst = rng.integers(0, n, m), rng.integers(0, n, m)
+        w = rng.integers(1, 4, m).astype(float) * (0.5 if trial % 2 else 1.0)   # small integers: many ties
+        keep = src != dst
+        g = csr_matrix((w[keep], (src[keep], dst[keep])), shape=(n, n))
+        g.sum_duplicates()
+        s = int(rng.integers(0, n))
+        want_d, want_p = dijkstra(g, directed=True, indices=s, return_predecessors=True)
+        got_d, got_p = least_cost_tree(g.indptr.astype(np.int64), g.indices.astype(np.int64), g.data, s)
+        assert np.array_equal(got_d, want_d) and np.array_equal(got_p, want_p), trial
+        # nodes whose distance two predecessors give exactly: the ties the queue's order decides
+        coo = g.tocoo()
+        tight = np.isfinite(want_d[coo.row]) & (want_d[coo.row] + coo.data == want_d[coo.col])
+        ties += int((np.bincount(coo.col[tight], minlength=n) > 1).sum())
+    assert ties > 200

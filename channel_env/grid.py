@@ -208,9 +208,9 @@ def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.
     super-source joined to every passable start cell (weight ``cell_w[start] + start_floor``) over the
     8-connected passable graph (edge ``a -> b``: ``step_w * length + cell_w[b] + edge_floor``; the
     floors keep zero weights, which scipy drops as no edge). Returns the flat cell indices of the least
-    path to any passable goal cell, or None. The search is :func:`channel_env.routes.least_cost_tree`
+    path to any passable goal cell, or None. The search is :func:`channel_env.route_kernels.least_cost_tree`
     (compiled; scipy's Dijkstra bit for bit, predecessors included, so the same path among equal-cost ones)."""
-    from channel_env.routes import least_cost_tree
+    from channel_env.route_kernels import least_cost_tree
 
     length, cell, is_start, indptr, indices, goals, _ = _graph_structure(passable, start_mask, goal_mask)
     n = passable.size

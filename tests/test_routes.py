@@ -306,7 +306,7 @@ def test_least_cost_tree_is_scipys_dijkstra_predecessors_included_on_tie_heavy_g
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    from channel_env.routes import least_cost_tree
+    from channel_env.route_kernels import least_cost_tree
 
     rng = np.random.default_rng(7)
     ties = 0

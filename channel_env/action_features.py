@@ -32,7 +32,7 @@ values are 0, and the whole block is 0 while the vehicle is not deciding (its ac
 "Visited" cells (the vehicle's own cells, and the teammates' reported cells, within 120 s and not yet
 measured) are not open: they await the next map epoch, as in pursuit. :class:`ActionFeatures` keeps
 that record per vehicle and caches its candidate per belief version; the route searches
-run from the move's successors only and stop once they are settled.
+run forward from the move's successors only and stop once the nearest cell of each goal set is reached.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ ROUTE_CAP = 5.0
 EXCESS_CAP = 4.0
 PENDING_S = 120.0
 CONFIDENCE = 0.95
+TIE = 1e-9  # cells: route lengths closer than this are equal (the searches' sums may differ in the last bits)
 CHUNK = 1024  # vehicles per build_many pass
 
 
@@ -100,15 +101,10 @@ class ActionFeatures:
             st = records[k]
             found = candidate(p, self.geometry)
             st.update(version=views[k].version, p=p, measured=measured, path=found[0] if found else None)
-            st["explore_cells"] = np.flatnonzero(self.nav & ~measured).astype(np.int32)  # (4 bytes a cell)
+            st["explore"] = (self.nav & ~measured).ravel()  # the unmeasured navigable cells
             st["on_path"] = np.zeros((self.rows, self.cols), dtype=bool)
             st["path_cells"] = pc = np.asarray(st["path"] or [], dtype=np.int64).reshape(-1, 2)
             st["on_path"][pc[:, 0], pc[:, 1]] = True
-
-    def _goals(self, cells) -> np.ndarray:
-        """The route states of these ``(row, col)`` cells, every heading."""
-        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        return ((cells[:, 0] * self.cols + cells[:, 1])[:, None] * 8 + np.arange(8)).ravel()
 
     def build(self, view, moves, row: int, col: int, heading: int, t: float,
               teammate_cells: list[tuple[int, int]], deciding: bool = True, key=None) -> np.ndarray:
@@ -122,7 +118,8 @@ class ActionFeatures:
     def build_many(self, views, moves, rows, cols, headings, times, teammate_cells, deciding, keys=None) -> np.ndarray:
         """``[K, block_size]`` float32: :meth:`build` of K vehicles (all with the same action count), the
         per-action features as arrays over ``[K, A]`` and the route searches in one compiled call per
-        move table (:meth:`RouteGraph.cost_to_go_many`); in chunks of :data:`CHUNK` vehicles (bounded
+        move table (:meth:`RouteGraph.nearest_many`: from each legal move's successor to the nearest cell
+        of the vehicle's open cells, of mine and of its unmeasured cells); in chunks of :data:`CHUNK` vehicles (bounded
         temporaries at any K)."""
         K = len(views)
         if K > CHUNK:
@@ -143,26 +140,30 @@ class ActionFeatures:
             if deciding[j]:
                 deciders.append((j, st))
         self._beliefs([st for _, st in deciders], [views[j] for j, _ in deciders])
-        dec = []  # (j, record, opened) of the deciding vehicles
-        for j, st in deciders:
-            pc = st["path_cells"]
-            if pc.size:  # the candidate's open cells (visited ones within PENDING_S await the next epoch)
-                flat = pc[:, 0] * self.cols + pc[:, 1]
-                waiting = (float(times[j]) - st["visits"][flat] <= PENDING_S) & ~st["measured"].ravel()[flat]
-                opened = pc[open_mask(pc, st["p"], st["measured"], waiting, CONFIDENCE)]
-            else:
-                opened = pc
-            dec.append((j, st, opened))
-        if not dec:
+        if not deciders:
             return out
-        D = len(dec)
-        jj = np.fromiter((j for j, _, _ in dec), dtype=np.int64, count=D)
+        D = len(deciders)
+        recs = [st for _, st in deciders]
+        jj = np.fromiter((j for j, _ in deciders), dtype=np.int64, count=D)
         r = np.asarray(rows, dtype=np.int64)[jj]
         c = np.asarray(cols, dtype=np.int64)[jj]
         h = np.asarray(headings, dtype=np.int64)[jj]
-        n_open = np.fromiter((len(o) for _, _, o in dec), dtype=np.int64, count=D)
-        oc = np.concatenate([o for _, _, o in dec]) if D else np.zeros((0, 2), dtype=np.int64)
-        ov = np.repeat(np.arange(D), n_open)  # the vehicle of each open cell
+        p_all = np.stack([st["p"].ravel() for st in recs])  # [D, cells]
+        measured_all = np.stack([st["measured"].ravel() for st in recs])
+        # the candidates' open cells (visited ones within PENDING_S await the next epoch), all at once
+        n_pc = np.fromiter((len(st["path_cells"]) for st in recs), dtype=np.int64, count=D)
+        pcat = np.concatenate([st["path_cells"] for st in recs])
+        owner = np.repeat(np.arange(D), n_pc)
+        flat = pcat[:, 0] * self.cols + pcat[:, 1]
+        if pcat.size:
+            seen_t = np.stack([st["visits"] for st in recs])[owner, flat]
+        else:
+            seen_t = np.zeros(0)
+        waiting = (np.asarray(times, dtype=float)[jj][owner] - seen_t <= PENDING_S) & ~measured_all[owner, flat]
+        # (open_mask on the stacked beliefs: "cell" (vehicle, flat cell) of the [D, cells] stacks)
+        opened = open_mask(np.column_stack([owner, flat]), p_all, measured_all, waiting, CONFIDENCE)
+        oc, ov = pcat[opened], owner[opened]  # the open cells, each with its vehicle
+        n_open = np.bincount(ov, minlength=D)
         # the teammates' last-heard cells, padded with inf (no teammate is nowhere: distance inf)
         n_mates = np.fromiter((len(teammate_cells[j]) for j in jj), dtype=np.int64, count=D)
         mates = np.full((D, max(int(n_mates.max()), 1), 2), np.inf)
@@ -183,13 +184,21 @@ class ActionFeatures:
             kids[k] = g.child[state[k]]
             step[k] = g.step[state[k]]
         legal = kids >= 0
-        open_goals = self._goals(oc)
-        mine_goals = self._goals(oc[is_mine])
         ctg = np.full((3, D, n_act), np.inf)
+        n_cells = self.rows * self.cols
+        sets = np.zeros((D, 3, n_cells), dtype=bool)  # per vehicle: its open cells, mine, the unmeasured cells
+        flat_o = oc[:, 0] * self.cols + oc[:, 1]
+        sets[ov, 0, flat_o] = True
+        sets[ov[is_mine], 1, flat_o[is_mine]] = True
+        sets[:, 2] = np.stack([st["explore"] for st in recs])
+        which = np.arange(3 * D).reshape(D, 3)
+        which[:, 0][n_open == 0] = -1
+        which[:, 1][(n_mine == 0) | (n_mine == n_open)] = -1  # mine = open: copied below
+        which[:, 2][~sets[:, 2].any(axis=1)] = -1
         for g in {id(g): g for g in graphs}.values():
-            ks = [k for k in range(D) if graphs[k] is g]
-            self._search(g, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals,
-                         [dec[k][1]["explore_cells"] for k in ks])
+            sel = legal & np.fromiter((graphs[k] is g for k in range(D)), dtype=bool, count=D)[:, None]
+            kv = np.nonzero(sel)[0]
+            ctg[:, sel] = g.nearest_many(kids[sel], sets.reshape(3 * D, n_cells), which[kv]).T
         ctg[1] = np.where((n_mine == n_open)[:, None], ctg[0], ctg[1])
         # the features, [D, A]
         kk = np.where(legal, kids, 0)
@@ -199,12 +208,10 @@ class ActionFeatures:
         vid = np.arange(D)[:, None]
         f = np.zeros((D, n_act, N_FEATURES))
         f[..., 0] = 1.0
-        f[..., 1] = np.stack([st["p"].ravel() for _, st, _ in dec])[vid, flat2]
-        f[..., 2] = np.stack([st["measured"].ravel() for _, st, _ in dec])[vid, flat2]
-        f[..., 3] = np.stack([st["on_path"].ravel() for _, st, _ in dec])[vid, flat2]
-        if oc.size:
-            open_key = np.unique(ov * self.rows * self.cols + oc[:, 0] * self.cols + oc[:, 1])
-            f[..., 4] = np.isin(vid * self.rows * self.cols + flat2, open_key)
+        f[..., 1] = p_all[vid, flat2]
+        f[..., 2] = measured_all[vid, flat2]
+        f[..., 3] = np.stack([st["on_path"].ravel() for st in recs])[vid, flat2]
+        f[..., 4] = sets[vid, 0, flat2]  # the target is one of the vehicle's open cells
         near = np.hypot(mates[:, None, :, 0] - r2[..., None], mates[:, None, :, 1] - c2[..., None]).min(axis=-1)
         f[..., 11] = np.minimum(near / 10.0, 1.0)
         f[..., 12:14] = HEADING_OFFSETS[h2]
@@ -217,40 +224,16 @@ class ActionFeatures:
             fin = np.isfinite(cost)
             best = cost.min(axis=1, keepdims=True)  # inf only where no move reaches one (then every cost is)
             f[..., 5 + 2 * k] = np.where(fin, np.minimum(cost / ROUTE_SCALE, ROUTE_CAP), ROUTE_CAP)
-            f[..., 6 + 2 * k] = np.where(fin, np.minimum(cost - np.where(fin, best, 0.0), EXCESS_CAP), EXCESS_CAP)
+            excess = cost - np.where(fin, best, 0.0)  # routes equal within TIE cells are equal (summation order)
+            f[..., 6 + 2 * k] = np.where(fin, np.minimum(np.where(excess < TIE, 0.0, excess), EXCESS_CAP), EXCESS_CAP)
         f[~legal] = 0.0
         block = out[jj]
         block[:, :n_act * N_FEATURES] = f.reshape(D, -1)
         scale = float(self.rows + self.cols)
         ctx = block[:, n_act * N_FEATURES:]
-        ctx[:, 0] = np.fromiter((1.0 if st["path"] else 0.0 for _, st, _ in dec), dtype=float, count=D)
+        ctx[:, 0] = np.fromiter((1.0 if st["path"] else 0.0 for st in recs), dtype=float, count=D)
         ctx[:, 1] = np.minimum(n_open / scale, 1.0)
         ctx[:, 2] = np.minimum(n_mine / scale, 1.0)
         ctx[:, 3] = np.minimum(n_mates / 4.0, 1.0)
         out[jj] = block
         return out
-
-    @staticmethod
-    def _search(graph: RouteGraph, ks, kids, legal, ctg, n_open, open_goals, n_mine, mine_goals, explore) -> None:
-        """The three route searches of the deciding vehicles ``ks`` on one graph, in one compiled call: into
-        ``ctg[0]`` (to the open cells), ``ctg[1]`` (to mine; overwritten where mine are all the open
-        cells), ``ctg[2]`` (to the unmeasured cells: ``explore``, each vehicle's flat cells), at each vehicle's legal successors."""
-        o_ptr = np.concatenate([[0], np.cumsum(n_open * 8)])
-        m_ptr = np.concatenate([[0], np.cumsum(n_mine * 8)])
-        goals, gptr, at, aptr = [], [0], [], [0]
-        for i, k in enumerate(ks):
-            tk = kids[k][legal[k]]
-            for gs in (open_goals[o_ptr[k]:o_ptr[k + 1]],
-                       mine_goals[m_ptr[k]:m_ptr[k + 1]] if n_mine[k] != n_open[k] else open_goals[:0],
-                       (explore[i].astype(np.int64)[:, None] * 8 + np.arange(8)).ravel()):
-                goals.append(gs)
-                gptr.append(gptr[-1] + gs.size)
-                at.append(tk)
-                aptr.append(aptr[-1] + tk.size)
-        vals = graph.cost_to_go_many(np.concatenate(goals), np.asarray(gptr), np.concatenate(at), np.asarray(aptr))
-        q = 0
-        for k in ks:
-            li = np.flatnonzero(legal[k])
-            for which in range(3):
-                ctg[which, k, li] = vals[aptr[q]:aptr[q + 1]]
-                q += 1

@@ -14,6 +14,8 @@ table) and answers every route question of the project:
 * :meth:`RouteGraph.distances_from`: route lengths from given states to every state (Dijkstra);
 * :meth:`RouteGraph.cost_to_go`: for every state, the least ``offset[g] + route(state -> g)`` over
   goal states ``g`` (one backward Dijkstra);
+* :meth:`RouteGraph.nearest_many`: from each of many states, the route length to the nearest cell of
+  each of a few cell sets (one forward search per state, stopped once they are reached);
 * :meth:`RouteGraph.best_action`: the legal action minimizing its step + a cost-to-go;
 * :meth:`RouteGraph.route`: the actions of a least ``route + extra[g]`` route from one state.
 
@@ -29,6 +31,7 @@ import weakref
 
 import numpy as np
 
+from channel_env import route_kernels
 from channel_env.grid import HEADING_OFFSETS, HEADING_STEP
 from channel_env.kinematics import AHEAD, AHEAD_LEFT, AHEAD_RIGHT
 
@@ -120,7 +123,8 @@ class RouteGraph:
 
         ``offsets`` (default 0) must be >= 0; goals with an infinite offset are ignored (a goal given twice
         keeps its last offset). States that reach no goal within ``limit`` (or at all) get inf. One backward
-        Dijkstra from the goals (:func:`_backward_search`, compiled), which stops at ``limit`` and, with
+        Dijkstra from the goals (:func:`channel_env.route_kernels._backward_search_py`, compiled), which
+        stops at ``limit`` and, with
         ``at``, as soon as every state of ``at`` is settled, so its cost grows with the ball searched, not
         with the map.
         """
@@ -140,25 +144,33 @@ class RouteGraph:
         if goals.size == 0:
             return np.full(self.n if at is None else targets.size, np.inf)
         limit = min(float(limit), self.LIMIT)
-        d = _kernels()[0](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring, goals,
-                             init, targets, limit)
+        d = route_kernels.kernels()[0](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
+                                       goals, init, targets, limit)
         d = d - self.EPS
         return d if at is None else d[targets]
 
-    def cost_to_go_many(self, goals: np.ndarray, goal_ptr: np.ndarray, at: np.ndarray, at_ptr: np.ndarray) -> np.ndarray:
-        """Many :meth:`cost_to_go` queries with ``at`` (zero offsets, no limit) in one compiled call: query
-        ``q`` has the goal states ``goals[goal_ptr[q]:goal_ptr[q + 1]]`` and the states
-        ``at[at_ptr[q]:at_ptr[q + 1]]``; returns the costs at every ``at`` (flat, as ``at``)."""
-        goals, at = np.ascontiguousarray(goals, dtype=np.int64), np.ascontiguousarray(at, dtype=np.int64)
-        goal_ptr, at_ptr = np.ascontiguousarray(goal_ptr, dtype=np.int64), np.ascontiguousarray(at_ptr, dtype=np.int64)
-        self._check_states(goals, "goal")
+    def nearest_many(self, at: np.ndarray, cell_sets: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """``[Q, G]``: for each state ``at[q]`` and each goal set ``g``, the least route length from it to any
+        state on a cell of ``cell_sets[which[q, g]]`` (a ``[M, rows * cols]`` bool or uint8 stack of cell
+        masks; every heading of a goal cell is a goal state); inf where ``which[q, g]`` is -1 or no goal
+        cell is reachable. The value is :meth:`cost_to_go` of those goal states at ``at[q]`` (a state on a
+        goal cell is 0), summed from the state outward (the backward search sums from the goals: the two
+        may differ in the last bits). One forward search per state in one compiled call
+        (:func:`channel_env.route_kernels._nearest_many_py`), stopped once the set is reached, so its cost
+        grows with the
+        route to the nearest goal cell (A*, guided by the octile distance), not with the map."""
+        at = np.ascontiguousarray(at, dtype=np.int64).ravel()
+        which = np.ascontiguousarray(which, dtype=np.int64)
+        sets = np.ascontiguousarray(cell_sets).view(np.uint8) if np.asarray(cell_sets).dtype == bool else \
+            np.ascontiguousarray(cell_sets, dtype=np.uint8)
         self._check_states(at, "at")
-        for name, ptr, arr in (("goal_ptr", goal_ptr, goals), ("at_ptr", at_ptr, at)):
-            if ptr.size != goal_ptr.size or ptr[0] != 0 or ptr[-1] != arr.size or (np.diff(ptr) < 0).any():
-                raise ValueError(f"{name} must run from 0 to the length of its array, non-decreasing, one entry "
-                                 f"per query plus one (got {ptr.size} entries for {arr.size} states)")
-        return _kernels()[1](self._rev_indptr, self._rev_indices, self._rev_data, self._width, self._ring,
-                             goals, goal_ptr, at, at_ptr, self.EPS, self.LIMIT)
+        if which.ndim != 2 or which.shape[0] != at.size:
+            raise ValueError(f"which must be [len(at), G] set indices, got shape {which.shape} for {at.size} states")
+        if sets.ndim != 2 or sets.shape[1] != self.n // 8:
+            raise ValueError(f"cell_sets must be [M, rows * cols = {self.n // 8}] cell masks, got shape {sets.shape}")
+        if which.size and (which.min() < -1 or which.max() >= sets.shape[0]):
+            raise ValueError(f"which holds a set index outside -1..{sets.shape[0] - 1}")
+        return route_kernels.kernels()[1](self.child, self.step, self.cols, at, sets, which)
 
     def _check_states(self, states: np.ndarray, what: str) -> None:
         """State ids must lie in ``0 .. S-1`` (the compiled search does not check its indices)."""
@@ -230,132 +242,3 @@ class RouteGraph:
             states.append(int(pred[states[-1]]))
         states.reverse()
         return [self.action_to(a, b) for a, b in zip(states, states[1:])], float(total[k])
-
-
-def _backward_search_py(indptr, indices, data, width, ring, goals, init, targets, limit):
-    """Shortest distances over the CSR graph ``(indptr, indices, data)`` from ``goals`` at distances
-    ``init`` (a goal listed twice keeps its last distance): ``(n,)``, inf beyond ``limit`` or unreached.
-    With ``targets`` non-empty the search stops once every target is settled (then only the targets'
-    values, and those below them, are final).
-
-    Dial's bucket queue: bucket ``k`` holds the labels in ``[k width, (k + 1) width)``, ``width`` a power
-    of two (exact scaling) at most the least edge weight, so a label in the lowest non-empty bucket can no longer improve (any other
-    route to it adds an edge of at least ``width`` to a label at least as large) and the buckets are
-    settled in order, each in any order. Every label is ``d[u] + w`` of its best predecessor, the value
-    any label-setting search gives (the least, over routes, of the sums taken from the goal outward), so
-    the distances are bit for bit those of ``scipy.sparse.csgraph.dijkstra`` on the same graph. The
-    buckets form a ring of ``ring`` lists, a power of two above ``max weight / width + 1`` (the labels
-    pending always lie within that span of the bucket being settled); the goals enter in order of their
-    distance."""
-    n = indptr.size - 1
-    d = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    inv = 1.0 / width
-    mask = ring - 1
-    head = np.full(ring, -1, dtype=np.int64)
-    cap = indices.size + goals.size + 1  # entries: each goal once, each edge relaxed at most once
-    nxt = np.empty(cap, dtype=np.int64)
-    node = np.empty(cap, dtype=np.int64)
-    used = 0
-    for j in range(goals.size):  # the last distance of a goal listed twice
-        d[goals[j]] = init[j] if init[j] <= limit else np.inf
-    same = True
-    for j in range(1, init.size):
-        if init[j] != init[0]:
-            same = False
-            break
-    order = np.arange(init.size) if same else np.argsort(init, kind="mergesort")
-    gi = 0
-    start = np.zeros(n, dtype=np.bool_)
-    pending = 0  # entries in the ring
-    cur = 0
-    left = 0
-    for t in targets:
-        if not done[t]:
-            done[t] = True  # (reset below: marks each target once)
-            left += 1
-    for t in targets:
-        done[t] = False
-    while True:
-        if pending == 0:  # jump to the next goal's bucket
-            while gi < order.size:
-                g = goals[order[gi]]
-                if init[order[gi]] == d[g] and not start[g] and d[g] <= limit:
-                    break
-                gi += 1
-            if gi >= order.size:
-                break
-            cur = int(init[order[gi]] * inv)
-        if cur * width > limit:
-            break
-        if left > 0:  # every target whose label is in a bucket below or at this one is final
-            stop = True
-            for t in targets:
-                if not done[t] and not d[t] < (cur + 1) * width:
-                    stop = False
-                    break
-            if stop:
-                break
-        while gi < order.size and int(init[order[gi]] * inv) <= cur:  # the goals of this bucket enter
-            j = order[gi]
-            g = goals[j]
-            gi += 1
-            if init[j] == d[g] and not start[g] and d[g] <= limit:
-                start[g] = True
-                b = cur & mask
-                node[used] = g
-                nxt[used] = head[b]
-                head[b] = used
-                used += 1
-                pending += 1
-        b = cur & mask
-        while head[b] >= 0:
-            k = head[b]
-            head[b] = nxt[k]
-            pending -= 1
-            u = node[k]
-            if done[u]:
-                continue
-            done[u] = True
-            du = d[u]
-            for e in range(indptr[u], indptr[u + 1]):
-                v = indices[e]
-                nd = du + data[e]
-                if nd < d[v] and nd <= limit and not done[v]:
-                    d[v] = nd
-                    bv = int(nd * inv) & mask
-                    node[used] = v
-                    nxt[used] = head[bv]
-                    head[bv] = used
-                    used += 1
-                    pending += 1
-        cur += 1
-    return d
-
-
-def _cost_to_go_many_py(indptr, indices, data, width, ring, goals, goal_ptr, at, at_ptr, eps, limit):
-    """:meth:`RouteGraph.cost_to_go_many`'s loop: one :func:`_backward_search` per query."""
-    out = np.full(at.size, np.inf)
-    for q in range(goal_ptr.size - 1):
-        g = goals[goal_ptr[q]:goal_ptr[q + 1]]
-        t = at[at_ptr[q]:at_ptr[q + 1]]
-        if g.size == 0 or t.size == 0:
-            continue
-        d = _backward_search(indptr, indices, data, width, ring, g, np.full(g.size, eps), t, limit)
-        for j in range(t.size):
-            out[at_ptr[q] + j] = d[t[j]] - eps
-    return out
-
-
-_backward_search = _cost_to_go_many = None  # compiled on first use (:func:`_kernels`): importing numba costs
-
-
-def _kernels():
-    """Compile the searches once (numba, cached on disk); importing this module does not import numba."""
-    global _backward_search, _cost_to_go_many
-    if _cost_to_go_many is None:
-        from numba import njit
-
-        _backward_search = njit(cache=True, nogil=True)(_backward_search_py)
-        _cost_to_go_many = njit(cache=True, nogil=True)(_cost_to_go_many_py)
-    return _backward_search, _cost_to_go_many

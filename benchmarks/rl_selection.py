@@ -39,9 +39,9 @@ def main(argv=None) -> None:
     import numpy as np
 
     from agents.learned import load_model
-    from channel_env.config import ENV_KEYS
     from agents.learned_file import read_meta
     from baselines.rl.training import evaluate
+    from channel_env.config import ENV_KEYS
 
     for path in args.models:
         meta = read_meta(path)

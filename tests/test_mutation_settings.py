@@ -9,8 +9,14 @@ import pytest
 from channel_env.onboard.estimators.base import Estimator
 from channel_env.onboard.estimators.cell_kalman import CellKalman
 from channel_env.onboard.registry import Registry
-from channel_env.onboard.settings import (Setting, by_name, defaults, format_default, markdown_table,
-                                          unknown_keys)
+from channel_env.onboard.settings import (
+    Setting,
+    by_name,
+    defaults,
+    format_default,
+    markdown_table,
+    unknown_keys,
+)
 
 
 def _bad(st, v, msg):
@@ -219,5 +225,5 @@ def test_a_fusion_without_rounds_says_so():
     with pytest.raises(NotImplementedError, match="^Quiet cannot skip rounds$"):
         f.skip_to(10.0)
     with pytest.raises(NotImplementedError, match="^Quiet does not say its round period$"):
-        f.period_s
+        f.period_s  # noqa: B018  (the property access is what raises)
     assert f.on_own_soundings(np.zeros(1), np.zeros((1, 2)), np.zeros(1)) is None

@@ -25,7 +25,6 @@ still collects whole rollouts of 3,072 agent-steps). Exit code: 0 done; else the
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil

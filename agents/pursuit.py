@@ -67,7 +67,7 @@ from channel_env import grid
 class PursuitPolicy(VehiclePolicy):
     name = "pursuit"
     state_attrs = ("mode", "candidate_path", "run", "run_epoch_t", "_version", "_replan", "_visits", "_heard",
-                   "_where", "_report_t", "_claims", "illegal_fixes")
+                   "_where", "_report_t", "_claims", "illegal_fixes", "hypothesis_path", "group")
 
     def state_dict(self) -> dict:
         d = super().state_dict()
@@ -87,7 +87,8 @@ class PursuitPolicy(VehiclePolicy):
                  step_cost: float = 0.05, hedge_cost: float = 3.0, sweep="auto", claims: bool = True,
                  stale_s: float = 120.0, pending_s: float = 120.0, lookahead: int = 3,
                  measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None,
-                 along_cells: float | None = 3.0, open_cost: float = 0.25):
+                 along_cells: float | None = 3.0, open_cost: float = 0.25, hypotheses: int = 1,
+                 hypothesis_band: int = 2, hypothesis_margin: float = 8.0):
         super().__init__(ctx)
         if not 0.5 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0.5, 1), got {confidence}")
@@ -113,6 +114,16 @@ class PursuitPolicy(VehiclePolicy):
         if not (np.isfinite(open_cost) and open_cost >= 0):
             raise ValueError(f"open_cost must be a number >= 0, got {open_cost!r}")
         self.open_cost = float(open_cost)
+        if hypotheses not in (1, 2):
+            raise ValueError(f"hypotheses must be 1 or 2, got {hypotheses!r}")
+        if not (isinstance(hypothesis_band, (int, np.integer)) and hypothesis_band >= 0):
+            raise ValueError(f"hypothesis_band must be an integer >= 0, got {hypothesis_band!r}")
+        if not hypothesis_margin >= 0:
+            raise ValueError(f"hypothesis_margin must be >= 0, got {hypothesis_margin!r}")
+        self.hypotheses, self.hypothesis_band = int(hypotheses), int(hypothesis_band)
+        self.hypothesis_margin = float(hypothesis_margin)
+        self.hypothesis_path: list | None = None
+        self.group = 0
         self.claims_on = bool(claims)
         self.stale_s, self.pending_s = float(stale_s), float(pending_s)
         self.lookahead = int(lookahead)
@@ -224,19 +235,24 @@ class PursuitPolicy(VehiclePolicy):
                 taken |= cl[0]
             else:
                 pool.append(n)
+        target, avoid = found, list(found[0]) if found else []
+        second = self._second(found, p, measured, pending, visit, alive, t)
+        if second is not None:
+            target, pool = second[0], [n for n in pool if second[1].get(n) == self.group]
+            avoid += list(self.hypothesis_path)
         cells = []
-        if found:
-            cells = [c for c in pb.open_cells(found[0], p, measured, pending, self.confidence) if c not in taken]
-            cells = self._within_horizon(found[0], cells, measured, pending | taken)
+        if target:
+            cells = [c for c in pb.open_cells(target[0], p, measured, pending, self.confidence) if c not in taken]
+            cells = self._within_horizon(target[0], cells, measured, pending | taken)
         run = self._my_run(cells, pool)
         if not run and found:  # nothing left for me on the candidate: test the best path avoiding it
             extra = np.zeros(p.shape)
-            for c in list(pending) + list(taken) + list(found[0]):
+            for c in list(pending) + list(taken) + avoid:
                 extra[c] += self.hedge_cost
             hedge = pb.candidate(p, self.ctx.geometry, self.step_cost, extra=extra)
             if hedge:
                 cells = [c for c in pb.open_cells(hedge[0], p, measured, pending, self.confidence)
-                         if c not in taken and c not in set(map(tuple, found[0]))]
+                         if c not in taken and c not in set(map(tuple, avoid))]
                 run = self._my_run(cells, pool)
                 if run:
                     self.events.append((t, "hedge", len(run)))
@@ -255,6 +271,29 @@ class PursuitPolicy(VehiclePolicy):
             g = self.ctx.geometry
             self.ctx.radio.send(pb.encode_claim(run, epoch_t, self.cols, g.n_cells), pb.TOPIC)
         self.events.append((t, "plan", (len(cells), len(run))))
+
+    def _second(self, found, p, measured, pending, visit, alive, t):
+        """``hypotheses=2``: ``((path, cost), groups)`` when a second candidate, apart from the first and
+        holding measured deep cells of its own (:func:`agents.pursuit_belief.second_hypothesis`), is worth
+        testing at once; the team (this vehicle and the teammates heard) split into two groups
+        (:func:`agents.pursuit_belief.hypothesis_groups`: half, rounded down, on the second), so two
+        channels whose tops were both seen are followed in parallel instead of one after the other."""
+        self.hypothesis_path, self.group = None, 0
+        if self.hypotheses < 2 or not found or not alive:
+            return None
+        second = pb.second_hypothesis(p, measured, self.ctx.geometry, found, step_cost=self.step_cost,
+                                      extra=visit, band=self.hypothesis_band, confidence=self.confidence,
+                                      margin=self.hypothesis_margin)
+        if second is None:
+            return None
+        team = [self.ctx.name] + list(alive)
+        pos = {n: self._where.get(n, self._pos()) for n in team}
+        pos[self.ctx.name] = self._pos()
+        firsts, seconds = (pb.open_cells(h[0], p, measured, pending, self.confidence) or h[0] for h in (found, second))
+        groups = pb.hypothesis_groups(pos, firsts, seconds, len(team) // 2)
+        self.hypothesis_path, self.group = second[0], groups[self.ctx.name]
+        self.events.append((t, "hypothesis", (len(second[0]), self.group)))
+        return (second if self.group else found), groups
 
     def _keep_or_switch(self, found, p, measured, t, visit=None):
         """Hysteresis: keep the previous candidate while no measured cell refutes it and it costs at

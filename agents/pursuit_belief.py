@@ -8,6 +8,9 @@ heard, used by :class:`agents.pursuit.PursuitPolicy`:
   (:mod:`channel_env.candidate_channel`, re-exported here: the v1 observation describes the same
   candidate to a learned policy).
 * :func:`within_horizon`: the open cells near data (pursuit's ``horizon_cells``).
+* :func:`second_hypothesis`, :func:`hypothesis_groups`: a second candidate channel kept apart from the
+  first, when measured deep cells away from the first support it, and which vehicles test it
+  (pursuit's ``hypotheses``).
 * :func:`split`: open cells cut into contiguous runs, one per available vehicle, assigned to minimise
   the longest ``distance to the run + run length`` (all permutations, at most 8! for 8 vehicles; more
   vehicles: greedy).
@@ -25,6 +28,7 @@ import numpy as np
 
 from channel_env.candidate_channel import (P_FLOOR, belief_probability, candidate, deep_probability,  # noqa: F401
                                           extrapolation_sigma, open_cells, path_costs)
+from channel_env import grid
 from channel_env.onboard import payloads
 
 TOPIC = "pursuit"
@@ -37,6 +41,58 @@ def within_horizon(path, cells, anchor, horizon: int) -> list:
     idx = {tuple(c): i for i, c in enumerate(path)}
     a = np.asarray([0] + [i for i, f in enumerate(anchor) if f])
     return [c for c in cells if int(np.min(np.abs(a - idx[tuple(c)]))) <= int(horizon)]
+
+
+def band_mask(path, shape, radius: int) -> np.ndarray:
+    """Cells within Chebyshev distance ``radius`` of a cell of ``path`` (bool, grid ``shape``)."""
+    from scipy.ndimage import binary_dilation
+
+    m = np.zeros(shape, dtype=bool)
+    pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    m[pc[:, 0], pc[:, 1]] = True
+    if radius <= 0:
+        return m
+    return binary_dilation(m, structure=np.ones((3, 3), dtype=bool), iterations=int(radius))
+
+
+def second_hypothesis(p, measured, geometry, first, *, step_cost: float, extra=None, band: int = 2,
+                      confidence: float = 0.95, margin: float = 8.0):
+    """``(path, cost)`` of the best start-to-goal path outside a ``band`` of cells around the path
+    ``first`` (``(path, cost)``, costs as :func:`candidate` with ``extra``), or None. It counts as a
+    hypothesis only when it holds a measured cell confirmed deep (``P >= confidence``: a second channel's
+    top, seen) and costs at most ``margin`` nats more than ``first``: an unmeasured detour alone is a
+    hedge, not a hypothesis."""
+    if not first:
+        return None
+    nav = np.asarray(geometry.navigable, dtype=bool)
+    ring = band_mask(first[0], nav.shape, band)
+    c = path_costs(p) + (0.0 if extra is None else extra)
+    found = grid.cheapest_path(c, nav & ~ring, geometry.start_mask, geometry.goal_mask, step_cost)
+    if found is None or found[1] > first[1] + margin:
+        return None
+    pc = np.asarray(found[0], dtype=np.int64)
+    if not (measured[pc[:, 0], pc[:, 1]] & (p[pc[:, 0], pc[:, 1]] >= confidence)).any():
+        return None
+    return found
+
+
+def _near(pos, cells) -> float:
+    a = np.asarray(cells, dtype=float).reshape(-1, 2)
+    return float(np.min(np.hypot(a[:, 0] - pos[0], a[:, 1] - pos[1])))
+
+
+def hypothesis_groups(positions: dict, first_cells, second_cells, n_second: int) -> dict:
+    """``{vehicle: 0 | 1}``: the ``n_second`` vehicles of ``positions`` (``{vehicle: (row, col)}``)
+    relatively nearest the second hypothesis' cells (least distance to them minus distance to the
+    first's; ties by name) test it (1), the others the first (0). Every vehicle computes the same
+    groups from the same positions."""
+    keys = sorted(positions)
+    if not second_cells or not first_cells or n_second <= 0:
+        return dict.fromkeys(keys, 0)
+    rel = {k: _near(positions[k], second_cells) - _near(positions[k], first_cells) for k in keys}
+    order = sorted(keys, key=lambda k: (rel[k], k))
+    chosen = set(order[:n_second])
+    return {k: int(k in chosen) for k in keys}
 
 
 def contiguous_runs(cells: list, k: int) -> list[list]:

@@ -276,7 +276,7 @@ class PursuitPolicy(VehiclePolicy):
         """``hypotheses=2``: ``((path, cost), groups)`` when a second candidate, apart from the first and
         holding measured deep cells of its own (:func:`agents.pursuit_belief.second_hypothesis`), is worth
         testing at once; the team (this vehicle and the teammates heard) split into two groups
-        (:func:`agents.pursuit_belief.hypothesis_groups`: half, rounded down, on the second), so two
+        (:func:`agents.pursuit_belief.hypothesis_groups`: as even as it can, by who is nearer which), so two
         channels whose tops were both seen are followed in parallel instead of one after the other."""
         self.hypothesis_path, self.group = None, 0
         if self.hypotheses < 2 or not found or not alive:
@@ -290,7 +290,7 @@ class PursuitPolicy(VehiclePolicy):
         pos = {n: self._where.get(n, self._pos()) for n in team}
         pos[self.ctx.name] = self._pos()
         firsts, seconds = (pb.open_cells(h[0], p, measured, pending, self.confidence) or h[0] for h in (found, second))
-        groups = pb.hypothesis_groups(pos, firsts, seconds, len(team) // 2)
+        groups = pb.hypothesis_groups(pos, firsts, seconds)
         self.hypothesis_path, self.group = second[0], groups[self.ctx.name]
         self.events.append((t, "hypothesis", (len(second[0]), self.group)))
         return (second if self.group else found), groups

@@ -81,17 +81,20 @@ def _near(pos, cells) -> float:
     return float(np.min(np.hypot(a[:, 0] - pos[0], a[:, 1] - pos[1])))
 
 
-def hypothesis_groups(positions: dict, first_cells, second_cells, n_second: int) -> dict:
-    """``{vehicle: 0 | 1}``: the ``n_second`` vehicles of ``positions`` (``{vehicle: (row, col)}``)
-    relatively nearest the second hypothesis' cells (least distance to them minus distance to the
-    first's; ties by name) test it (1), the others the first (0). Every vehicle computes the same
-    groups from the same positions."""
+def hypothesis_groups(positions: dict, first_cells, second_cells) -> dict:
+    """``{vehicle: 0 | 1}``: which of two hypotheses each vehicle of ``positions`` (``{vehicle: (row,
+    col)}``) tests. The team splits as evenly as it can (``n // 2`` on one, the rest on the other; the
+    larger share goes to the hypothesis more vehicles are nearer to), the vehicles relatively nearest
+    each hypothesis' cells on it (ties by name). The rule does not depend on which hypothesis is called
+    first, so two vehicles whose beliefs rank the two differently still agree on the groups."""
     keys = sorted(positions)
-    if not second_cells or not first_cells or n_second <= 0:
+    if not second_cells or not first_cells:
         return dict.fromkeys(keys, 0)
     rel = {k: _near(positions[k], second_cells) - _near(positions[k], first_cells) for k in keys}
+    n = len(keys)
+    k2 = n - n // 2 if sum(rel[k] < 0 for k in keys) > n // 2 else n // 2
     order = sorted(keys, key=lambda k: (rel[k], k))
-    chosen = set(order[:n_second])
+    chosen = set(order[:k2])
     return {k: int(k in chosen) for k in keys}
 
 

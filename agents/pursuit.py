@@ -23,6 +23,13 @@ pose, its teammates' node reports and claims):
    legal heading-constrained moves (:class:`agents.channel_paths.Follower` on the shared route search).
    A vehicle with nothing left on the candidate tests a *hedge*: the best path that avoids the
    candidate's open cells, so a refutation at the next epoch costs no idle time.
+4. **Two hypotheses** (option ``hypotheses``; by default while four or more vehicles are heard). When
+   the best path outside a band of cells around the candidate holds measured deep cells of its own (a
+   second channel's top was seen), the team splits into two groups, as evenly as it can, each vehicle on
+   the hypothesis it is relatively nearer (:func:`agents.pursuit_belief.hypothesis_groups`: the same
+   groups whichever of the two a vehicle's belief ranks first), and each group splits its hypothesis'
+   open cells as in 3. Two channels whose tops were both seen are then followed at once, instead of the
+   whole team following the one that turns out to end.
 
 The channel test is the env's (each map epoch); the policy does not repeat it, and never reads truth.
 
@@ -43,16 +50,23 @@ the split), ``pending_s`` (120: how long a visited cell waits for its epoch), ``
 (0.5: a cell is measured when its variance is below this share of the map's largest and it is sounded,
 ``BeliefView.sounded``), ``hysteresis``
 (2.0 nats: the previous candidate is kept while unrefuted and at most this much costlier than the best),
+``hypotheses`` (``"auto"``: two hypotheses while at least four vehicles, this one included, are heard;
+2: whenever a teammate is; 1: never, "v3", the method of issue 26's second pass), ``hypothesis_band``
+(2: the second hypothesis keeps out of the cells within this Chebyshev distance of the candidate),
+``hypothesis_margin`` (inf: a finite value drops the second hypothesis when it costs that many nats more
+than the candidate; :func:`agents.pursuit_belief.second_hypothesis`),
 ``horizon_cells`` (None: off; an integer: only the candidate's open cells at most this many path steps
 from a measured, visited or claimed cell of it, or from its start, are split: beyond, the candidate is a
 guess the next epochs redraw; :func:`agents.pursuit_belief.within_horizon`; docs/method.md, "Bounds").
 
-Instrumentation: ``mode`` (``"sweep" | "pursue"``), ``candidate_path``, ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
+Instrumentation: ``mode`` (``"sweep" | "pursue"``), ``candidate_path``, ``hypothesis_path`` and ``group``
+(the second hypothesis of the last plan, None when there was none, and which of the two this vehicle tests), ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
 ``events`` (``(t, kind, data)``), ``decision_times_s`` (wall seconds of every tick and act).
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -87,8 +101,8 @@ class PursuitPolicy(VehiclePolicy):
                  step_cost: float = 0.05, hedge_cost: float = 3.0, sweep="auto", claims: bool = True,
                  stale_s: float = 120.0, pending_s: float = 120.0, lookahead: int = 3,
                  measured_frac: float = 0.5, hysteresis: float = 2.0, horizon_cells: int | None = None,
-                 along_cells: float | None = 3.0, open_cost: float = 0.25, hypotheses: int = 1,
-                 hypothesis_band: int = 2, hypothesis_margin: float = 8.0):
+                 along_cells: float | None = 3.0, open_cost: float = 0.25, hypotheses="auto",
+                 hypothesis_band: int = 2, hypothesis_margin: float = math.inf):
         super().__init__(ctx)
         if not 0.5 < confidence < 1.0:
             raise ValueError(f"confidence must be in (0.5, 1), got {confidence}")
@@ -114,13 +128,17 @@ class PursuitPolicy(VehiclePolicy):
         if not (np.isfinite(open_cost) and open_cost >= 0):
             raise ValueError(f"open_cost must be a number >= 0, got {open_cost!r}")
         self.open_cost = float(open_cost)
-        if hypotheses not in (1, 2):
-            raise ValueError(f"hypotheses must be 1 or 2, got {hypotheses!r}")
+        if hypotheses not in (1, 2, "auto"):
+            raise ValueError(f"hypotheses must be 1, 2 or 'auto', got {hypotheses!r}")
         if not (isinstance(hypothesis_band, (int, np.integer)) and hypothesis_band >= 0):
             raise ValueError(f"hypothesis_band must be an integer >= 0, got {hypothesis_band!r}")
         if not hypothesis_margin >= 0:
             raise ValueError(f"hypothesis_margin must be >= 0, got {hypothesis_margin!r}")
-        self.hypotheses, self.hypothesis_band = int(hypotheses), int(hypothesis_band)
+        # "auto": two hypotheses while at least four vehicles are heard (measured: a lone vehicle on the
+        # second hypothesis of a team of three cost more than it won, docs/method.md)
+        self.hypotheses = 1 if hypotheses == 1 else 2
+        self.hypothesis_team = 4 if hypotheses == "auto" else 2
+        self.hypothesis_band = int(hypothesis_band)
         self.hypothesis_margin = float(hypothesis_margin)
         self.hypothesis_path: list | None = None
         self.group = 0
@@ -279,7 +297,7 @@ class PursuitPolicy(VehiclePolicy):
         (:func:`agents.pursuit_belief.hypothesis_groups`: as even as it can, by who is nearer which), so two
         channels whose tops were both seen are followed in parallel instead of one after the other."""
         self.hypothesis_path, self.group = None, 0
-        if self.hypotheses < 2 or not found or not alive:
+        if self.hypotheses < 2 or not found or 1 + len(alive) < self.hypothesis_team:
             return None
         second = pb.second_hypothesis(p, measured, self.ctx.geometry, found, step_cost=self.step_cost,
                                       extra=visit, band=self.hypothesis_band, confidence=self.confidence,

@@ -56,12 +56,12 @@ def band_mask(path, shape, radius: int) -> np.ndarray:
 
 
 def second_hypothesis(p, measured, geometry, first, *, step_cost: float, extra=None, band: int = 2,
-                      confidence: float = 0.95, margin: float = 8.0):
+                      confidence: float = 0.95, margin: float = math.inf):
     """``(path, cost)`` of the best start-to-goal path outside a ``band`` of cells around the path
     ``first`` (``(path, cost)``, costs as :func:`candidate` with ``extra``), or None. It counts as a
     hypothesis only when it holds a measured cell confirmed deep (``P >= confidence``: a second channel's
-    top, seen) and costs at most ``margin`` nats more than ``first``: an unmeasured detour alone is a
-    hedge, not a hypothesis."""
+    top, seen; an unmeasured detour alone is a hedge, not a hypothesis) and, with a finite ``margin``,
+    costs at most that many nats more than ``first``."""
     if not first:
         return None
     nav = np.asarray(geometry.navigable, dtype=bool)

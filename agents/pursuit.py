@@ -128,11 +128,12 @@ class PursuitPolicy(VehiclePolicy):
         if not (np.isfinite(open_cost) and open_cost >= 0):
             raise ValueError(f"open_cost must be a number >= 0, got {open_cost!r}")
         self.open_cost = float(open_cost)
-        if hypotheses not in (1, 2, "auto"):
+        if isinstance(hypotheses, bool) or hypotheses not in (1, 2, "auto"):
             raise ValueError(f"hypotheses must be 1, 2 or 'auto', got {hypotheses!r}")
-        if not (isinstance(hypothesis_band, (int, np.integer)) and hypothesis_band >= 0):
+        if isinstance(hypothesis_band, bool) or not (isinstance(hypothesis_band, (int, np.integer))
+                                                     and hypothesis_band >= 0):
             raise ValueError(f"hypothesis_band must be an integer >= 0, got {hypothesis_band!r}")
-        if not hypothesis_margin >= 0:
+        if not (isinstance(hypothesis_margin, (int, float, np.floating)) and hypothesis_margin >= 0):
             raise ValueError(f"hypothesis_margin must be >= 0, got {hypothesis_margin!r}")
         # "auto": two hypotheses while at least four vehicles are heard (measured: a lone vehicle on the
         # second hypothesis of a team of three cost more than it won, docs/method.md)

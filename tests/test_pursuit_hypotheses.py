@@ -9,22 +9,13 @@ import pytest
 import channel_env
 from agents import POLICIES, make_team
 from agents import pursuit_belief as pb
-from channel_env.onboard import MapGeometry
-
-
-def geometry(rows=12, cols=11, thr=20.0):
-    nav = np.ones((rows, cols), dtype=bool)
-    start = np.zeros_like(nav)
-    start[0] = True
-    goal = np.zeros_like(nav)
-    goal[-1] = True
-    return MapGeometry((rows, cols), 10.0, nav, start, goal, thr)
+from tests.test_pursuit import geometry
 
 
 def two_tops(second_seen=True):
     """P and measured: column 2 measured deep down to row 5, column 8 measured deep at its top (or not
     measured at all), everything else unmeasured at P = 0.5."""
-    g = geometry()
+    g = geometry(12, 11)
     p = np.full(g.shape, 0.5)
     measured = np.zeros(g.shape, dtype=bool)
     p[:6, 2], measured[:6, 2] = 0.99, True

@@ -60,7 +60,8 @@ from a measured, visited or claimed cell of it, or from its start, are split: be
 guess the next epochs redraw; :func:`agents.pursuit_belief.within_horizon`; docs/method.md, "Bounds").
 
 Instrumentation: ``mode`` (``"sweep" | "pursue"``), ``candidate_path``, ``hypothesis_path`` and ``group``
-(the second hypothesis of the last plan, None when there was none, and which of the two this vehicle tests), ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
+(the second hypothesis of the last plan, None when there was none, and which of the two this vehicle
+tests), ``run`` (cells it claimed) and ``run_epoch_t`` (the epoch it planned on),
 ``events`` (``(t, kind, data)``), ``decision_times_s`` (wall seconds of every tick and act).
 """
 
@@ -308,7 +309,8 @@ class PursuitPolicy(VehiclePolicy):
         team = [self.ctx.name] + list(alive)
         pos = {n: self._where.get(n, self._pos()) for n in team}
         pos[self.ctx.name] = self._pos()
-        firsts, seconds = (pb.open_cells(h[0], p, measured, pending, self.confidence) or h[0] for h in (found, second))
+        firsts, seconds = (pb.open_cells(h[0], p, measured, pending, self.confidence) or h[0]
+                           for h in (found, second))
         groups = pb.hypothesis_groups(pos, firsts, seconds)
         self.hypothesis_path, self.group = second[0], groups[self.ctx.name]
         self.events.append((t, "hypothesis", (len(second[0]), self.group)))

@@ -8,6 +8,9 @@ heard, used by :class:`agents.pursuit.PursuitPolicy`:
   (:mod:`channel_env.candidate_channel`, re-exported here: the v1 observation describes the same
   candidate to a learned policy).
 * :func:`within_horizon`: the open cells near data (pursuit's ``horizon_cells``).
+* :func:`second_hypothesis`, :func:`hypothesis_groups`: a second candidate channel kept apart from the
+  first, when measured deep cells away from the first support it, and which vehicles test it
+  (pursuit's ``hypotheses``).
 * :func:`split`: open cells cut into contiguous runs, one per available vehicle, assigned to minimise
   the longest ``distance to the run + run length`` (all permutations, at most 8! for 8 vehicles; more
   vehicles: greedy).
@@ -23,6 +26,7 @@ import math
 
 import numpy as np
 
+from channel_env import grid
 from channel_env.candidate_channel import (P_FLOOR, belief_probability, candidate, deep_probability,  # noqa: F401
                                           extrapolation_sigma, open_cells, path_costs)
 from channel_env.onboard import payloads
@@ -37,6 +41,61 @@ def within_horizon(path, cells, anchor, horizon: int) -> list:
     idx = {tuple(c): i for i, c in enumerate(path)}
     a = np.asarray([0] + [i for i, f in enumerate(anchor) if f])
     return [c for c in cells if int(np.min(np.abs(a - idx[tuple(c)]))) <= int(horizon)]
+
+
+def band_mask(path, shape, radius: int) -> np.ndarray:
+    """Cells within Chebyshev distance ``radius`` of a cell of ``path`` (bool, grid ``shape``)."""
+    from scipy.ndimage import binary_dilation
+
+    m = np.zeros(shape, dtype=bool)
+    pc = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    m[pc[:, 0], pc[:, 1]] = True
+    if radius <= 0:
+        return m
+    return binary_dilation(m, structure=np.ones((3, 3), dtype=bool), iterations=int(radius))
+
+
+def second_hypothesis(p, measured, geometry, first, *, step_cost: float, extra=None, band: int = 2,
+                      confidence: float = 0.95, margin: float = math.inf):
+    """``(path, cost)`` of the best start-to-goal path outside a ``band`` of cells around the path
+    ``first`` (``(path, cost)``, costs as :func:`candidate` with ``extra``), or None. It counts as a
+    hypothesis only when it holds a measured cell confirmed deep (``P >= confidence``: a second channel's
+    top, seen; an unmeasured detour alone is a hedge, not a hypothesis) and, with a finite ``margin``,
+    costs at most that many nats more than ``first``."""
+    if not first:
+        return None
+    nav = np.asarray(geometry.navigable, dtype=bool)
+    ring = band_mask(first[0], nav.shape, band)
+    c = path_costs(p) + (0.0 if extra is None else extra)
+    found = grid.cheapest_path(c, nav & ~ring, geometry.start_mask, geometry.goal_mask, step_cost)
+    if found is None or found[1] > first[1] + margin:
+        return None
+    pc = np.asarray(found[0], dtype=np.int64)
+    if not (measured[pc[:, 0], pc[:, 1]] & (p[pc[:, 0], pc[:, 1]] >= confidence)).any():
+        return None
+    return found
+
+
+def _near(pos, cells) -> float:
+    a = np.asarray(cells, dtype=float).reshape(-1, 2)
+    return float(np.min(np.hypot(a[:, 0] - pos[0], a[:, 1] - pos[1])))
+
+
+def hypothesis_groups(positions: dict, first_cells, second_cells) -> dict:
+    """``{vehicle: 0 | 1}``: which of two hypotheses each vehicle of ``positions`` (``{vehicle: (row,
+    col)}``) tests. The team splits as evenly as it can (``n // 2`` on one, the rest on the other; the
+    larger share goes to the hypothesis more vehicles are nearer to), the vehicles relatively nearest
+    each hypothesis' cells on it (ties by name). The rule does not depend on which hypothesis is called
+    first, so two vehicles whose beliefs rank the two differently still agree on the groups."""
+    keys = sorted(positions)
+    if not second_cells or not first_cells:
+        return dict.fromkeys(keys, 0)
+    rel = {k: _near(positions[k], second_cells) - _near(positions[k], first_cells) for k in keys}
+    n = len(keys)
+    k2 = n - n // 2 if sum(rel[k] < 0 for k in keys) > n // 2 else n // 2
+    order = sorted(keys, key=lambda k: (rel[k], k))
+    chosen = set(order[:k2])
+    return {k: int(k in chosen) for k in keys}
 
 
 def contiguous_runs(cells: list, k: int) -> list[list]:

@@ -27,8 +27,15 @@ import math
 import numpy as np
 
 from channel_env import grid
-from channel_env.candidate_channel import (P_FLOOR, belief_probability, candidate, deep_probability,  # noqa: F401
-                                          extrapolation_sigma, open_cells, path_costs)
+from channel_env.candidate_channel import (  # noqa: F401
+    P_FLOOR,
+    belief_probability,
+    candidate,
+    deep_probability,
+    extrapolation_sigma,
+    open_cells,
+    path_costs,
+)
 from channel_env.onboard import payloads
 
 TOPIC = "pursuit"

@@ -83,7 +83,7 @@ def table(path: str, a: str = "pbacs", b: str = "pursuit", before: str | None = 
 
 
 def summary(paths: list[str], policy: str = "pursuit") -> list[str]:
-    out = [f"| results | vehicles | runs | mean (s) | time / bound_s | time / oracle_s | timeouts | false channels |",
+    out = ["| results | vehicles | runs | mean (s) | time / bound_s | time / oracle_s | timeouts | false channels |",
            "|---|---|---|---|---|---|---|---|"]
     for p in paths:
         by = defaultdict(list)

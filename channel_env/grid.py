@@ -166,11 +166,16 @@ def shortest_path(
 
 
 _GRAPHS: dict = {}  # the least-cost search's graph structure per (passable, starts, goals): _graph_structure
+#: :data:`_GRAPHS` keeps at most this many structures, and at most :data:`GRAPHS_BYTES` bytes of them
+#: (at least the last one): 16 on the paper's maps (0.25 MB each), 2 on a 100,000-cell map (28 MB each),
+#: where 16 held 460 MB while PBACS's proposals (a new obstacle map each) kept filling it.
+GRAPHS_MAX = 16
+GRAPHS_BYTES = 64 * 2 ** 20
 
 
 def _graph_structure(passable, start_mask, goal_mask):
     """The structure of :func:`_least_cost_path`'s graph for this passable mask and these start and goal
-    cells, built once (the 16 used last kept): the kept edges ``(src, dst, length)``, the start cells, the CSR
+    cells, built once (the last used kept: :data:`GRAPHS_MAX`, :data:`GRAPHS_BYTES`): the kept edges ``(src, dst, length)``, the start cells, the CSR
     ``indptr``, ``indices`` and ``perm`` (the edge, ``perm[k]`` of the list ``kept edges + start edges``,
     whose weight is CSR entry ``k``), so each search only fills in the weights: the same CSR matrix, entry
     for entry, as ``csr_matrix((data, (rows, cols)))`` builds from the lists; and :func:`connects`."""
@@ -191,10 +196,16 @@ def _graph_structure(passable, start_mask, goal_mask):
     order = csr_matrix((np.arange(1.0, rows_.size + 1.0), (rows_, cols_)), shape=(n + 1, n + 1))
     hit = (src[keep], dst[keep], w[keep], starts, order.indptr, order.indices, order.data.astype(np.int64) - 1,
            connects(passable, start_mask, goal_mask))
-    if len(_GRAPHS) >= 16:
-        _GRAPHS.pop(next(iter(_GRAPHS)))
     _GRAPHS[key] = hit
+    size = _graph_bytes(hit)
+    while len(_GRAPHS) > GRAPHS_MAX or (len(_GRAPHS) > 1 and size * len(_GRAPHS) > GRAPHS_BYTES):
+        _GRAPHS.pop(next(iter(_GRAPHS)))  # the least recently used first
     return hit
+
+
+def _graph_bytes(hit) -> int:
+    """Bytes of one :func:`_graph_structure` entry's arrays (all entries of one map are alike)."""
+    return sum(a.nbytes for a in hit if isinstance(a, np.ndarray))
 
 
 def _least_cost_path(passable, start_mask, goal_mask, step_w: float, cell_w: np.ndarray, *, start_floor: float,

@@ -111,3 +111,26 @@ def test_default_form_and_limits():
     big.add_cells(np.array([0, 1, 500, 102399]), np.array([20.0, 21.0, 19.0, 22.0]))
     mean, var = big.estimate(0.0)
     assert mean.shape == (102400,) and abs(mean[102399] - 22.0 / 1.1) < 1e-9 and var.min() > 0
+
+
+def test_a_window_read_over_and_over_keeps_memory_bounded_by_its_cells():
+    """The same 40 cells read in 60 rounds: every rebuilt window holds at most ``rebuild_ratio`` (1.25)
+    observations per distinct cell and its ``L^-1`` is no larger than that (it was kept at 1.5x the
+    largest size ever reached, up to 8 (3 d)^2 bytes); the posterior stays the dense one."""
+    geo = _geo(30, 30)
+    cells = np.random.default_rng(3).choice(900, 40, replace=False)
+    rounds = [(cells, np.random.default_rng(k).normal(18, 3, cells.size)) for k in range(60)]
+    dense, local = _pair(geo, rounds)
+    g = local._local
+    assert g.rebuild_ratio == 1.25 and g.n_rebuilds > 10
+    for t in g.tiles.values():
+        d = np.unique(t.orr[:t.n] * 30 + t.occ[:t.n]).size
+        assert t.n <= 1.25 * d and t.L.shape[0] <= int(np.ceil(1.25 * d))
+    _assert_equal(dense, local)
+
+
+def test_rebuild_ratio_is_checked():
+    from channel_env.onboard.estimators._exact_gp_local import LocalGP
+
+    with pytest.raises(ValueError, match="rebuild_ratio must be > 1"):
+        LocalGP((10, 10), 2.0, rebuild_ratio=1.0)

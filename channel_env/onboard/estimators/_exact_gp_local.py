@@ -11,8 +11,11 @@ grow likewise, and the tile's zero-prior mean, all-ones posterior and variance t
 observations' cells are kept).
 An observation is one cell's readings of one estimate round (mean and noise ``noise / count``), so a
 cell read in several rounds is several observations (Gaussian likelihoods multiply: the same posterior).
-When a window holds more than twice as many observations as distinct cells it is rebuilt from the
-binned totals (one observation per cell), so its size stays bounded by its cells.
+When a window holds more than ``rebuild_ratio`` (1.25) times as many observations as distinct cells
+it is rebuilt from the binned totals (one observation per cell) into arrays of exactly
+``rebuild_ratio`` times its cells, so its size stays bounded by its cells: at most
+``8 (rebuild_ratio d)^2`` bytes for a window of ``d`` sounded cells (before: twice the cells and
+1.5x spare capacity kept over rebuilds, up to ``8 (3 d)^2``, 5.8 times more).
 
 The truncation rule (the only departure from the dense form): data further than ``halo`` cells from
 a tile (in either lattice axis) is ignored for that tile. With ``kh2 = ks h^2`` the kernel between
@@ -28,11 +31,12 @@ neighbour correlation above 0.61) the decay is too slow for tiles and ``exact_gp
 
 Cost of an update with ``r`` new observations: for each tile whose window holds some,
 ``O(n^2 r + tile^2 n r)`` with ``n`` the observations in that window; memory ``8 n^2`` bytes per tile
-that has data (its ``L^-1``, kept with up to 1.5x spare capacity), nothing for the others. Tiles
-without data hold the prior exactly.
+that has data (its ``L^-1``, grown with 1.5x spare capacity between rebuilds), nothing for the others.
+Tiles without data hold the prior exactly.
 
 Arguments: ``shape`` (rows, cols), ``kh2`` (``ks h^2``), ``signal_var``, ``tile`` (cells; default
-``max(2 halo, 40)``), ``halo`` (cells; default the rule above).
+``max(2 halo, 40)``), ``halo`` (cells; default the rule above), ``rebuild_ratio`` (1.25, > 1: the
+observations a window may hold per distinct cell before it is rebuilt; 2.0 was the rule before).
 """
 
 from __future__ import annotations
@@ -66,8 +70,11 @@ class LocalGP:
     """Tiled exact GP posterior on a lattice (see the module docstring)."""
 
     def __init__(self, shape, kh2: float, signal_var: float = 1.0, tile: int | None = None,
-                 halo: int | None = None):
+                 halo: int | None = None, rebuild_ratio: float = 1.25):
         self.shape = rows, cols = (int(shape[0]), int(shape[1]))
+        if not float(rebuild_ratio) > 1.0:
+            raise ValueError(f"rebuild_ratio must be > 1 (observations per distinct cell), got {rebuild_ratio!r}")
+        self.rebuild_ratio = float(rebuild_ratio)
         self.kh2 = float(kh2)
         self.s2 = float(signal_var)
         self.halo = default_halo(kh2) if halo is None else int(halo)
@@ -128,7 +135,7 @@ class LocalGP:
                 if counts_fn is not None and t.n + sel.size > 64:
                     old = t.orr[:t.n] * cols + t.occ[:t.n] if t.n else np.zeros(0, np.int64)
                     distinct = np.unique(np.concatenate([old, r[sel] * cols + c[sel]]))
-                    if t.n + sel.size > 2 * distinct.size:
+                    if t.n + sel.size > self.rebuild_ratio * distinct.size:
                         self._rebuild(t, distinct, counts_fn)
                         continue
                 self._extend(t, r[sel], c[sel], y[sel], R[sel])
@@ -142,6 +149,9 @@ class LocalGP:
         self.ones[t.flat] = 0.0
         self.var[t.flat] = self.s2
         t.n = 0
+        # arrays of exactly the room the window may fill before its next rebuild (the old ones freed)
+        t.L = t.a = t.b = t.orr = t.occ = None
+        self._reserve(t, int(math.ceil(self.rebuild_ratio * distinct.size)), exact=True)
         self._extend(t, r, c, tot / cnt, noise / cnt)
         self.n_rebuilds += 1
 
@@ -183,11 +193,11 @@ class LocalGP:
         t.n = n + r
 
     @staticmethod
-    def _reserve(t: _Tile, size: int) -> None:
+    def _reserve(t: _Tile, size: int, exact: bool = False) -> None:
         cap = 0 if t.L is None else t.L.shape[0]
         if size <= cap:
             return
-        new = max(size, cap + cap // 2, 32)
+        new = size if exact else max(size, cap + cap // 2, 32)
         L = np.zeros((new, new))
         a, b = np.zeros(new), np.zeros(new)
         orr, occ = np.zeros(new, np.int64), np.zeros(new, np.int64)

@@ -14,7 +14,10 @@ Printed per policy: found / valid / mission time, wall time, wall per mission-se
 fusion's share (wall time of the four vehicles' fusions; cells fused against cells asked for, where MDKC
 reuses the round before: :mod:`channel_env.onboard.fusion.round_reuse`). ``--max-steps`` stops each
 mission early (a partial run, for comparisons); ``--fusion-options`` passes MDKC options (e.g.
-``'{"reuse": false}'``). ``--observation`` (default ``v0``): the scripted policies read only the action
+``'{"reuse": false}'``). ``--rss-every`` (60 s of wall time): how often each policy's process samples its
+resident memory (``VmRSS``), the mission time, the estimators' local tiles (``LocalGP.nbytes``, the four
+vehicles) and the least-cost search's graph cache (:data:`channel_env.grid._GRAPHS`), printed as a memory
+profile over the mission. ``--observation`` (default ``v0``): the scripted policies read only the action
 mask, and the default ``v1`` layout's per-action features search the whole route graph (803,200
 states here) whenever the vehicle's candidate channel changes (81 % of a PBACS run's wall time on
 this map in a py-spy profile, 2026-12-22), so the example asks for the layout without them.
@@ -29,6 +32,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -71,8 +75,47 @@ def write_geotiff(path: Path, depth_ft: np.ndarray, cell_m: float) -> None:
         ds.write(depth_ft.astype("float32"), 1)
 
 
+def _vm_rss_mib() -> float:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:  # not Linux: the peak instead
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _memory_sampler(env, every_s: float):
+    """A daemon thread appending ``(mission s, RSS MiB, tiles MiB, search cache MiB)`` every ``every_s``."""
+    from channel_env import grid
+
+    samples, stop = [], threading.Event()
+
+    def sizes():
+        u = env.unwrapped
+        tiles = 0
+        for ob in list(getattr(u.mission, "onboard", []) or []):
+            local = getattr(ob.estimator, "_local", None)
+            tiles += local.nbytes if local is not None else 0
+        cache = sum(grid._graph_bytes(h) for h in list(grid._GRAPHS.values()))
+        return float(u.mission_time_s), tiles / 2 ** 20, cache / 2 ** 20
+
+    def loop():
+        while not stop.wait(every_s):
+            try:
+                t, tiles, cache = sizes()
+            except (RuntimeError, AttributeError):  # a dict resized under us, or no mission yet: next time
+                continue
+            samples.append((round(t), round(_vm_rss_mib()), round(tiles, 1), round(cache, 1)))
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    return samples, stop
+
+
 def run_policy(tif: str, policy: str, vehicles: int, seed: int, cell_m: float, max_steps: int | None = None,
-               fusion_options: dict | None = None, observation: str = "v0") -> dict:
+               fusion_options: dict | None = None, observation: str = "v0", rss_every_s: float = 60.0) -> dict:
     import agents
     import channel_env
 
@@ -81,7 +124,9 @@ def run_policy(tif: str, policy: str, vehicles: int, seed: int, cell_m: float, m
     load_s = time.perf_counter() - t0
     env = channel_env.parallel_env(scenario=bathy, n_vehicles=vehicles, fusion_options=fusion_options or {},
                                    observation=observation)
+    samples, stop = _memory_sampler(env, rss_every_s)
     r = agents.run_episode(env, policy, seed=seed, max_steps=max_steps)
+    stop.set()
     st = [env.unwrapped.onboard(a).stats for a in env.possible_agents]
     return {"policy": policy, "vehicles": vehicles, "cells": int(np.prod(bathy.depth_ft.shape)),
             "shape": list(bathy.depth_ft.shape), "estimator": env.unwrapped.config["estimator"],
@@ -90,7 +135,8 @@ def run_policy(tif: str, policy: str, vehicles: int, seed: int, cell_m: float, m
             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "fusion_wall_s": float(sum(s.get("fusion_wall_s", 0.0) for s in st)),
             "fusions": int(sum(s.get("fusions", 0) for s in st)),
-            "fusion_cells_recomputed": int(sum(s.get("fusion_cells_recomputed", 0) for s in st))}
+            "fusion_cells_recomputed": int(sum(s.get("fusion_cells_recomputed", 0) for s in st)),
+            "memory": samples}
 
 
 def main(argv=None) -> int:
@@ -106,6 +152,7 @@ def main(argv=None) -> int:
     p.add_argument("--fusion-options", type=json.loads, default=None, help="MDKC options, JSON")
     p.add_argument("--observation", choices=["v0", "v1"], default="v0",
                    help="observation layout (the scripted policies read only the action mask)")
+    p.add_argument("--rss-every", type=float, default=60.0, help="seconds of wall time between memory samples")
     p.add_argument("--one", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.one:
@@ -118,7 +165,8 @@ def main(argv=None) -> int:
         ok = True
         for pol in a.policies:
             spec = {"tif": str(tif), "policy": pol, "vehicles": a.vehicles, "seed": a.seed, "cell_m": a.cell_m,
-                    "max_steps": a.max_steps, "fusion_options": a.fusion_options, "observation": a.observation}
+                    "max_steps": a.max_steps, "fusion_options": a.fusion_options, "observation": a.observation,
+                    "rss_every_s": a.rss_every}
             out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
             if out.returncode:
                 print(f"{pol}: failed\n{out.stderr[-3000:]}")
@@ -132,6 +180,9 @@ def main(argv=None) -> int:
                   f"{r['fusion_wall_s']:.1f} s wall in {r['fusions']} fusions, cells fused "
                   f"{r['fusion_cells_recomputed'] / max(1, r['fusions'] * r['cells']):.1%} of those asked for "
                   f"(fusion_options {a.fusion_options or {}}, observation {a.observation})", flush=True)
+            if r["memory"]:
+                print(f"{pol} memory over the mission (mission s, RSS MiB, local GP tiles MiB, search cache MiB): "
+                      + " ".join(f"({t}, {m}, {g}, {c})" for t, m, g, c in r["memory"]), flush=True)
             ok &= (r["found"] and r["valid"]) or a.max_steps is not None
     return 0 if ok else 1
 

@@ -134,3 +134,45 @@ def test_rebuild_ratio_is_checked():
 
     with pytest.raises(ValueError, match="rebuild_ratio must be > 1"):
         LocalGP((10, 10), 2.0, rebuild_ratio=1.0)
+
+
+def test_dropped_factors_are_rebuilt_and_the_posterior_stays_the_dense_one():
+    """``factor_bytes`` small: the least recently updated windows drop their factors (kept within the
+    budget beside the windows being updated) and are rebuilt from the totals when data returns."""
+    geo = _geo(36, 44)
+    rounds = _track(geo, np.random.default_rng(5), 40)
+    rounds += rounds[:10]  # back over the first cells: dropped windows get data again
+    dense = ExactGP(geo, form="dense")
+    for cells, d in rounds:
+        dense.add_cells(cells, d)
+        dense.estimate(0.0)
+    small = ExactGP(geo, form="local", tile=12)
+    small._local.factor_bytes = 20_000
+    for cells, d in rounds:
+        small.add_cells(cells, d)
+        small.estimate(0.0)
+    s = small._local
+    assert s.n_dropped > 5 and s.n_rebuilds > 0
+    assert any(t.n > 0 and t.L is None for t in s.tiles.values())     # some windows hold no factor now
+    assert s.nbytes <= 20_000 + max(t.L.nbytes for t in s.tiles.values() if t.L is not None) * 4
+    _assert_equal(dense, small)
+
+
+def test_factor_bytes_is_checked_and_a_dropped_window_needs_the_totals():
+    from channel_env.onboard.estimators._exact_gp_local import LocalGP
+
+    with pytest.raises(ValueError, match="factor_bytes must be None or >= 0"):
+        LocalGP((10, 10), 2.0, factor_bytes=-1)
+    g = LocalGP((60, 60), 2.0, tile=20, factor_bytes=0)
+    count, total = np.zeros(3600), np.zeros(3600)
+
+    def bins(f):
+        return count[f], total[f], 0.1
+
+    for cells in (np.arange(5), np.arange(3000, 3005)):
+        count[cells] += 1
+        total[cells] += 20.0
+        g.add(cells, np.full(5, 20.0), np.full(5, 0.1), bins)
+    assert g.tiles[(0, 0)].L is None and g.n_dropped == 1
+    with pytest.raises(ValueError, match="needs counts_fn"):
+        g.add(np.arange(5), np.full(5, 20.0), np.full(5, 0.1))

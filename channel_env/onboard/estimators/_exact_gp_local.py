@@ -32,21 +32,29 @@ neighbour correlation above 0.61) the decay is too slow for tiles and ``exact_gp
 Cost of an update with ``r`` new observations: for each tile whose window holds some,
 ``O(n^2 r + tile^2 n r)`` with ``n`` the observations in that window; memory ``8 n^2`` bytes per tile
 that has data (its ``L^-1``, grown with 1.5x spare capacity between rebuilds), nothing for the others.
-Tiles without data hold the prior exactly.
+Tiles without data hold the prior exactly. The factors are kept within ``factor_bytes`` (32 MiB an
+estimator): beyond it the least recently updated windows drop theirs (keeping their posterior and their
+observations' cells, 16 B each) and are rebuilt from the binned totals when data next reaches them, so
+a long survey holds the factors of the windows it is working in, not of every window it has crossed
+(PBACS's adjacent passes over a 100,400-cell map filled windows with up to ~750 cells each).
 
 Arguments: ``shape`` (rows, cols), ``kh2`` (``ks h^2``), ``signal_var``, ``tile`` (cells; default
 ``max(2 halo, 40)``), ``halo`` (cells; default the rule above), ``rebuild_ratio`` (1.25, > 1: the
-observations a window may hold per distinct cell before it is rebuilt; 2.0 was the rule before).
+observations a window may hold per distinct cell before it is rebuilt; 2.0 was the rule before),
+``factor_bytes`` (32 MiB; None: every factor kept; the windows being updated are always kept).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 
 import numpy as np
 from scipy.linalg import lapack
 
 _TINY = 1e-150
+#: The tiles' factors kept per estimator (bytes; ``factor_bytes``), the least recently updated dropped first.
+FACTOR_BYTES = 32 * 2 ** 20
 
 
 def default_halo(kh2: float) -> int:
@@ -55,7 +63,7 @@ def default_halo(kh2: float) -> int:
 
 
 class _Tile:
-    __slots__ = ("r0", "r1", "c0", "c1", "flat", "rr", "cc", "n", "L", "a", "b", "orr", "occ")
+    __slots__ = ("r0", "r1", "c0", "c1", "flat", "rr", "cc", "n", "L", "a", "b", "orr", "occ", "key")
 
     def __init__(self, r0, r1, c0, c1, cols):
         self.r0, self.r1, self.c0, self.c1 = r0, r1, c0, c1
@@ -70,11 +78,16 @@ class LocalGP:
     """Tiled exact GP posterior on a lattice (see the module docstring)."""
 
     def __init__(self, shape, kh2: float, signal_var: float = 1.0, tile: int | None = None,
-                 halo: int | None = None, rebuild_ratio: float = 1.25):
+                 halo: int | None = None, rebuild_ratio: float = 1.25, factor_bytes: int | None = FACTOR_BYTES):
         self.shape = rows, cols = (int(shape[0]), int(shape[1]))
         if not float(rebuild_ratio) > 1.0:
             raise ValueError(f"rebuild_ratio must be > 1 (observations per distinct cell), got {rebuild_ratio!r}")
         self.rebuild_ratio = float(rebuild_ratio)
+        if factor_bytes is not None and int(factor_bytes) < 0:
+            raise ValueError(f"factor_bytes must be None or >= 0, got {factor_bytes!r}")
+        self.factor_bytes = None if factor_bytes is None else int(factor_bytes)
+        self._recent: collections.OrderedDict = collections.OrderedDict()  # tiles with a factor, least recent first
+        self.n_dropped = 0
         self.kh2 = float(kh2)
         self.s2 = float(signal_var)
         self.halo = default_halo(kh2) if halo is None else int(halo)
@@ -112,6 +125,7 @@ class LocalGP:
             ti, tj = key
             t = _Tile(ti * T, min(self.shape[0], (ti + 1) * T), tj * T, min(self.shape[1], (tj + 1) * T),
                       self.shape[1])
+            t.key = key
             self.tiles[key] = t
         return t
 
@@ -126,19 +140,46 @@ class LocalGP:
         # the tiles whose windows (the tile widened by the halo) hold each observation
         ti0, ti1 = np.maximum(0, (r - h) // T), np.minimum(self.nt[0] - 1, (r + h) // T)
         tj0, tj1 = np.maximum(0, (c - h) // T), np.minimum(self.nt[1] - 1, (c + h) // T)
+        touched = []
         for ti in range(int(ti0.min()), int(ti1.max()) + 1):
             for tj in range(int(tj0.min()), int(tj1.max()) + 1):
                 sel = np.flatnonzero((ti0 <= ti) & (ti <= ti1) & (tj0 <= tj) & (tj <= tj1))
                 if sel.size == 0:
                     continue
                 t = self._tile((ti, tj))
-                if counts_fn is not None and t.n + sel.size > 64:
+                touched.append(t.key)
+                dropped = t.n > 0 and t.L is None  # its factor was dropped: rebuilt from the totals
+                if dropped and counts_fn is None:
+                    raise ValueError("exact_gp local: a window whose factor was dropped needs counts_fn to rebuild")
+                if counts_fn is not None and (dropped or t.n + sel.size > 64):
                     old = t.orr[:t.n] * cols + t.occ[:t.n] if t.n else np.zeros(0, np.int64)
                     distinct = np.unique(np.concatenate([old, r[sel] * cols + c[sel]]))
-                    if t.n + sel.size > self.rebuild_ratio * distinct.size:
+                    if dropped or t.n + sel.size > self.rebuild_ratio * distinct.size:
                         self._rebuild(t, distinct, counts_fn)
                         continue
                 self._extend(t, r[sel], c[sel], y[sel], R[sel])
+        for key in touched:
+            self._recent[key] = None
+            self._recent.move_to_end(key)
+        if counts_fn is not None:  # without the totals a dropped factor could not be rebuilt
+            self._drop_factors(set(touched))
+
+    def _drop_factors(self, keep) -> None:
+        """While the factors exceed ``factor_bytes``, drop the least recently updated one (not in ``keep``):
+        its window keeps its posterior and its observations' cells; its next data rebuilds it."""
+        if self.factor_bytes is None:
+            return
+        total = self.nbytes
+        for key in list(self._recent):
+            if total <= self.factor_bytes:
+                break
+            if key in keep:
+                continue
+            t = self.tiles[key]
+            total -= t.L.nbytes
+            t.L = t.a = t.b = None
+            del self._recent[key]
+            self.n_dropped += 1
 
     def _rebuild(self, t: _Tile, distinct: np.ndarray, counts_fn) -> None:
         """The window again from scratch, one observation per distinct cell (binned totals)."""

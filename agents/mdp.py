@@ -31,6 +31,8 @@ skips it: the same moves, faster).
 
 from __future__ import annotations
 
+import collections
+
 import weakref
 
 import numpy as np
@@ -123,7 +125,7 @@ def _sweeps(reward, ch, probs, bias, gamma, epsilon, max_sweeps):
 class _Tree:
     """The reachable-state graph of one root: local arrays for :func:`value_iteration`."""
 
-    __slots__ = ("states", "cells", "children", "probs", "terminal", "root_children", "vi")
+    __slots__ = ("states", "cells", "children", "probs", "terminal", "root_children", "vi", "nbytes")
 
     def __init__(self, root: int, child: np.ndarray, probs: np.ndarray, depth: int):
         levels = [np.array([root], dtype=np.int64)]
@@ -152,10 +154,18 @@ class _Tree:
         self.terminal = terminal
         self.root_children = loc[0]
         self.vi = _prepare(loc, self.probs, terminal)
+        parts = [states, self.cells, loc, self.probs, terminal]
+        parts += list(self.vi) if isinstance(self.vi, (tuple, list)) else [self.vi]
+        self.nbytes = int(sum(getattr(a, "nbytes", 0) for a in parts))
 
 
 class MyopicMDP:
     """Planner over a MoveTable: :meth:`plan` returns the action for a root pose and cell rewards."""
+
+    #: The look-ahead trees kept (bytes; one per root pose, rebuilt the same when evicted): a survey of a
+    #: 100,000-cell map visits new poses all mission long, and every tree kept grew the process by
+    #: hundreds of MiB over an 8,000 s PBACS mission (its vehicles survey with UCB between paths).
+    TREE_BYTES = 32 * 2 ** 20
 
     def __init__(self, moves, *, depth: int = 6, gamma: float = 0.9, epsilon: float = 0.1,
                  max_sweeps: int = 50, choose: str = "reward", run_vi: bool = True):
@@ -169,14 +179,20 @@ class MyopicMDP:
         self.run_vi = bool(run_vi)
         self.child, self.probs = state_graph(moves)
         self.cols = moves.shape[1]
-        self._trees: dict[int, _Tree] = {}
+        self._trees: collections.OrderedDict = collections.OrderedDict()  # root -> _Tree, least recent first
+        self._tree_bytes = 0
         self.last_sweeps = 0
 
     def tree(self, row: int, col: int, heading: int) -> _Tree:
         root = (int(row) * self.cols + int(col)) * 8 + int(heading)
         t = self._trees.get(root)
-        if t is None:
-            t = self._trees[root] = _Tree(root, self.child, self.probs, self.depth)
+        if t is not None:
+            self._trees.move_to_end(root)
+            return t
+        t = self._trees[root] = _Tree(root, self.child, self.probs, self.depth)
+        self._tree_bytes += t.nbytes
+        while self._tree_bytes > self.TREE_BYTES and len(self._trees) > 1:  # the least recently used first
+            self._tree_bytes -= self._trees.popitem(last=False)[1].nbytes
         return t
 
     def plan(self, row: int, col: int, heading: int, cell_reward: np.ndarray, rng=None) -> int:

@@ -198,3 +198,20 @@ def test_policy_through_proxy(policy):
                                    max_time_s=8000.0, illegal_action="raise")
     s = run_decentralized(env, policy, seed=2)
     assert s.found and s.valid
+
+
+def test_the_tree_cache_is_bounded_and_an_evicted_tree_plans_the_same(monkeypatch):
+    """MyopicMDP keeps at most TREE_BYTES of look-ahead trees (the least recently used go first): a survey
+    of a 100,000-cell map visits new poses all mission long. A tree built again plans the same action."""
+    nav = np.ones((20, 20), dtype=bool)
+    mdp = MyopicMDP(MoveTable(nav), choose="utility")
+    reward = np.random.default_rng(1).random(400)
+    first = mdp.plan(10, 10, 4, reward)
+    one = mdp.tree(10, 10, 4).nbytes
+    assert one > 0
+    monkeypatch.setattr(MyopicMDP, "TREE_BYTES", 3 * one)
+    for c in range(2, 18):
+        mdp.plan(10, c, 2, reward)
+    assert 1 <= len(mdp._trees) <= 4 and (10 * 20 + 10) * 8 + 4 not in mdp._trees
+    assert mdp._tree_bytes == sum(t.nbytes for t in mdp._trees.values())
+    assert mdp.plan(10, 10, 4, reward) == first

@@ -220,3 +220,20 @@ def test_the_reward_choice_without_value_iteration_makes_the_same_moves():
         assert a == b, (r, c, h)
     assert with_vi.last_sweeps > 0 and without.last_sweeps == 0 and not without._trees
     assert UCBPolicy.__init__.__kwdefaults__["run_vi"] is False
+
+
+def test_the_tree_cache_is_bounded_and_an_evicted_tree_plans_the_same(monkeypatch):
+    """MyopicMDP keeps at most TREE_BYTES of look-ahead trees (the least recently used go first): a survey
+    of a 100,000-cell map visits new poses all mission long. A tree built again plans the same action."""
+    nav = np.ones((20, 20), dtype=bool)
+    mdp = MyopicMDP(MoveTable(nav), choose="utility")
+    reward = np.random.default_rng(1).random(400)
+    first = mdp.plan(10, 10, 4, reward)
+    one = mdp.tree(10, 10, 4).nbytes
+    assert one > 0
+    monkeypatch.setattr(MyopicMDP, "TREE_BYTES", 3 * one)
+    for c in range(2, 18):
+        mdp.plan(10, c, 2, reward)
+    assert 1 <= len(mdp._trees) <= 4 and (10 * 20 + 10) * 8 + 4 not in mdp._trees
+    assert mdp._tree_bytes == sum(t.nbytes for t in mdp._trees.values())
+    assert mdp.plan(10, 10, 4, reward) == first
